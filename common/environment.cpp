@@ -1,0 +1,156 @@
+#include "common/environment.h"
+
+#include <cmath>
+
+#include "common/self_collision.h"
+
+namespace poise {
+
+void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
+  b.bind(p + "hand", &hand);
+  b.bind(p + "state", &state);
+  b.bind(p + "max_steps", &max_steps);
+  b.bind(p + "action_bound", &action_bound);
+  b.bind(p + "control_period", &control_period);
+  b.bind(p + "alpha", &alpha);
+  b.bind(p + "beta", &beta);
+  b.bind(p + "kappa", &kappa);
+  b.bind(p + "lambda", &lambda);
+  b.bind(p + "reach_threshold", &reach_threshold);
+  b.bind(p + "stability_margin", &stability_margin);
+  b.bind(p + "collision_clearance", &collision_clearance);
+  b.bind(p + "reset_attempts", &reset_attempts);
+  b.bind(p + "seed", &seed);
+}
+
+Status EnvConfig::validate() const {
+  if (state != "paper" && state != "extended") return invalidArgument("env.state: expected 'paper' or 'extended', got '" + state + "'");
+  if (max_steps <= 0) return invalidArgument("env.max_steps: must be > 0");
+  if (!(action_bound > 0.0 && action_bound < 1.0)) return invalidArgument("env.action_bound: must be in (0, 1) rad per step");
+  if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
+  if (!(reach_threshold > 0.0)) return invalidArgument("env.reach_threshold: must be > 0");
+  if (!(alpha >= 0 && beta >= 0 && kappa >= 0 && lambda >= 0)) return invalidArgument("env.alpha/beta/kappa/lambda: must be >= 0");
+  if (reset_attempts <= 0) return invalidArgument("env.reset_attempts: must be > 0");
+  return Status::Ok();
+}
+
+int ReachEnv::stateSizeFor(const std::string& layout, int n) { return layout == "paper" ? n + 7 : 3 * n + 13; }
+
+ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
+    : model_(std::move(model)), config_(config), data_(*model_), zmp_(*model_), rng_(config.seed) {
+  POISE_DEMAND(config_.validate().ok());
+  hand_ = model_->findEndEffector(config_.hand);
+  POISE_DEMAND(hand_ >= 0);
+  extended_ = config_.state == "extended";
+  state_size_ = stateSizeFor(config_.state, model_->numActuated());
+  state_ = Eigen::VectorXd::Zero(state_size_);
+  lower_ = model_->actuatedLower();
+  upper_ = model_->actuatedUpper();
+  q_full_ = model_->q_nominal;
+  q_ = q_start_ = q_prev_ = model_->actuatedConfiguration(q_full_);
+  forwardKinematics(*model_, data_, q_full_);
+  // Feet never move in double support, so the polygon is computed once.
+  polygon_ = SupportPolygon::fromFeet(*model_, data_);
+}
+
+Result<ReachEnv> ReachEnv::create(RobotModelPtr model, const EnvConfig& config) {
+  POISE_RETURN_IF_ERROR(config.validate());
+  if (model->findEndEffector(config.hand) < 0) return invalidArgument("env.hand: no end effector '" + config.hand + "' in the robot config");
+  return ReachEnv(std::move(model), config);
+}
+
+void ReachEnv::loadConfiguration(const Eigen::VectorXd& q_act) {
+  for (int a = 0; a < model_->numActuated(); ++a) q_full_[model_->actuated[a]] = q_act[a];
+  forwardKinematics(*model_, data_, q_full_);
+}
+
+bool ReachEnv::isRestingStable(const Eigen::VectorXd& q_act) {
+  loadConfiguration(q_act);
+  return polygon_.signedDistance(staticZmp(data_)) >= config_.stability_margin &&
+         collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
+}
+
+Status ReachEnv::sampleRestingConfiguration(Eigen::VectorXd* q_act) {
+  Eigen::VectorXd q(model_->numActuated());
+  for (int attempt = 0; attempt < config_.reset_attempts; ++attempt) {
+    for (int a = 0; a < q.size(); ++a) q[a] = rng_.uniform(lower_[a], upper_[a]);
+    if (isRestingStable(q)) {
+      *q_act = q;
+      return Status::Ok();
+    }
+  }
+  return Status(StatusCode::kFailedPrecondition,
+                "no stable, collision-free configuration in " + std::to_string(config_.reset_attempts) + " samples");
+}
+
+Status ReachEnv::reset() {
+  Eigen::VectorXd q_goal, q_start;
+  POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_goal));
+  loadConfiguration(q_goal);
+  const Eigen::Vector3d goal = endEffectorPosition(*model_, data_, hand_);
+  POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_start));
+  return resetTo(q_start, goal);
+}
+
+Status ReachEnv::resetTo(const Eigen::VectorXd& q_start, const Eigen::Vector3d& p_W_goal) {
+  if (q_start.size() != model_->numActuated())
+    return invalidArgument("q_start: expected " + std::to_string(model_->numActuated()) + " values, got " + std::to_string(q_start.size()));
+  q_ = q_start.cwiseMax(lower_).cwiseMin(upper_);
+  q_start_ = q_prev_ = q_;
+  p_W_goal_ = p_W_goal;
+  steps_ = 0;
+  loadConfiguration(q_);
+  zmp_.reset(*model_, data_);
+  zmp_W_ = staticZmp(data_);
+  margin_ = polygon_.signedDistance(zmp_W_);
+  computeState(false);
+  return Status::Ok();
+}
+
+StepResult ReachEnv::step(const Eigen::Ref<const Eigen::VectorXd>& action) {
+  POISE_DEMAND(action.size() == model_->numActuated());
+  q_prev_ = q_;
+  const double b = config_.action_bound;
+  // Clip to the bound, integrate, then keep inside the joint limits (NaN actions count as 0).
+  for (int a = 0; a < q_.size(); ++a) {
+    const double u = std::isfinite(action[a]) ? std::clamp(action[a], -b, b) : 0.0;
+    q_[a] = std::clamp(q_[a] + u, lower_[a], upper_[a]);
+  }
+  loadConfiguration(q_);
+  ++steps_;
+
+  StepResult r;
+  r.zmp_W = zmp_W_ = zmp_.update(*model_, data_, config_.control_period);
+  r.margin = margin_ = polygon_.signedDistance(zmp_W_);
+  r.stable = margin_ >= config_.stability_margin;
+  r.collision_free = collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
+  r.distance = (endEffectorPosition(*model_, data_, hand_) - p_W_goal_).norm();
+  if (r.stable && r.collision_free)
+    r.reward = -config_.alpha * (100.0 * r.distance) - config_.beta * (q_ - q_start_).norm();
+  else
+    r.reward = -config_.kappa;
+  if (r.stable && r.collision_free && r.distance < config_.reach_threshold) {
+    r.reward += config_.lambda;
+    r.done = true;
+  }
+  r.truncated = !r.done && steps_ >= config_.max_steps;
+  computeState(r.done);
+  return r;
+}
+
+void ReachEnv::computeState(bool done) {
+  const int n = model_->numActuated();
+  const Eigen::Vector3d hand = endEffectorPosition(*model_, data_, hand_);
+  state_.head(n) = q_;
+  state_.segment<3>(n) = hand;
+  state_.segment<3>(n + 3) = p_W_goal_;
+  state_[n + 6] = done ? 1.0 : 0.0;
+  if (!extended_) return;
+  state_.segment<3>(n + 7) = p_W_goal_ - hand;
+  state_.segment<2>(n + 10) = zmp_W_;
+  state_[n + 12] = margin_;
+  state_.segment(n + 13, n) = q_ - q_start_;
+  state_.segment(2 * n + 13, n) = q_ - q_prev_;
+}
+
+}  // namespace poise

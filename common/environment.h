@@ -1,0 +1,118 @@
+// ReachEnv: the paper's Algorithm 1 (humanoid reaching environment) with the reward of Eq. (4).
+//
+// Episode: reset() samples a start configuration of the actuated joints that is statically stable
+// (CoM over the support polygon with `stability_margin`) and collision-free, and a goal that is the
+// hand position of another such configuration (so it is reachable). step(a): clip a to
+// +-action_bound (rad per control period), q += a, clamp to the joint limits, FK, dynamic ZMP
+// (zmp.h, finite differences over control_period), self-collision, reward:
+//   r = -alpha * dist_cm - beta * ||q - q_start||   when stable and collision-free,
+//   r = -kappa                                       otherwise,
+//   r += lambda and done when dist < reach_threshold (and the step is stable and collision-free).
+// The episode is truncated after max_steps.
+//
+// State layout (size stateSize()), n = numActuated:
+//   paper:    [q (n), p_W_hand (3), p_W_goal (3), done (1)]                         = n + 7
+//   extended: paper + [p_W_goal - p_W_hand (3), zmp_W (2), margin (1),
+//                      q - q_start (n), q - q_prev (n)]                           = 3n + 13
+// One environment per thread; deterministic for a given seed.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+
+#include "common/config.h"
+#include "common/kinematics.h"
+#include "common/rng.h"
+#include "common/support_polygon.h"
+#include "common/zmp.h"
+
+namespace poise {
+
+struct EnvConfig {
+  std::string hand = "right";     // end effector the goal refers to
+  std::string state = "extended"; // "paper" or "extended" (layout above)
+  int max_steps = 150;
+  double action_bound = 0.05;     // rad per control period
+  double control_period = 0.1;    // s, for the dynamic ZMP
+  double alpha = 1.0 / 70.0;      // per cm of hand distance
+  double beta = 10.0 / (2.0 * 3.14159265358979323846);  // per rad of ||q - q_start||
+  double kappa = 20.0;            // penalty for an unstable or colliding step
+  double lambda = 10.0;           // bonus for reaching the goal
+  double reach_threshold = 0.01;  // m
+  double stability_margin = 0.0;  // m the ZMP must stay inside the support polygon
+  double collision_clearance = 0.0;  // m between capsules
+  int reset_attempts = 10000;     // samples tried per reset before giving up
+  uint64_t seed = 1;
+
+  void bind(ConfigBinder& b, const std::string& prefix = "env.");
+  Status validate() const;
+};
+
+struct StepResult {
+  double reward = 0.0;
+  bool done = false;              // goal reached (terminal)
+  bool truncated = false;         // step limit reached without the goal
+  bool stable = true;
+  bool collision_free = true;
+  double distance = 0.0;          // m, hand to goal after the step
+  double margin = 0.0;            // m, signed ZMP distance to the support polygon edge
+  Eigen::Vector2d zmp_W = Eigen::Vector2d::Zero();
+};
+
+class ReachEnv {
+ public:
+  // The config must validate(); the hand must exist. Use create() at boundaries.
+  ReachEnv(RobotModelPtr model, const EnvConfig& config);
+  static Result<ReachEnv> create(RobotModelPtr model, const EnvConfig& config);
+
+  // Samples a start and a goal; returns the state. Status is an error only when no stable,
+  // collision-free configuration was found in reset_attempts samples.
+  Status reset();
+  // Starts from a given actuated configuration (at rest) towards a given goal.
+  Status resetTo(const Eigen::VectorXd& q_start, const Eigen::Vector3d& p_W_goal);
+  StepResult step(const Eigen::Ref<const Eigen::VectorXd>& action);
+
+  const Eigen::VectorXd& state() const { return state_; }
+  int stateSize() const { return state_size_; }
+  int actionSize() const { return model_->numActuated(); }
+  double actionBound() const { return config_.action_bound; }
+  const Eigen::VectorXd& q() const { return q_; }
+  const Eigen::VectorXd& qStart() const { return q_start_; }
+  const Eigen::Vector3d& goal() const { return p_W_goal_; }
+  Eigen::Vector3d handPosition() const { return endEffectorPosition(*model_, data_, hand_); }
+  int steps() const { return steps_; }
+  const RobotModel& model() const { return *model_; }
+  const RobotModelPtr& modelPtr() const { return model_; }
+  const EnvConfig& config() const { return config_; }
+  const SupportPolygon& supportPolygon() const { return polygon_; }
+  int hand() const { return hand_; }
+  Rng& rng() { return rng_; }
+
+  // Draws a uniformly random actuated configuration that is statically stable and collision-free.
+  Status sampleRestingConfiguration(Eigen::VectorXd* q_act);
+  // Static checks of one actuated configuration (leaves data_ at q; call reset after).
+  bool isRestingStable(const Eigen::VectorXd& q_act);
+
+  static int stateSizeFor(const std::string& layout, int num_actuated);
+
+ private:
+  void computeState(bool done);
+  void loadConfiguration(const Eigen::VectorXd& q_act);
+
+  RobotModelPtr model_;
+  EnvConfig config_;
+  int hand_ = 0;
+  bool extended_ = true;
+  int state_size_ = 0;
+  KinematicsData data_;
+  ZmpEstimator zmp_;
+  SupportPolygon polygon_;
+  Rng rng_;
+  Eigen::VectorXd q_full_, q_, q_start_, q_prev_, lower_, upper_, state_;
+  Eigen::Vector3d p_W_goal_ = Eigen::Vector3d::Zero();
+  Eigen::Vector2d zmp_W_ = Eigen::Vector2d::Zero();
+  double margin_ = 0.0;
+  int steps_ = 0;
+};
+
+}  // namespace poise

@@ -1,0 +1,143 @@
+// `poise robot` (robot summary at a configuration) and `poise episode` (one random-policy episode).
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "common/environment.h"
+#include "common/kinematics.h"
+#include "common/self_collision.h"
+#include "common/support_polygon.h"
+#include "common/zmp.h"
+#include "deploy/cli_util.h"
+
+namespace poise::cli {
+namespace {
+
+using nlohmann::json;
+
+json vec(const Eigen::VectorXd& v) {
+  json a = json::array();
+  for (int i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+
+// Applies --q NAME=RAD assignments to the nominal configuration.
+Result<Eigen::VectorXd> configurationFromFlags(const RobotModel& model, const std::vector<std::string>& assignments) {
+  Eigen::VectorXd q = model.q_nominal;
+  for (const std::string& a : assignments) {
+    const size_t eq = a.find('=');
+    if (eq == std::string::npos) return invalidArgument("--q '" + a + "': expected NAME=RAD");
+    const std::string name = a.substr(0, eq);
+    const int j = model.findJoint(name);
+    if (j < 0) return invalidArgument("--q " + name + ": no movable joint of that name in " + model.name);
+    auto v = parseFinite("--q " + name, a.substr(eq + 1));
+    if (!v.ok()) return v.status();
+    if (*v < model.joints[j].lower || *v > model.joints[j].upper)
+      return invalidArgument("--q " + name + ": " + a.substr(eq + 1) + " outside the joint limits [" +
+                             std::to_string(model.joints[j].lower) + ", " + std::to_string(model.joints[j].upper) + "]");
+    q[j] = *v;
+  }
+  return q;
+}
+
+Result<RobotModelPtr> robotFromFlags(const Flags& flags) {
+  return loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
+}
+
+}  // namespace
+
+int robotCommand(int argc, char** argv) {
+  Flags flags({"--robot"}, {"--q"}, {"--json"});
+  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("robot", st);
+  auto model = robotFromFlags(flags);
+  if (!model.ok()) return fail("robot", model.status());
+  const RobotModel& m = **model;
+  auto q = configurationFromFlags(m, flags.all("--q"));
+  if (!q.ok()) return fail("robot", q.status());
+
+  KinematicsData data(m);
+  forwardKinematics(m, data, *q);
+  const SupportPolygon polygon = SupportPolygon::fromFeet(m, data);
+  const Eigen::Vector2d zmp_W = staticZmp(data);
+  const double margin = polygon.signedDistance(zmp_W);
+  const CollisionDistance coll = minCollisionDistance(m, data, m.collision_pairs);
+
+  json out;
+  out["robot"] = m.name;
+  out["fingerprint"] = m.fingerprint;
+  out["dof_total"] = m.dof();
+  json names = json::array();
+  for (int q_index : m.actuated) names.push_back(m.joints[q_index].name);
+  out["actuated_joints"] = names;
+  out["mass"] = m.total_mass;
+  out["height"] = robotHeight(m, data);
+  out["com"] = vec(data.com_W);
+  json ees = json::object();
+  for (int e = 0; e < static_cast<int>(m.end_effectors.size()); ++e) ees[m.end_effectors[e].name] = vec(endEffectorPosition(m, data, e));
+  out["end_effectors"] = ees;
+  out["zmp"] = vec(zmp_W);
+  json poly = json::array();
+  for (const auto& v : polygon.vertices()) poly.push_back(vec(v));
+  out["support_polygon"] = poly;
+  out["stability_margin"] = margin;
+  out["stable"] = margin >= 0.0;
+  out["min_collision_distance"] = coll.distance;
+  if (coll.capsule_a >= 0)
+    out["closest_links"] = {m.links[m.capsules[coll.capsule_a].link].name, m.links[m.capsules[coll.capsule_b].link].name};
+  out["collision_free"] = coll.distance > 0.0;
+
+  if (flags.has("--json")) {
+    std::printf("%s\n", out.dump().c_str());
+  } else {
+    std::printf("%s: %d DoF, %d actuated, mass %.4f kg, height %.3f m\n", m.name.c_str(), m.dof(), m.numActuated(), m.total_mass,
+                out["height"].get<double>());
+    std::printf("CoM (W) [%.4f %.4f %.4f]  static ZMP [%.4f %.4f]  margin %.4f m (%s)\n", data.com_W.x(), data.com_W.y(),
+                data.com_W.z(), zmp_W.x(), zmp_W.y(), margin, margin >= 0 ? "stable" : "UNSTABLE");
+    for (int e = 0; e < static_cast<int>(m.end_effectors.size()); ++e) {
+      const Eigen::Vector3d p = endEffectorPosition(m, data, e);
+      std::printf("hand %-6s [%.4f %.4f %.4f]\n", m.end_effectors[e].name.c_str(), p.x(), p.y(), p.z());
+    }
+    std::printf("min collision distance %.4f m over %zu pairs\n", coll.distance, m.collision_pairs.size());
+  }
+  return kExitOk;
+}
+
+int episodeCommand(int argc, char** argv) {
+  Flags flags({"--robot", "--seed", "--hand"}, {}, {"--json"});
+  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("episode", st);
+  auto model = robotFromFlags(flags);
+  if (!model.ok()) return fail("episode", model.status());
+  auto seed = flags.getInt("--seed", 1);
+  if (!seed.ok()) return fail("episode", seed.status());
+  EnvConfig cfg;
+  cfg.seed = static_cast<uint64_t>(*seed);
+  cfg.hand = flags.get("--hand", cfg.hand);
+  auto env = ReachEnv::create(*model, cfg);
+  if (!env.ok()) return fail("episode", env.status());
+  if (Status st = env->reset(); !st.ok()) return fail("episode", st);
+
+  const double start_distance = (env->handPosition() - env->goal()).norm();
+  Eigen::VectorXd action(env->actionSize());
+  double total_reward = 0.0, min_margin = 1e9;
+  int unstable = 0, colliding = 0;
+  StepResult r;
+  while (true) {
+    for (int a = 0; a < action.size(); ++a) action[a] = env->rng().uniform(-env->actionBound(), env->actionBound());
+    r = env->step(action);
+    total_reward += r.reward;
+    min_margin = std::min(min_margin, r.margin);
+    unstable += !r.stable;
+    colliding += !r.collision_free;
+    if (r.done || r.truncated) break;
+  }
+  json out = {{"steps", env->steps()},         {"return", total_reward},     {"start_distance", start_distance},
+              {"final_distance", r.distance},  {"reached", r.done},          {"unstable_steps", unstable},
+              {"colliding_steps", colliding},  {"min_stability_margin", min_margin}, {"goal", vec(env->goal())}};
+  if (flags.has("--json"))
+    std::printf("%s\n", out.dump().c_str());
+  else
+    std::printf("random-policy episode: %d steps, return %.2f, hand-goal distance %.3f -> %.3f m, %d unstable and %d colliding steps, min ZMP margin %.4f m\n",
+                env->steps(), total_reward, start_distance, r.distance, unstable, colliding, min_margin);
+  return kExitOk;
+}
+
+}  // namespace poise::cli

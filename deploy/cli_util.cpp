@@ -1,0 +1,89 @@
+#include "deploy/cli_util.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace poise::cli {
+namespace {
+bool contains(const std::vector<std::string>& v, const std::string& s) { return std::find(v.begin(), v.end(), s) != v.end(); }
+}  // namespace
+
+Flags::Flags(std::vector<std::string> valued, std::vector<std::string> repeated, std::vector<std::string> switches)
+    : valued_(std::move(valued)), repeated_(std::move(repeated)), switches_(std::move(switches)) {}
+
+Status Flags::parse(int argc, char** argv, int first) {
+  for (int i = first; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.rfind("--", 0) != 0) {
+      positional_.push_back(a);
+      continue;
+    }
+    std::string value;
+    bool inline_value = false;
+    if (const size_t eq = a.find('='); eq != std::string::npos && !contains(repeated_, a.substr(0, eq))) {
+      value = a.substr(eq + 1);
+      a = a.substr(0, eq);
+      inline_value = true;
+    }
+    if (contains(switches_, a)) {
+      if (inline_value) return invalidArgument(a + ": takes no value");
+      switch_set_[a] = true;
+    } else if (contains(valued_, a) || contains(repeated_, a)) {
+      if (!inline_value) {
+        if (i + 1 >= argc) return invalidArgument(a + ": missing value");
+        value = argv[++i];
+      }
+      if (contains(valued_, a) && values_.count(a)) return invalidArgument(a + ": given twice");
+      values_[a].push_back(value);
+    } else {
+      return invalidArgument(a + ": unknown flag");
+    }
+  }
+  return Status::Ok();
+}
+
+std::string Flags::get(const std::string& f, const std::string& fallback) const {
+  auto it = values_.find(f);
+  return it == values_.end() ? fallback : it->second.front();
+}
+
+const std::vector<std::string>& Flags::all(const std::string& f) const {
+  static const std::vector<std::string> kEmpty;
+  auto it = values_.find(f);
+  return it == values_.end() ? kEmpty : it->second;
+}
+
+Result<double> parseFinite(const std::string& field, const std::string& text) {
+  char* end = nullptr;
+  errno = 0;
+  const double d = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || errno == ERANGE || !std::isfinite(d))
+    return invalidArgument(field + ": expected a finite number, got '" + text + "'");
+  return d;
+}
+
+Result<double> Flags::getDouble(const std::string& f, double fallback) const {
+  if (!values_.count(f)) return fallback;
+  return parseFinite(f, get(f));
+}
+
+Result<int> Flags::getInt(const std::string& f, int fallback) const {
+  if (!values_.count(f)) return fallback;
+  const std::string v = get(f);
+  char* end = nullptr;
+  errno = 0;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end != '\0' || errno == ERANGE || x < -2147483647L || x > 2147483647L)
+    return invalidArgument(f + ": expected an integer, got '" + v + "'");
+  return static_cast<int>(x);
+}
+
+int fail(const std::string& cmd, const Status& st) {
+  std::fprintf(stderr, "poise %s: error: %s\n", cmd.c_str(), st.message().c_str());
+  return st.code() == StatusCode::kInternal ? kExitFailure : kExitBadInput;
+}
+
+}  // namespace poise::cli

@@ -1,0 +1,42 @@
+// Command-line helpers shared by the `poise` subcommands: a small flag parser whose errors name
+// the flag, and the one place that turns a Status into an exit code (2 = bad input).
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+
+namespace poise::cli {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitBadInput = 2;
+inline constexpr int kExitFailure = 1;
+
+class Flags {
+ public:
+  // `repeated` flags may appear several times and take one value each; `switches` take none.
+  Flags(std::vector<std::string> valued, std::vector<std::string> repeated, std::vector<std::string> switches);
+  Status parse(int argc, char** argv, int first);
+  bool has(const std::string& f) const { return values_.count(f) || switch_set_.count(f); }
+  std::string get(const std::string& f, const std::string& fallback = "") const;
+  const std::vector<std::string>& all(const std::string& f) const;
+  Result<double> getDouble(const std::string& f, double fallback) const;
+  Result<int> getInt(const std::string& f, int fallback) const;
+  const std::vector<std::string>& positional() const { return positional_; }
+
+ private:
+  std::vector<std::string> valued_, repeated_, switches_;
+  std::map<std::string, std::vector<std::string>> values_;
+  std::map<std::string, bool> switch_set_;
+  std::vector<std::string> positional_;
+};
+
+// Parses a finite double; the error names `field`.
+Result<double> parseFinite(const std::string& field, const std::string& text);
+
+// Prints "poise <cmd>: error: <message>" on stderr and returns the exit code for the status.
+int fail(const std::string& cmd, const Status& st);
+
+}  // namespace poise::cli

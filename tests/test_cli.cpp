@@ -1,0 +1,81 @@
+// `poise robot` end to end as a process: JSON fields, overrides, and clear errors with exit code 2.
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cstdio>
+#include <memory>
+
+#include "tests/test_support.h"
+
+namespace poise {
+namespace {
+
+struct ProcResult {
+  int code;
+  std::string out;
+};
+
+ProcResult run(const std::string& args) {
+  const std::string cmd = std::string(POISE_BIN_DIR) + "/poise " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int status = pclose(p);
+  return {WEXITSTATUS(status), out};
+}
+
+TEST(Cli, RobotJsonHasTheDocumentedFields) {
+  const ProcResult r = run("robot --robot " + test::defaultRobotPath() + " --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["dof_total"], 27);
+  EXPECT_EQ(j["actuated_joints"].size(), 13u);
+  EXPECT_EQ(j["actuated_joints"][0], "abs_y");
+  for (const char* k : {"mass", "height", "com", "end_effectors", "zmp", "support_polygon", "stability_margin", "stable",
+                        "min_collision_distance"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_TRUE(j["stable"].get<bool>());
+  EXPECT_EQ(j["end_effectors"]["right"].size(), 3u);
+  // Static ZMP equals the CoM projection.
+  EXPECT_DOUBLE_EQ(j["zmp"][0].get<double>(), j["com"][0].get<double>());
+}
+
+TEST(Cli, JointOverrideMovesTheHand) {
+  const ProcResult a = run("robot --json");
+  const ProcResult b = run("robot --json --q r_shoulder_y=-1.5");
+  ASSERT_EQ(a.code, 0) << a.out;
+  ASSERT_EQ(b.code, 0) << b.out;
+  const auto ja = nlohmann::json::parse(a.out), jb = nlohmann::json::parse(b.out);
+  EXPECT_GT(jb["end_effectors"]["right"][0].get<double>(), ja["end_effectors"]["right"][0].get<double>() + 0.05);
+  EXPECT_EQ(ja["end_effectors"]["left"], jb["end_effectors"]["left"]);
+}
+
+TEST(Cli, BadInputGivesOneLineAndExitTwo) {
+  struct Case {
+    std::string args, needle;
+  };
+  for (const Case& c : std::vector<Case>{{"robot --robot /no/such.yaml --json", "/no/such.yaml"},
+                                         {"robot --q no_joint=0.1", "no_joint"},
+                                         {"robot --q abs_y=nan", "abs_y"},
+                                         {"robot --q abs_y=1e9", "outside the joint limits"},
+                                         {"robot --q abs_y", "NAME=RAD"},
+                                         {"robot --bogus", "--bogus"}}) {
+    const ProcResult r = run(c.args);
+    EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+  }
+}
+
+TEST(Cli, PoppyRobot) {
+  POISE_SKIP_WITHOUT_POPPY();
+  const ProcResult r = run("robot --robot " + test::poppyConfigPath() + " --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["dof_total"], 25);
+  EXPECT_NEAR(j["mass"].get<double>(), 2.6075, 1e-4);
+}
+
+}  // namespace
+}  // namespace poise

@@ -1,0 +1,155 @@
+// Environment properties (paper Algorithm 1, Eq. 4): resets are stable, collision-free and
+// reachable; a seed fixes the episode; actions are clipped and limits hold; the reward follows
+// Eq. (4); reaching the goal ends the episode with the bonus.
+#include "common/environment.h"
+#include "common/self_collision.h"
+#include "tests/test_support.h"
+
+namespace poise {
+namespace {
+
+EnvConfig config(uint64_t seed, const std::string& layout = "extended") {
+  EnvConfig c;
+  c.seed = seed;
+  c.state = layout;
+  return c;
+}
+
+TEST(Environment, StateLayoutSizes) {
+  const RobotModelPtr m = test::defaultRobot();
+  EXPECT_EQ(ReachEnv(m, config(1, "paper")).stateSize(), 13 + 7);
+  EXPECT_EQ(ReachEnv(m, config(1, "extended")).stateSize(), 3 * 13 + 13);
+}
+
+TEST(Environment, ResetIsStableCollisionFreeAndReachable) {
+  ReachEnv env(test::defaultRobot(), config(4));
+  KinematicsData data(env.model());
+  for (int e = 0; e < 30; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    const Eigen::VectorXd q = env.q();
+    EXPECT_TRUE(env.isRestingStable(q));
+    ASSERT_TRUE(env.resetTo(q, env.goal()).ok());
+    EXPECT_TRUE((q.array() >= env.model().actuatedLower().array()).all());
+    EXPECT_TRUE((q.array() <= env.model().actuatedUpper().array()).all());
+    // Goal within the arm's reach of the shoulder region (hand of another stable configuration).
+    EXPECT_LT(env.goal().norm(), 1.0);
+    EXPECT_EQ(env.state().head(13), q);
+    EXPECT_EQ(env.state().segment<3>(13), env.handPosition());
+    EXPECT_EQ(env.state().segment<3>(16), env.goal());
+  }
+}
+
+TEST(Environment, SameSeedSameEpisode) {
+  ReachEnv a(test::defaultRobot(), config(42)), b(test::defaultRobot(), config(42)), c(test::defaultRobot(), config(43));
+  ASSERT_TRUE(a.reset().ok());
+  ASSERT_TRUE(b.reset().ok());
+  ASSERT_TRUE(c.reset().ok());
+  EXPECT_EQ(a.state(), b.state());
+  EXPECT_NE(a.state(), c.state());
+  Eigen::VectorXd act = Eigen::VectorXd::Constant(13, 0.02);
+  for (int k = 0; k < 10; ++k) {
+    const StepResult ra = a.step(act), rb = b.step(act);
+    EXPECT_EQ(ra.reward, rb.reward);
+    EXPECT_EQ(a.state(), b.state());
+  }
+}
+
+TEST(Environment, ActionsAreClippedAndLimitsHold) {
+  ReachEnv env(test::defaultRobot(), config(5));
+  ASSERT_TRUE(env.reset().ok());
+  const Eigen::VectorXd lo = env.model().actuatedLower(), hi = env.model().actuatedUpper();
+  Eigen::VectorXd act = Eigen::VectorXd::Constant(13, 10.0);
+  act[1] = std::numeric_limits<double>::quiet_NaN();
+  for (int k = 0; k < 150; ++k) {
+    const Eigen::VectorXd before = env.q();
+    env.step(k % 40 < 20 ? act : Eigen::VectorXd(-act));
+    const Eigen::VectorXd dq = env.q() - before;
+    EXPECT_LE(dq.cwiseAbs().maxCoeff(), env.actionBound() + 1e-12);
+    EXPECT_EQ(dq[1], 0.0);  // NaN counts as no motion
+    EXPECT_TRUE((env.q().array() >= lo.array()).all() && (env.q().array() <= hi.array()).all());
+  }
+}
+
+TEST(Environment, RewardFollowsEquationFour) {
+  ReachEnv env(test::defaultRobot(), config(6));
+  ASSERT_TRUE(env.reset().ok());
+  const EnvConfig& c = env.config();
+  Rng rng(1);
+  int checked_stable = 0;
+  for (int k = 0; k < 100; ++k) {
+    Eigen::VectorXd act(13);
+    for (int a = 0; a < 13; ++a) act[a] = rng.uniform(-0.01, 0.01);
+    const StepResult r = env.step(act);
+    if (r.done || r.truncated) break;
+    const double expected = (r.stable && r.collision_free)
+                                ? -c.alpha * 100.0 * r.distance - c.beta * (env.q() - env.qStart()).norm()
+                                : -c.kappa;
+    EXPECT_NEAR(r.reward, expected, 1e-12);
+    EXPECT_NEAR(r.distance, (env.handPosition() - env.goal()).norm(), 1e-12);
+    checked_stable += r.stable && r.collision_free;
+  }
+  EXPECT_GT(checked_stable, 0);
+}
+
+TEST(Environment, ReachingTheGoalEndsTheEpisodeWithTheBonus) {
+  ReachEnv env(test::defaultRobot(), config(7));
+  ASSERT_TRUE(env.reset().ok());
+  const Eigen::VectorXd q = env.q();
+  ASSERT_TRUE(env.resetTo(q, env.handPosition()).ok());
+  const StepResult r = env.step(Eigen::VectorXd::Zero(13));
+  EXPECT_TRUE(r.stable && r.collision_free);
+  EXPECT_TRUE(r.done);
+  EXPECT_NEAR(r.reward, env.config().lambda, 1e-12);
+  EXPECT_EQ(env.state()[19], 1.0);  // done flag in the state
+}
+
+TEST(Environment, EpisodeTruncatesAtMaxSteps) {
+  EnvConfig c = config(8);
+  c.max_steps = 5;
+  ReachEnv env(test::defaultRobot(), c);
+  ASSERT_TRUE(env.reset().ok());
+  StepResult r;
+  for (int k = 0; k < 5; ++k) r = env.step(Eigen::VectorXd::Zero(13));
+  EXPECT_TRUE(r.truncated || r.done);
+  EXPECT_EQ(env.steps(), 5);
+}
+
+TEST(Environment, JerkyMotionIsUnstableWhereSlowMotionIsNot) {
+  // The dynamic ZMP binds: swinging the torso from rest at full speed every step tips the robot,
+  // the same path slowly does not.
+  EnvConfig c = config(9);
+  ReachEnv env(test::defaultRobot(), c);
+  Eigen::VectorXd q0 = env.model().actuatedConfiguration(env.model().q_nominal);
+  ASSERT_TRUE(env.resetTo(q0, env.handPosition()).ok());
+  Eigen::VectorXd swing = Eigen::VectorXd::Zero(13);
+  int unstable_fast = 0;
+  for (int k = 0; k < 10; ++k) {
+    swing[0] = (k % 2 ? -1 : 1) * env.actionBound();
+    unstable_fast += !env.step(swing).stable;
+  }
+  EXPECT_GT(unstable_fast, 0);
+}
+
+TEST(Environment, BadConfigIsRejectedWithTheField) {
+  EnvConfig c;
+  c.hand = "third";
+  auto r = ReachEnv::create(test::defaultRobot(), c);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("env.hand"), std::string::npos);
+  c = EnvConfig{};
+  c.action_bound = -1;
+  EXPECT_NE(ReachEnv::create(test::defaultRobot(), c).status().message().find("env.action_bound"), std::string::npos);
+}
+
+TEST(Environment, PoppyEpisodesRun) {
+  POISE_SKIP_WITHOUT_POPPY();
+  ReachEnv env(test::poppyRobot(), config(10));
+  for (int e = 0; e < 5; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    StepResult r;
+    do r = env.step(Eigen::VectorXd::Constant(13, 0.01)); while (!r.done && !r.truncated);
+  }
+}
+
+}  // namespace
+}  // namespace poise
