@@ -28,6 +28,8 @@ set(POISE_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared)
 include_directories(${CMAKE_SOURCE_DIR})
 
 add_subdirectory(common)
+add_subdirectory(replay)
+add_subdirectory(actor)
 add_subdirectory(deploy)
 add_subdirectory(bench)
 

@@ -1,2 +1,6 @@
 add_executable(bench_env bench_env.cpp)
 target_link_libraries(bench_env PRIVATE poise_common benchmark::benchmark)
+add_executable(bench_replay bench_replay.cpp)
+target_link_libraries(bench_replay PRIVATE poise_replay benchmark::benchmark)
+add_executable(bench_policy bench_policy.cpp)
+target_link_libraries(bench_policy PRIVATE poise_policy benchmark::benchmark)
