@@ -1,6 +1,7 @@
 # poise_common: robot model, kinematics, stability, self-collision, environment. Eigen only;
 # no LibTorch, DDS or gRPC here, so every process can link it cheaply.
 add_library(poise_common STATIC
+  atomic_file.cpp
   config.cpp
   robot_model.cpp
   kinematics.cpp

@@ -69,6 +69,18 @@ void ConfigBinder::bind(const std::string& key, uint64_t* f) {
                   [f] { return std::to_string(*f); }};
 }
 
+void ConfigBinder::bind(const std::string& key, int64_t* f) {
+  fields_[key] = {[key, f](const std::string& v) {
+                    char* end = nullptr;
+                    errno = 0;
+                    const long long x = std::strtoll(v.c_str(), &end, 10);
+                    if (v.empty() || *end != '\0' || errno == ERANGE) return invalidArgument(key + ": expected an integer, got '" + v + "'");
+                    *f = x;
+                    return Status::Ok();
+                  },
+                  [f] { return std::to_string(*f); }};
+}
+
 void ConfigBinder::bind(const std::string& key, bool* f) {
   fields_[key] = {[key, f](const std::string& v) {
                     if (v == "true" || v == "1") *f = true;

@@ -21,6 +21,7 @@ class ConfigBinder {
   void bind(const std::string& key, double* field);
   void bind(const std::string& key, int* field);
   void bind(const std::string& key, uint64_t* field);
+  void bind(const std::string& key, int64_t* field);
   void bind(const std::string& key, bool* field);
   void bind(const std::string& key, std::string* field);
 

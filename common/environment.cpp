@@ -16,9 +16,11 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
   b.bind(p + "beta", &beta);
   b.bind(p + "kappa", &kappa);
   b.bind(p + "lambda", &lambda);
+  b.bind(p + "unsafe_penalty", &unsafe_penalty);
   b.bind(p + "reach_threshold", &reach_threshold);
   b.bind(p + "stability_margin", &stability_margin);
   b.bind(p + "collision_clearance", &collision_clearance);
+  b.bind(p + "goal_joint_radius", &goal_joint_radius);
   b.bind(p + "reset_attempts", &reset_attempts);
   b.bind(p + "seed", &seed);
 }
@@ -30,11 +32,20 @@ Status EnvConfig::validate() const {
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
   if (!(reach_threshold > 0.0)) return invalidArgument("env.reach_threshold: must be > 0");
   if (!(alpha >= 0 && beta >= 0 && kappa >= 0 && lambda >= 0)) return invalidArgument("env.alpha/beta/kappa/lambda: must be >= 0");
+  if (unsafe_penalty != "replace" && unsafe_penalty != "add")
+    return invalidArgument("env.unsafe_penalty: expected 'replace' or 'add', got '" + unsafe_penalty + "'");
   if (reset_attempts <= 0) return invalidArgument("env.reset_attempts: must be > 0");
+  if (!(goal_joint_radius >= 0.0)) return invalidArgument("env.goal_joint_radius: must be >= 0");
   return Status::Ok();
 }
 
-int ReachEnv::stateSizeFor(const std::string& layout, int n) { return layout == "paper" ? n + 7 : 3 * n + 13; }
+double ReachEnv::rewardOf(const EnvConfig& c, bool safe, double distance, double motion) {
+  const double shaped = -c.alpha * (100.0 * distance) - c.beta * motion;
+  if (safe) return shaped;
+  return c.unsafe_penalty == "add" ? shaped - c.kappa : -c.kappa;
+}
+
+int ReachEnv::stateSizeFor(const std::string& layout, int n) { return layout == "paper" ? n + 7 : 7 * n + 13; }
 
 ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
     : model_(std::move(model)), config_(config), data_(*model_), zmp_(*model_), rng_(config.seed) {
@@ -44,6 +55,7 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   extended_ = config_.state == "extended";
   state_size_ = stateSizeFor(config_.state, model_->numActuated());
   state_ = Eigen::VectorXd::Zero(state_size_);
+  J_W_hand_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
   lower_ = model_->actuatedLower();
   upper_ = model_->actuatedUpper();
   q_full_ = model_->q_nominal;
@@ -85,10 +97,22 @@ Status ReachEnv::sampleRestingConfiguration(Eigen::VectorXd* q_act) {
 
 Status ReachEnv::reset() {
   Eigen::VectorXd q_goal, q_start;
-  POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_goal));
+  if (config_.goal_joint_radius > 0.0) {
+    POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_start));
+    const double r = config_.goal_joint_radius;
+    bool found = false;
+    for (int attempt = 0; attempt < config_.reset_attempts && !found; ++attempt) {
+      q_goal = q_start;
+      for (int a = 0; a < q_goal.size(); ++a) q_goal[a] = std::clamp(q_start[a] + rng_.uniform(-r, r), lower_[a], upper_[a]);
+      found = isRestingStable(q_goal);
+    }
+    if (!found) return Status(StatusCode::kFailedPrecondition, "no stable goal configuration near the start");
+  } else {
+    POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_goal));
+    POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_start));
+  }
   loadConfiguration(q_goal);
   const Eigen::Vector3d goal = endEffectorPosition(*model_, data_, hand_);
-  POISE_RETURN_IF_ERROR(sampleRestingConfiguration(&q_start));
   return resetTo(q_start, goal);
 }
 
@@ -125,10 +149,7 @@ StepResult ReachEnv::step(const Eigen::Ref<const Eigen::VectorXd>& action) {
   r.stable = margin_ >= config_.stability_margin;
   r.collision_free = collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
   r.distance = (endEffectorPosition(*model_, data_, hand_) - p_W_goal_).norm();
-  if (r.stable && r.collision_free)
-    r.reward = -config_.alpha * (100.0 * r.distance) - config_.beta * (q_ - q_start_).norm();
-  else
-    r.reward = -config_.kappa;
+  r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, (q_ - q_start_).norm());
   if (r.stable && r.collision_free && r.distance < config_.reach_threshold) {
     r.reward += config_.lambda;
     r.done = true;
@@ -151,6 +172,39 @@ void ReachEnv::computeState(bool done) {
   state_[n + 12] = margin_;
   state_.segment(n + 13, n) = q_ - q_start_;
   state_.segment(2 * n + 13, n) = q_ - q_prev_;
+  endEffectorJacobian(*model_, data_, hand_, J_W_hand_);
+  state_.segment(3 * n + 13, n) = J_W_hand_.transpose() * (p_W_goal_ - hand);
+  for (int r = 0; r < 3; ++r) state_.segment(4 * n + 13 + r * n, n) = J_W_hand_.row(r).transpose();
+}
+
+}  // namespace poise
+
+namespace poise {
+
+void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float* reward, float* terminal, const float* goal,
+                           bool safe) {
+  POISE_DEMAND(c.state == "extended");
+  double dist2 = 0.0, motion2 = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    s[n + 3 + k] = s2[n + 3 + k] = goal[k];
+    s[n + 7 + k] = goal[k] - s[n + k];  // goal minus hand, before and after the step
+    s2[n + 7 + k] = goal[k] - s2[n + k];
+    dist2 += static_cast<double>(s2[n + 7 + k]) * s2[n + 7 + k];
+  }
+  for (int a = 0; a < n; ++a) motion2 += static_cast<double>(s2[n + 13 + a]) * s2[n + 13 + a];  // q - q_start
+  for (float* x : {s, s2})  // J^T (goal - hand), from the Jacobian stored in the same state
+    for (int a = 0; a < n; ++a) {
+      double v = 0.0;
+      for (int r = 0; r < 3; ++r) v += static_cast<double>(x[4 * n + 13 + r * n + a]) * x[n + 7 + r];
+      x[3 * n + 13 + a] = static_cast<float>(v);
+    }
+  const double dist = std::sqrt(dist2);
+  double r = rewardOf(c, safe, dist, std::sqrt(motion2));
+  const bool reached = safe && dist < c.reach_threshold;
+  if (reached) r += c.lambda;
+  *reward = static_cast<float>(r);
+  *terminal = reached ? 1.0f : 0.0f;
+  s2[n + 6] = *terminal;
 }
 
 }  // namespace poise

@@ -13,7 +13,10 @@
 // State layout (size stateSize()), n = numActuated:
 //   paper:    [q (n), p_W_hand (3), p_W_goal (3), done (1)]                         = n + 7
 //   extended: paper + [p_W_goal - p_W_hand (3), zmp_W (2), margin (1),
-//                      q - q_start (n), q - q_prev (n)]                           = 3n + 13
+//                      q - q_start (n), q - q_prev (n),
+//                      J_W_hand^T (p_W_goal - p_W_hand) (n), J_W_hand (3n, row-major)] = 7n + 13
+// The Jacobian terms give the critic the local map from joint steps to hand motion, which it
+// otherwise has to learn from data (the action moves the hand by J a, centimetres at most).
 // One environment per thread; deterministic for a given seed.
 #pragma once
 
@@ -38,9 +41,13 @@ struct EnvConfig {
   double beta = 10.0 / (2.0 * 3.14159265358979323846);  // per rad of ||q - q_start||
   double kappa = 20.0;            // penalty for an unstable or colliding step
   double lambda = 10.0;           // bonus for reaching the goal
+  // "replace" (paper Eq. 4: an unsafe step earns -kappa only) or "add" (-kappa on top of the
+  // distance and motion terms, so the distance gradient survives unsafe steps).
+  std::string unsafe_penalty = "replace";
   double reach_threshold = 0.01;  // m
   double stability_margin = 0.0;  // m the ZMP must stay inside the support polygon
   double collision_clearance = 0.0;  // m between capsules
+  double goal_joint_radius = 0.0; // > 0: the goal configuration lies within +-radius (rad) of the start per joint (a curriculum / tiny task)
   int reset_attempts = 10000;     // samples tried per reset before giving up
   uint64_t seed = 1;
 
@@ -94,6 +101,17 @@ class ReachEnv {
   bool isRestingStable(const Eigen::VectorXd& q_act);
 
   static int stateSizeFor(const std::string& layout, int num_actuated);
+  // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start||.
+  static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
+
+  // Hindsight relabeling of one stored transition (extended layout only): writes `goal` into the
+  // goal entries of state and next_state and recomputes reward and terminal as step() would have.
+  // `safe` is whether the step was stable and collision-free.
+  static void relabelGoal(const EnvConfig& config, int num_actuated, float* state, float* next_state, float* reward,
+                          float* terminal, const float* goal, bool safe);
+  // Offsets into the state vector (all layouts): where the hand and the goal are.
+  static int handOffset(int num_actuated) { return num_actuated; }
+  static int goalOffset(int num_actuated) { return num_actuated + 3; }
 
  private:
   void computeState(bool done);
@@ -111,6 +129,7 @@ class ReachEnv {
   Eigen::VectorXd q_full_, q_, q_start_, q_prev_, lower_, upper_, state_;
   Eigen::Vector3d p_W_goal_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d zmp_W_ = Eigen::Vector2d::Zero();
+  Eigen::MatrixXd J_W_hand_;
   double margin_ = 0.0;
   int steps_ = 0;
 };

@@ -22,7 +22,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// FNV-1a, 64 bit: a stable fingerprint, identical across builds and hosts.
+// FNV-1a-style 64-bit hash: a stable fingerprint, identical across builds and hosts. Its offset
+// basis (1469598103934665603) is a digit short of the standard FNV one; kept, because shipped
+// policies carry fingerprints made with it.
 uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
   for (unsigned char c : s) { h ^= c; h *= 1099511628211ull; }
   return h;

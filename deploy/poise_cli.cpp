@@ -8,6 +8,8 @@
 namespace poise::cli {
 int robotCommand(int argc, char** argv);
 int episodeCommand(int argc, char** argv);
+int learnCommand(int argc, char** argv);
+int evalCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
@@ -15,7 +17,11 @@ void usage() {
   std::fprintf(stderr,
                "usage: poise <command> [flags]\n"
                "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
-               "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n");
+               "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
+               "  learn    [--preset paper|fast|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
+               "           [--resume CKPT] [--set key=value ...]    in-process training\n"
+               "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--json] [--out FILE]\n"
+               "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n");
 }
 }  // namespace
 
@@ -27,6 +33,8 @@ int main(int argc, char** argv) {
   const std::string cmd = argv[1];
   if (cmd == "robot") return poise::cli::robotCommand(argc, argv);
   if (cmd == "episode") return poise::cli::episodeCommand(argc, argv);
+  if (cmd == "learn") return poise::cli::learnCommand(argc, argv);
+  if (cmd == "eval") return poise::cli::evalCommand(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
   usage();
   return poise::cli::kExitBadInput;

@@ -4,7 +4,7 @@ function(poise_test name)
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE POISE_SHARED_DIR="${POISE_SHARED_DIR}"
     POISE_MODELS_DIR="${POISE_MODELS_DIR}" POISE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 poise_test(test_robot_model poise_common)
@@ -19,3 +19,4 @@ target_link_libraries(test_kinematics PRIVATE /usr/lib/x86_64-linux-gnu/libtinyx
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
 poise_test(test_replay poise_replay)
 poise_test(test_policy poise_policy)
+poise_test(test_learner poise_learner)

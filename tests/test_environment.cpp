@@ -18,7 +18,7 @@ EnvConfig config(uint64_t seed, const std::string& layout = "extended") {
 TEST(Environment, StateLayoutSizes) {
   const RobotModelPtr m = test::defaultRobot();
   EXPECT_EQ(ReachEnv(m, config(1, "paper")).stateSize(), 13 + 7);
-  EXPECT_EQ(ReachEnv(m, config(1, "extended")).stateSize(), 3 * 13 + 13);
+  EXPECT_EQ(ReachEnv(m, config(1, "extended")).stateSize(), 7 * 13 + 13);
 }
 
 TEST(Environment, ResetIsStableCollisionFreeAndReachable) {

@@ -1,0 +1,73 @@
+#include "actor/evaluation.h"
+
+#include <algorithm>
+
+namespace poise {
+
+Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
+  const PolicyMeta& meta = policy.meta();
+  if (meta.robot_fingerprint != 0 && meta.robot_fingerprint != model->fingerprint)
+    return invalidArgument("policy: robot_fingerprint does not match the robot '" + model->name + "' (trained on another robot or config)");
+  env.state = meta.state_layout;
+  env.hand = meta.hand;
+  env.seed = opt.seed;
+  if (!opt.tolerances.empty()) env.reach_threshold = *std::min_element(opt.tolerances.begin(), opt.tolerances.end());
+  auto created = ReachEnv::create(model, env);
+  if (!created.ok()) return created.status();
+  ReachEnv& e = *created;
+  if (e.stateSize() != meta.state_size || e.actionSize() != meta.action_size)
+    return invalidArgument("policy: state_size/action_size " + std::to_string(meta.state_size) + "/" + std::to_string(meta.action_size) +
+                           " do not match the environment's " + std::to_string(e.stateSize()) + "/" + std::to_string(e.actionSize()));
+  if (opt.trials <= 0) return invalidArgument("trials: must be > 0");
+
+  EvalReport rep;
+  rep.trials = opt.trials;
+  rep.tolerances = opt.tolerances;
+  rep.success_rate.assign(opt.tolerances.size(), 0.0);
+  const double largest = opt.tolerances.empty() ? 0.0 : *std::max_element(opt.tolerances.begin(), opt.tolerances.end());
+  std::vector<double> errors;
+  long steps = 0, stable_steps = 0, free_steps = 0, success_steps = 0, success_stable = 0, unsafe_trials = 0;
+  Policy::Workspace ws;
+  Eigen::VectorXd action(e.actionSize());
+  for (int t = 0; t < opt.trials; ++t) {
+    POISE_RETURN_IF_ERROR(e.reset());
+    bool safe = true;
+    StepResult r;
+    r.distance = (e.handPosition() - e.goal()).norm();
+    long trial_stable = 0;
+    int n = 0;
+    do {
+      policy.act(e.state(), action, ws);
+      r = e.step(action);
+      ++n;
+      stable_steps += r.stable;
+      free_steps += r.collision_free;
+      trial_stable += r.stable && r.collision_free;
+      safe = safe && r.stable && r.collision_free;
+    } while (!r.done && !r.truncated);
+    steps += n;
+    errors.push_back(r.distance);
+    unsafe_trials += !safe;
+    for (size_t k = 0; k < opt.tolerances.size(); ++k)
+      if (safe && r.distance < opt.tolerances[k]) rep.success_rate[k] += 1.0;
+    if (r.distance < largest) {
+      success_steps += n;
+      success_stable += trial_stable;
+    }
+  }
+  for (double& s : rep.success_rate) s /= opt.trials;
+  std::vector<double> sorted = errors;
+  std::sort(sorted.begin(), sorted.end());
+  double sum = 0.0;
+  for (double x : errors) sum += x;
+  rep.mean_final_error = sum / opt.trials;
+  rep.median_final_error = sorted[sorted.size() / 2];
+  rep.stable_fraction = static_cast<double>(stable_steps) / steps;
+  rep.collision_free_fraction = static_cast<double>(free_steps) / steps;
+  rep.successful_stable_fraction = success_steps ? static_cast<double>(success_stable) / success_steps : 1.0;
+  rep.mean_steps = static_cast<double>(steps) / opt.trials;
+  rep.unsafe_trial_fraction = static_cast<double>(unsafe_trials) / opt.trials;
+  return rep;
+}
+
+}  // namespace poise

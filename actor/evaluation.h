@@ -1,0 +1,37 @@
+// Evaluation, paper Table I: a trial is a random statically stable start and a reachable goal
+// (ReachEnv::reset with a fixed seed, so every policy meets the same trials); the policy acts up to
+// max_steps; a trial succeeds at tolerance t when the final hand error is under t AND every step
+// was stable AND collision-free. Runs on the Eigen policy; no LibTorch. Thread-compatible: each
+// call owns its environment.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "actor/policy.h"
+#include "common/environment.h"
+
+namespace poise {
+
+struct EvalOptions {
+  int trials = 100;
+  uint64_t seed = 20240;
+  std::vector<double> tolerances = {0.01, 0.02, 0.05};  // m
+};
+
+struct EvalReport {
+  int trials = 0;
+  std::vector<double> tolerances, success_rate;  // success_rate[i] at tolerances[i]
+  double mean_final_error = 0.0, median_final_error = 0.0;  // m
+  double stable_fraction = 0.0;          // over all steps of all trials
+  double collision_free_fraction = 0.0;  // over all steps of all trials
+  double successful_stable_fraction = 1.0;  // over the steps of trials successful at the largest tolerance
+  double mean_steps = 0.0;
+  double unsafe_trial_fraction = 0.0;    // trials with at least one unstable or colliding step
+};
+
+// The environment the policy was trained for: its layout and hand from the policy's metadata, the
+// rest from `env`. Episodes stop early once the error is under the smallest tolerance.
+Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
+
+}  // namespace poise

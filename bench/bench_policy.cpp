@@ -1,0 +1,125 @@
+// Benchmarks of the exported policy's Eigen forward pass, random weights: single-state act() for
+// the paper actor (52 -> Linear 400 BN CReLU -> Linear 300 BN CReLU -> Linear 13 Tanh Scale) and the
+// fast actor (52 -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale), and actBatch() over 256 states.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <vector>
+
+#include "actor/policy.h"
+#include "common/rng.h"
+
+namespace {
+
+constexpr int kState = 52;
+constexpr int kAction = 13;
+
+Eigen::VectorXd uniformVector(poise::Rng& rng, int n, double lo, double hi) {
+  Eigen::VectorXd v(n);
+  for (int i = 0; i < n; ++i) v[i] = rng.uniform(lo, hi);
+  return v;
+}
+
+poise::Layer linear(poise::Rng& rng, int in, int out) {
+  const double b = 1.0 / std::sqrt(static_cast<double>(in));
+  Eigen::MatrixXd w(out, in);
+  for (int c = 0; c < in; ++c)
+    for (int r = 0; r < out; ++r) w(r, c) = rng.uniform(-b, b);
+  return poise::Layer::linear(std::move(w), uniformVector(rng, out, -b, b));
+}
+
+poise::Layer batchNorm(poise::Rng& rng, int n) {
+  return poise::Layer::batchNorm(uniformVector(rng, n, -0.5, 0.5), uniformVector(rng, n, 0.1, 2.0),
+                                 uniformVector(rng, n, 0.5, 1.5), uniformVector(rng, n, -0.2, 0.2));
+}
+
+poise::Policy build(std::vector<poise::Layer> layers) {
+  poise::PolicyMeta m;
+  m.state_size = kState;
+  m.action_size = kAction;
+  m.action_bound = 0.05;
+  auto p = poise::Policy::fromLayers(m, std::move(layers));
+  if (!p.ok()) {
+    std::fprintf(stderr, "%s\n", p.status().message().c_str());
+    std::exit(2);
+  }
+  return std::move(p).value();
+}
+
+const poise::Policy& paperActor() {
+  static const poise::Policy p = [] {
+    poise::Rng rng(1);
+    std::vector<poise::Layer> l;
+    l.push_back(linear(rng, kState, 400));
+    l.push_back(batchNorm(rng, 400));
+    l.push_back(poise::Layer::crelu());
+    l.push_back(linear(rng, 800, 300));
+    l.push_back(batchNorm(rng, 300));
+    l.push_back(poise::Layer::crelu());
+    l.push_back(linear(rng, 600, kAction));
+    l.push_back(poise::Layer::tanh());
+    l.push_back(poise::Layer::scaleBy(Eigen::VectorXd::Constant(kAction, 0.05)));
+    return build(std::move(l));
+  }();
+  return p;
+}
+
+const poise::Policy& fastActor() {
+  static const poise::Policy p = [] {
+    poise::Rng rng(2);
+    std::vector<poise::Layer> l;
+    l.push_back(linear(rng, kState, 256));
+    l.push_back(poise::Layer::relu());
+    l.push_back(linear(rng, 256, 256));
+    l.push_back(poise::Layer::relu());
+    l.push_back(linear(rng, 256, kAction));
+    l.push_back(poise::Layer::tanh());
+    l.push_back(poise::Layer::scaleBy(Eigen::VectorXd::Constant(kAction, 0.05)));
+    return build(std::move(l));
+  }();
+  return p;
+}
+
+// Cycles through a few states so branch predictors and the sparse kernels see varied inputs.
+void actSingle(benchmark::State& state, const poise::Policy& p) {
+  poise::Rng rng(3);
+  std::vector<Eigen::VectorXd> xs;
+  for (int i = 0; i < 64; ++i) xs.push_back(uniformVector(rng, kState, -1, 1));
+  poise::Policy::Workspace ws;
+  Eigen::VectorXd a(kAction);
+  size_t i = 0;
+  for (auto _ : state) {
+    p.act(xs[i++ & 63], a, ws);
+    benchmark::DoNotOptimize(a.data());
+    benchmark::ClobberMemory();
+  }
+}
+
+void actBatch(benchmark::State& state, const poise::Policy& p) {
+  poise::Rng rng(4);
+  const int batch = static_cast<int>(state.range(0));
+  Eigen::MatrixXd xs(batch, kState);
+  for (int c = 0; c < kState; ++c)
+    for (int r = 0; r < batch; ++r) xs(r, c) = rng.uniform(-1, 1);
+  for (auto _ : state) {
+    Eigen::MatrixXd a = p.actBatch(xs);
+    benchmark::DoNotOptimize(a.data());
+  }
+  state.SetItemsProcessed(state.iterations() * batch);
+}
+
+void BM_ActPaper(benchmark::State& s) { actSingle(s, paperActor()); }
+void BM_ActFast(benchmark::State& s) { actSingle(s, fastActor()); }
+void BM_ActBatchPaper(benchmark::State& s) { actBatch(s, paperActor()); }
+void BM_ActBatchFast(benchmark::State& s) { actBatch(s, fastActor()); }
+
+BENCHMARK(BM_ActPaper)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ActFast)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ActBatchPaper)->Arg(256)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ActBatchFast)->Arg(256)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,31 @@
+# The paper's DDPG (section III): 400-300 CReLU + batch norm, tau 0.001, replay 5e5, uniform
+# sampling, decaying Gaussian noise, the paper's 20-value state.
+preset: paper
+env:
+  state: paper
+learner:
+  hidden: "400,300"
+  activation: crelu
+  batch_norm: true
+  actor_lr: 0.0001
+  critic_lr: 0.001
+  gamma: 0.99
+  tau: 0.001
+  batch_size: 64
+  twin_critics: false
+  target_noise: 0.0
+  policy_delay: 1
+replay:
+  capacity: 500000
+  sampler: uniform
+  her_fraction: 0.0
+noise:
+  sigma_start: 0.3
+  sigma_min: 0.05
+  decay_steps: 500000
+train:
+  total_steps: 1500000
+  warmup_steps: 5000
+  eval_every: 25000
+  eval_trials: 100
+  checkpoint_every: 50000

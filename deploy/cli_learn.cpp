@@ -1,0 +1,152 @@
+// `poise learn` (the in-process trainer) and `poise eval` (paper Table I measure).
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "actor/evaluation.h"
+#include "common/atomic_file.h"
+#include "deploy/cli_util.h"
+#include "learner/trainer.h"
+
+namespace poise::cli {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+json reportJson(const EvalReport& r) {
+  json sr = json::object();
+  for (size_t k = 0; k < r.tolerances.size(); ++k) {
+    char key[16];
+    std::snprintf(key, sizeof key, "%.2f", r.tolerances[k]);
+    sr[key] = r.success_rate[k];
+  }
+  return {{"trials", r.trials},
+          {"success_rate", sr},
+          {"mean_final_error_m", r.mean_final_error},
+          {"median_final_error_m", r.median_final_error},
+          {"stable_fraction", r.stable_fraction},
+          {"collision_free_fraction", r.collision_free_fraction},
+          {"successful_stable_fraction", r.successful_stable_fraction},
+          {"unsafe_trial_fraction", r.unsafe_trial_fraction},
+          {"mean_steps", r.mean_steps}};
+}
+
+std::string presetPath(const std::string& preset) {
+  if (preset.find('/') != std::string::npos || preset.find(".yaml") != std::string::npos) return preset;
+  return fs::path(modelsDir()).parent_path().string() + "/configs/" + preset + ".yaml";
+}
+
+// Policies of one run at each evaluation point: policy_<steps>.bin -> steps.
+std::map<int64_t, std::string> runCheckpoints(const std::string& dir) {
+  std::map<int64_t, std::string> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("policy_", 0) == 0 && name.size() > 11 && name.substr(name.size() - 4) == ".bin")
+      out[std::stoll(name.substr(7, name.size() - 11))] = e.path().string();
+  }
+  return out;
+}
+
+}  // namespace
+
+int learnCommand(int argc, char** argv) {
+  Flags flags({"--preset", "--robot", "--out", "--steps", "--minutes", "--seed", "--resume"}, {"--set"}, {});
+  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("learn", st);
+  std::vector<std::string> overrides = flags.all("--set");
+  if (flags.has("--robot")) overrides.push_back("robot=" + flags.get("--robot"));
+  if (flags.has("--out")) overrides.push_back("train.out_dir=" + flags.get("--out"));
+  if (flags.has("--steps")) overrides.push_back("train.total_steps=" + flags.get("--steps"));
+  if (flags.has("--minutes")) overrides.push_back("train.max_minutes=" + flags.get("--minutes"));
+  if (flags.has("--resume")) overrides.push_back("train.resume=" + flags.get("--resume"));
+  if (flags.has("--seed")) {
+    const std::string s = flags.get("--seed");
+    overrides.insert(overrides.end(), {"env.seed=" + s, "learner.seed=" + s, "replay.seed=" + s});
+  }
+  TrainConfig cfg;
+  if (Status st = loadTrainConfig(presetPath(flags.get("--preset", "fast")), overrides, &cfg); !st.ok()) return fail("learn", st);
+  auto summary = runTraining(cfg);
+  if (!summary.ok()) return fail("learn", summary.status());
+  json out = {{"preset", cfg.preset},
+              {"env_steps", summary->env_steps},
+              {"episodes", summary->episodes},
+              {"updates", summary->updates},
+              {"minutes", summary->minutes},
+              {"policy", summary->policy_path},
+              {"checkpoint", summary->checkpoint_path},
+              {"final_eval", reportJson(summary->final_eval)}};
+  if (Status st = writeFileAtomically(cfg.out_dir + "/summary.json", out.dump(2) + "\n"); !st.ok()) return fail("learn", st);
+  std::printf("%s\n", out.dump().c_str());
+  return kExitOk;
+}
+
+int evalCommand(int argc, char** argv) {
+  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out"}, {"--table"}, {"--json"});
+  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
+  auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
+  if (!model.ok()) return fail("eval", model.status());
+  auto trials = flags.getInt("--trials", 100);
+  auto seed = flags.getInt("--seed", 20240);
+  if (!trials.ok()) return fail("eval", trials.status());
+  if (!seed.ok()) return fail("eval", seed.status());
+  if (*trials <= 0 || *trials > 100000) return fail("eval", invalidArgument("--trials: must be in 1..100000"));
+  EvalOptions opt;
+  opt.trials = *trials;
+  opt.seed = static_cast<uint64_t>(*seed);
+
+  if (!flags.all("--table").empty()) {
+    // Paper Table I: several training seeds (run folders), min / max / mean success per checkpoint.
+    std::map<int64_t, std::vector<std::array<double, 3>>> by_steps;
+    for (const std::string& dir : flags.all("--table"))
+      for (const auto& [steps, path] : runCheckpoints(dir)) {
+        auto p = loadPolicy(path, (*model)->fingerprint);
+        if (!p.ok()) return fail("eval", p.status());
+        auto rep = evaluatePolicy(*p, *model, EnvConfig{}, opt);
+        if (!rep.ok()) return fail("eval", rep.status());
+        by_steps[steps].push_back({rep->success_rate[0], rep->success_rate[1], rep->success_rate[2]});
+      }
+    json rows = json::array();
+    std::printf("%-10s %-5s  %-23s %-23s %-23s\n", "env_steps", "seeds", "1 cm min/max/mean", "2 cm min/max/mean", "5 cm min/max/mean");
+    for (const auto& [steps, results] : by_steps) {
+      json row = {{"env_steps", steps}, {"seeds", results.size()}};
+      std::printf("%-10lld %-5zu ", static_cast<long long>(steps), results.size());
+      const char* keys[3] = {"0.01", "0.02", "0.05"};
+      for (int k = 0; k < 3; ++k) {
+        double lo = 1, hi = 0, sum = 0;
+        for (const auto& r : results) lo = std::min(lo, r[k]), hi = std::max(hi, r[k]), sum += r[k];
+        row[keys[k]] = {{"min", lo}, {"max", hi}, {"mean", sum / results.size()}};
+        std::printf(" %5.1f%% %5.1f%% %6.2f%%   ", 100 * lo, 100 * hi, 100 * sum / results.size());
+      }
+      std::printf("\n");
+      rows.push_back(row);
+    }
+    if (flags.has("--out"))
+      if (Status st = writeFileAtomically(flags.get("--out"), rows.dump(2) + "\n"); !st.ok()) return fail("eval", st);
+    return kExitOk;
+  }
+
+  if (!flags.has("--policy")) return fail("eval", invalidArgument("--policy: required (or --table RUN_DIR ...)"));
+  auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);
+  if (!policy.ok()) return fail("eval", policy.status());
+  auto rep = evaluatePolicy(*policy, *model, EnvConfig{}, opt);
+  if (!rep.ok()) return fail("eval", rep.status());
+  json out = reportJson(*rep);
+  out["policy"] = flags.get("--policy");
+  out["policy_version"] = policy->meta().version;
+  out["preset"] = policy->meta().preset;
+  out["robot"] = (*model)->name;
+  out["seed"] = opt.seed;
+  if (flags.has("--out"))
+    if (Status st = writeFileAtomically(flags.get("--out"), out.dump(2) + "\n"); !st.ok()) return fail("eval", st);
+  if (flags.has("--json")) {
+    std::printf("%s\n", out.dump().c_str());
+  } else {
+    std::printf("%d trials: success %.1f%% at 1 cm, %.1f%% at 2 cm, %.1f%% at 5 cm; mean final error %.4f m; stable steps %.4f; collision-free steps %.4f\n",
+                rep->trials, 100 * rep->success_rate[0], 100 * rep->success_rate[1], 100 * rep->success_rate[2], rep->mean_final_error,
+                rep->stable_fraction, rep->collision_free_fraction);
+  }
+  return kExitOk;
+}
+
+}  // namespace poise::cli

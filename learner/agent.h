@@ -1,0 +1,108 @@
+// Agent: the actor-critic learner in LibTorch (paper section III: DDPG, Eqs. 5-7), with the TD3
+// options of LearnerConfig (twin critics, target policy smoothing, delayed actor updates).
+//
+// Contract: owns its networks, target networks and Adam optimizers; update() takes one sampled
+// batch (row-major float arrays, replay/replay_buffer.h) and returns the metrics and per-row TD
+// errors (for prioritized replay). exportPolicy() converts the actor to the Eigen Policy that
+// actors and the IK server run. Checkpoints hold networks, optimizers, counters and RNG state,
+// written atomically with a checksum. Not thread-safe: one learner thread owns it.
+// This header includes torch: include it only from learner code and its tests.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "actor/policy.h"
+#include "learner/learner_config.h"
+#include "replay/replay_buffer.h"
+
+namespace poise {
+
+// A hidden block: Linear -> [BatchNorm] -> ReLU or CReLU (CReLU doubles the width).
+struct MlpTrunkImpl : torch::nn::Module {
+  MlpTrunkImpl(int in, const std::vector<int>& widths, bool batch_norm, bool crelu, int extra_input_at = -1, int extra = 0);
+  // `extra` (the action, for the critic) is concatenated before hidden layer `extra_input_at`.
+  torch::Tensor forward(torch::Tensor x, torch::Tensor extra = {});
+  int outputWidth() const { return out_width_; }
+  torch::nn::ModuleList linears, norms;
+  bool batch_norm, crelu;
+  int extra_input_at;
+  int out_width_ = 0;
+};
+TORCH_MODULE(MlpTrunk);
+
+struct ActorImpl : torch::nn::Module {
+  ActorImpl(int state, int action, double bound, const LearnerConfig& c);
+  torch::Tensor forward(torch::Tensor s);  // tanh-bounded, scaled to +-bound
+  MlpTrunk trunk{nullptr};
+  torch::nn::Linear head{nullptr};
+  double bound;
+};
+TORCH_MODULE(Actor);
+
+struct CriticImpl : torch::nn::Module {
+  // Paper/DDPG layout: the action joins after the first hidden layer. Actions enter normalised to
+  // [-1, 1] (divided by the bound): at the raw 0.05 rad scale the critic barely sees the action,
+  // its gradient dQ/da is noise, and the actor drifts to saturated, random motion.
+  CriticImpl(int state, int action, double bound, const LearnerConfig& c);
+  torch::Tensor forward(torch::Tensor s, torch::Tensor a);  // a in action units (+-bound)
+  MlpTrunk trunk{nullptr};
+  double inv_bound;
+  torch::nn::Linear head{nullptr};
+};
+TORCH_MODULE(Critic);
+
+struct UpdateMetrics {
+  double critic_loss = 0.0, actor_loss = 0.0, mean_q = 0.0;
+  bool actor_updated = false;
+  std::vector<float> td_errors;  // |y - Q1| per row
+};
+
+// target <- tau * source + (1 - tau) * target, for parameters and buffers (paper Eq. 7).
+void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, double tau);
+
+class Agent {
+ public:
+  Agent(int state_size, int action_size, double action_bound, LearnerConfig config);
+  UpdateMetrics update(const SampleBatch& batch);
+  Policy exportPolicy(PolicyMeta meta) const;
+  // Eval-mode action for a batch of states (rows), for tests and diagnostics.
+  torch::Tensor act(const torch::Tensor& states);
+
+  Status saveCheckpoint(const std::string& path, const std::string& extra_state) const;
+  // Restores networks, optimizers and counters; returns the extra state string saved with them.
+  Result<std::string> loadCheckpoint(const std::string& path);
+
+  uint64_t updates() const { return updates_; }
+  const LearnerConfig& config() const { return config_; }
+  Actor& actor() { return actor_; }
+  Critic& critic() { return critic1_; }
+
+ private:
+  int state_size_, action_size_;
+  double bound_;
+  LearnerConfig config_;
+  Actor actor_{nullptr}, actor_target_{nullptr};
+  Critic critic1_{nullptr}, critic2_{nullptr}, critic1_target_{nullptr}, critic2_target_{nullptr};
+  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
+  uint64_t updates_ = 0;
+  // Running state statistics (float64, Chan's parallel update) when normalize_states is on.
+  torch::Tensor state_mean_, state_m2_;
+  double state_count_ = 0.0;
+  torch::Tensor normalize(const torch::Tensor& s) const;
+  void observeStates(const torch::Tensor& s);
+};
+
+// Parses "400,300" into widths; errors name learner.hidden.
+Result<std::vector<int>> parseWidths(const std::string& text);
+
+// Which BLAS LibTorch's process has loaded ("openblas", "reference", or "unknown"), from /proc/self/maps.
+std::string loadedBlas();
+// Raises glibc's mmap and trim thresholds so large tensors are not returned to the OS on every free
+// (2.3x faster training here, DESIGN.md section 6). Call once at learner start-up.
+void tuneMallocForTraining();
+
+}  // namespace poise

@@ -1,0 +1,52 @@
+// LearnerConfig: the hyperparameters of the actor-critic update, one struct for every preset.
+// Presets are YAML files (configs/paper.yaml, configs/fast.yaml) that set these fields; there is
+// no code fork between them. LibTorch-free so launchers and CLIs can include it.
+#pragma once
+
+#include <string>
+
+#include "common/config.h"
+
+namespace poise {
+
+struct LearnerConfig {
+  std::string hidden = "400,300";   // widths of the two hidden layers (paper: 400, 300)
+  std::string activation = "crelu"; // "crelu" (paper) or "relu"
+  bool batch_norm = true;           // paper: batch normalization after each hidden linear layer
+  double actor_lr = 1e-4;
+  double critic_lr = 1e-3;
+  double gamma = 0.99;
+  double tau = 0.001;               // paper Eq. (7)
+  int batch_size = 64;
+  bool twin_critics = false;        // TD3: clipped double Q
+  double target_noise = 0.0;        // TD3 target policy smoothing, fraction of the action bound
+  double target_noise_clip = 0.5;   // fraction of the action bound
+  int policy_delay = 1;             // TD3: actor and targets update every policy_delay critic updates
+  double critic_grad_clip = 0.0;    // 0 = off
+  double action_l2 = 0.0;           // actor loss += action_l2 * mean((a / bound)^2): keeps the actor off the
+                                    // corners of the action box where a ReLU critic extrapolates upwards (HER's fix)
+  bool normalize_states = false;    // running mean/std normalisation of the state (exported as the first layer)
+  uint64_t seed = 1;
+
+  void bind(ConfigBinder& b, const std::string& p = "learner.") {
+    b.bind(p + "hidden", &hidden);
+    b.bind(p + "activation", &activation);
+    b.bind(p + "batch_norm", &batch_norm);
+    b.bind(p + "actor_lr", &actor_lr);
+    b.bind(p + "critic_lr", &critic_lr);
+    b.bind(p + "gamma", &gamma);
+    b.bind(p + "tau", &tau);
+    b.bind(p + "batch_size", &batch_size);
+    b.bind(p + "twin_critics", &twin_critics);
+    b.bind(p + "target_noise", &target_noise);
+    b.bind(p + "target_noise_clip", &target_noise_clip);
+    b.bind(p + "policy_delay", &policy_delay);
+    b.bind(p + "critic_grad_clip", &critic_grad_clip);
+    b.bind(p + "action_l2", &action_l2);
+    b.bind(p + "normalize_states", &normalize_states);
+    b.bind(p + "seed", &seed);
+  }
+  Status validate() const;
+};
+
+}  // namespace poise

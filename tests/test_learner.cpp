@@ -1,0 +1,219 @@
+// Learner properties: network shapes and bounds; soft-update arithmetic (paper Eq. 7); the Eigen
+// export equals LibTorch's forward pass; checkpoints round-trip and reject corruption; a seeded
+// short training run on a tiny reach task reduces the hand error.
+#include <filesystem>
+#include <fstream>
+
+#include "actor/evaluation.h"
+#include "learner/agent.h"
+#include "learner/trainer.h"
+#include "tests/test_support.h"
+
+namespace poise {
+namespace {
+
+LearnerConfig paperConfig() {
+  LearnerConfig c;  // defaults are the paper's: 400-300, CReLU, batch norm, tau 0.001
+  c.seed = 3;
+  return c;
+}
+
+SampleBatch randomBatch(int B, int S, int A, double bound, Rng& rng) {
+  SampleBatch b;
+  b.size = B;
+  auto fill = [&](std::vector<float>& v, size_t n, double lo, double hi) {
+    v.resize(n);
+    for (float& x : v) x = static_cast<float>(rng.uniform(lo, hi));
+  };
+  fill(b.state, B * S, -1, 1);
+  fill(b.next_state, B * S, -1, 1);
+  fill(b.action, B * A, -bound, bound);
+  fill(b.reward, B, -2, 0);
+  b.terminal.assign(B, 0.0f);
+  b.weight.assign(B, 1.0f);
+  b.key.assign(B, 0);
+  b.policy_version.assign(B, 0);
+  return b;
+}
+
+TEST(Networks, ShapesAndBounds) {
+  const LearnerConfig c = paperConfig();
+  Actor actor(52, 13, 0.05, c);
+  Critic critic(52, 13, 0.05, c);
+  EXPECT_EQ(actor->trunk->outputWidth(), 600);  // CReLU doubles the 300 units
+  actor->eval();
+  const torch::Tensor s = torch::randn({7, 52}) * 10;
+  const torch::Tensor a = actor->forward(s);
+  EXPECT_EQ(a.sizes(), (std::vector<int64_t>{7, 13}));
+  EXPECT_LE(a.abs().max().item<double>(), 0.05 + 1e-7);
+  EXPECT_EQ(critic->forward(s, a).sizes(), (std::vector<int64_t>{7, 1}));
+}
+
+TEST(Networks, SoftUpdateArithmetic) {
+  torch::nn::Linear target(2, 2), source(2, 2);
+  torch::NoGradGuard ng;
+  target->weight.fill_(1.0);
+  source->weight.fill_(3.0);
+  target->bias.fill_(-1.0);
+  source->bias.fill_(1.0);
+  softUpdate(*target, *source, 0.25);
+  EXPECT_NEAR(target->weight[0][0].item<double>(), 0.25 * 3 + 0.75 * 1, 1e-7);
+  EXPECT_NEAR(target->bias[1].item<double>(), 0.25 * 1 + 0.75 * -1, 1e-7);
+  softUpdate(*target, *source, 1.0);
+  EXPECT_TRUE(torch::equal(target->weight, source->weight));
+}
+
+TEST(Networks, SoftUpdateTracksBatchNormStatistics) {
+  torch::nn::BatchNorm1d target(3), source(3);
+  source->train();
+  source->forward(torch::randn({16, 3}) + 5);
+  const double src_mean = source->running_mean[0].item<double>(), tgt_mean = target->running_mean[0].item<double>();
+  softUpdate(*target, *source, 0.1);
+  EXPECT_NEAR(target->running_mean[0].item<double>(), 0.1 * src_mean + 0.9 * tgt_mean, 1e-6);
+}
+
+void expectExportMatchesTorch(const LearnerConfig& c) {
+  Agent agent(52, 13, 0.05, c);
+  Rng rng(4);
+  for (int k = 0; k < 5; ++k) agent.update(randomBatch(c.batch_size, 52, 13, 0.05, rng));  // non-trivial BN statistics
+  const Policy policy = agent.exportPolicy(PolicyMeta{});
+  const torch::Tensor s = torch::randn({32, 52}) * 2;
+  const torch::Tensor a = agent.act(s).to(torch::kFloat64);
+  Eigen::MatrixXd states(32, 52);
+  for (int i = 0; i < 32; ++i)
+    for (int j = 0; j < 52; ++j) states(i, j) = s[i][j].item<float>();
+  const Eigen::MatrixXd eig = policy.actBatch(states);
+  double worst = 0;
+  for (int i = 0; i < 32; ++i)
+    for (int j = 0; j < 13; ++j) worst = std::max(worst, std::abs(eig(i, j) - a[i][j].item<double>()));
+  EXPECT_LT(worst, 1e-5);
+}
+
+TEST(Networks, EigenExportEqualsLibTorchPaperActor) { expectExportMatchesTorch(paperConfig()); }
+
+TEST(Networks, EigenExportEqualsLibTorchReluActor) {
+  LearnerConfig c = paperConfig();
+  c.hidden = "64,64";
+  c.activation = "relu";
+  c.batch_norm = false;
+  c.twin_critics = true;
+  c.policy_delay = 2;
+  c.target_noise = 0.2;
+  expectExportMatchesTorch(c);
+}
+
+TEST(Agent, CriticLossFallsOnAFixedBatch) {
+  LearnerConfig c = paperConfig();
+  c.critic_lr = 1e-3;
+  Agent agent(20, 13, 0.05, c);
+  Rng rng(6);
+  const SampleBatch b = randomBatch(64, 20, 13, 0.05, rng);
+  const double first = agent.update(b).critic_loss;
+  double last = first;
+  for (int k = 0; k < 200; ++k) last = agent.update(b).critic_loss;
+  EXPECT_LT(last, 0.5 * first);
+  EXPECT_EQ(agent.updates(), 201u);
+}
+
+TEST(Agent, CheckpointRoundTripAndCorruption) {
+  LearnerConfig c = paperConfig();
+  Rng rng(8);
+  Agent a(20, 13, 0.05, c);
+  for (int k = 0; k < 3; ++k) a.update(randomBatch(64, 20, 13, 0.05, rng));
+  const std::string path = ::testing::TempDir() + "/agent_ckpt.bin";
+  ASSERT_TRUE(a.saveCheckpoint(path, "hello 42").ok());
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  Agent b(20, 13, 0.05, c);
+  auto extra = b.loadCheckpoint(path);
+  ASSERT_TRUE(extra.ok()) << extra.status().message();
+  EXPECT_EQ(*extra, "hello 42");
+  EXPECT_EQ(b.updates(), 3u);
+  const torch::Tensor s = torch::randn({4, 20});
+  EXPECT_TRUE(torch::allclose(a.act(s), b.act(s)));
+  // Both continue identically: same batch, same result.
+  const SampleBatch next = randomBatch(64, 20, 13, 0.05, rng);
+  EXPECT_DOUBLE_EQ(a.update(next).critic_loss, b.update(next).critic_loss);
+
+  std::string bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  bytes[bytes.size() / 2] ^= 0x5a;
+  std::ofstream(path, std::ios::binary) << bytes;
+  auto bad = b.loadCheckpoint(path);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("checksum"), std::string::npos) << bad.status().message();
+  Agent wrong(21, 13, 0.05, c);
+  ASSERT_TRUE(a.saveCheckpoint(path, "").ok());
+  auto mismatch = wrong.loadCheckpoint(path);
+  ASSERT_FALSE(mismatch.ok());
+  EXPECT_NE(mismatch.status().message().find("shape"), std::string::npos) << mismatch.status().message();
+}
+
+// A tiny reach task (goals within 0.25 rad of the start, 30 steps, no stability penalty): a seeded
+// run of the fast preset's method (TD3 + hindsight + state normalisation + action penalty) must cut
+// the final hand error well below the untrained policy's, which barely moves.
+TEST(Training, SeededShortRunReducesTheError) {
+  TrainConfig cfg;
+  cfg.robot = test::defaultRobotPath();
+  cfg.preset = "tiny";
+  cfg.env.goal_joint_radius = 0.25;
+  cfg.env.max_steps = 30;
+  cfg.env.seed = 5;
+  cfg.learner.hidden = "64,64";
+  cfg.learner.activation = "relu";
+  cfg.learner.batch_norm = false;
+  cfg.learner.actor_lr = 1e-3;
+  cfg.learner.critic_lr = 1e-3;
+  cfg.learner.tau = 0.005;
+  cfg.learner.gamma = 0.95;
+  cfg.learner.batch_size = 64;
+  cfg.learner.twin_critics = true;
+  cfg.learner.target_noise = 0.2;
+  cfg.learner.policy_delay = 2;
+  cfg.learner.normalize_states = true;
+  cfg.learner.action_l2 = 1.0;
+  cfg.env.kappa = 0.0;
+  cfg.env.unsafe_penalty = "add";  // so an unsafe step still pays for its distance
+  cfg.replay.capacity = 30000;
+  cfg.replay.her_fraction = 0.8;
+  cfg.noise.sigma_start = 0.3;
+  cfg.noise.sigma_min = 0.1;
+  cfg.noise.decay_steps = 3000;
+  cfg.total_steps = 10000;
+  cfg.warmup_steps = 1000;
+  cfg.eval_every = 1000000;
+  cfg.eval_trials = 50;
+  cfg.checkpoint_every = 1000000;
+  cfg.out_dir = ::testing::TempDir() + "/tiny_run";
+
+  // The untrained policy (same seeds) on the same evaluation trials.
+  auto model = loadRobotModel(cfg.robot);
+  ASSERT_TRUE(model.ok());
+  Agent untrained(ReachEnv::stateSizeFor("extended", 13), 13, cfg.env.action_bound, cfg.learner);
+  PolicyMeta meta;
+  meta.state_layout = "extended";
+  meta.hand = "right";
+  EvalOptions eo;
+  eo.trials = cfg.eval_trials;
+  eo.seed = cfg.eval_seed;
+  auto before = evaluatePolicy(untrained.exportPolicy(meta), *model, cfg.env, eo);
+  ASSERT_TRUE(before.ok());
+
+  auto summary = runTraining(cfg);
+  ASSERT_TRUE(summary.ok()) << summary.status().message();
+  EXPECT_GE(summary->env_steps, 10000);
+  const EvalReport& after = summary->final_eval;
+  // The median: a few overshooting trials must not hide that most goals got much closer.
+  EXPECT_LT(after.median_final_error, 0.7 * before->median_final_error)
+      << "median before " << before->median_final_error << " after " << after.median_final_error << "; mean before "
+      << before->mean_final_error << " after " << after.mean_final_error;
+  EXPECT_GE(after.success_rate[0], before->success_rate[0] + 0.05)
+      << "success at 1 cm before " << before->success_rate[0] << " after " << after.success_rate[0];
+  EXPECT_TRUE(std::filesystem::exists(summary->policy_path));
+  EXPECT_TRUE(loadPolicy(summary->policy_path, (*model)->fingerprint).ok());
+}
+
+}  // namespace
+}  // namespace poise

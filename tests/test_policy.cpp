@@ -1,0 +1,597 @@
+// Tests of the exported policy: layer semantics against hand-computed values and formulas, the
+// forward kernels against a naive reference, the file format's round trip and its error paths.
+#include "actor/policy.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "common/rng.h"
+
+namespace poise {
+namespace {
+
+Eigen::MatrixXd randomMatrix(Rng& rng, int rows, int cols, double bound) {
+  Eigen::MatrixXd m(rows, cols);
+  for (int c = 0; c < cols; ++c)
+    for (int r = 0; r < rows; ++r) m(r, c) = rng.uniform(-bound, bound);
+  return m;
+}
+
+Eigen::VectorXd randomVector(Rng& rng, int n, double lo, double hi) {
+  Eigen::VectorXd v(n);
+  for (int i = 0; i < n; ++i) v[i] = rng.uniform(lo, hi);
+  return v;
+}
+
+Layer randomLinear(Rng& rng, int in, int out) {
+  const double b = 1.0 / std::sqrt(static_cast<double>(in));  // PyTorch's default init range
+  return Layer::linear(randomMatrix(rng, out, in, b), randomVector(rng, out, -b, b));
+}
+
+Layer randomBatchNorm(Rng& rng, int n) {
+  return Layer::batchNorm(randomVector(rng, n, -0.5, 0.5), randomVector(rng, n, 0.1, 2.0),
+                          randomVector(rng, n, 0.5, 1.5), randomVector(rng, n, -0.2, 0.2));
+}
+
+PolicyMeta metaFor(int s, int a, double bound = 0.05) {
+  PolicyMeta m;
+  m.robot_fingerprint = 0x0123456789abcdefull;
+  m.version = 42;
+  m.state_size = s;
+  m.action_size = a;
+  m.action_bound = bound;
+  m.state_layout = "paper";
+  m.hand = "right";
+  m.preset = "paper";
+  m.notes = "unit test; 1000 steps";
+  return m;
+}
+
+// The paper preset's actor: Linear(S,400) BN CReLU Linear(800,300) BN CReLU Linear(600,A) Tanh Scale.
+Policy paperActor(uint64_t seed, int s = 52, int a = 13) {
+  Rng rng(seed);
+  std::vector<Layer> l;
+  l.push_back(randomLinear(rng, s, 400));
+  l.push_back(randomBatchNorm(rng, 400));
+  l.push_back(Layer::crelu());
+  l.push_back(randomLinear(rng, 800, 300));
+  l.push_back(randomBatchNorm(rng, 300));
+  l.push_back(Layer::crelu());
+  l.push_back(randomLinear(rng, 600, a));
+  l.push_back(Layer::tanh());
+  l.push_back(Layer::scaleBy(Eigen::VectorXd::Constant(a, 0.05)));
+  auto p = Policy::fromLayers(metaFor(s, a), std::move(l));
+  EXPECT_TRUE(p.ok()) << p.status().message();
+  return std::move(p).value();
+}
+
+// The fast preset's actor: Linear(S,256) ReLU Linear(256,256) ReLU Linear(256,A) Tanh Scale.
+Policy fastActor(uint64_t seed, int s = 52, int a = 13) {
+  Rng rng(seed);
+  std::vector<Layer> l;
+  l.push_back(randomLinear(rng, s, 256));
+  l.push_back(Layer::relu());
+  l.push_back(randomLinear(rng, 256, 256));
+  l.push_back(Layer::relu());
+  l.push_back(randomLinear(rng, 256, a));
+  l.push_back(Layer::tanh());
+  l.push_back(Layer::scaleBy(Eigen::VectorXd::Constant(a, 0.05)));
+  PolicyMeta m = metaFor(s, a);
+  m.preset = "fast";
+  auto p = Policy::fromLayers(m, std::move(l));
+  EXPECT_TRUE(p.ok()) << p.status().message();
+  return std::move(p).value();
+}
+
+// Naive dense forward straight from the layer definitions, the reference for the fast kernels.
+Eigen::VectorXd referenceForward(const Policy& p, Eigen::VectorXd x) {
+  for (const Layer& l : p.layers()) {
+    switch (l.kind) {
+      case LayerKind::kLinear: x = l.weight * x + l.bias; break;
+      case LayerKind::kBatchNorm:
+        x = ((x - l.mean).array() / (l.var.array() + l.eps).sqrt() * l.gamma.array() + l.beta.array()).matrix();
+        break;
+      case LayerKind::kReLU: x = x.cwiseMax(0.0); break;
+      case LayerKind::kCReLU: {
+        Eigen::VectorXd y(2 * x.size());
+        y << x.cwiseMax(0.0), (-x).cwiseMax(0.0);
+        x = y;
+        break;
+      }
+      case LayerKind::kTanh: x = x.array().tanh().matrix(); break;
+      case LayerKind::kScale: x = x.cwiseProduct(l.scale); break;
+    }
+  }
+  return x;
+}
+
+// A fresh file name per test: ctest runs tests as parallel processes.
+std::string tempPath(const std::string& tag) {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  return ::testing::TempDir() + "/policy_" + info->name() + "_" + tag + "_" + std::to_string(::getpid()) + ".pol";
+}
+
+std::vector<char> readBytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+void writeBytes(const std::string& path, const std::vector<char>& b) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  f.write(b.data(), static_cast<std::streamsize>(b.size()));
+}
+
+// The format's checksum, written out independently of the library.
+uint64_t fnv1a(const std::vector<char>& b, size_t n) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (size_t i = 0; i < n; ++i) {
+    h ^= static_cast<uint8_t>(b[i]);
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+// Rewrites the trailing checksum so an edited file passes it and reaches the later checks.
+void reseal(std::vector<char>& b) {
+  const uint64_t sum = fnv1a(b, b.size() - 8);
+  for (int i = 0; i < 8; ++i) b[b.size() - 8 + i] = static_cast<char>(sum >> (8 * i));
+}
+
+// Offset of the first layer record: header, fixed meta fields, the four strings, layer count.
+size_t firstLayerOffset(const PolicyMeta& m) {
+  return 12 + 32 + 16 + m.state_layout.size() + m.hand.size() + m.preset.size() + m.notes.size() + 4;
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+// ---- Layer semantics
+
+TEST(Policy, HandComputedTinyNetworkWithEveryLayerKind) {
+  // 2 -> Linear 3 -> BatchNorm -> CReLU (6) -> Linear 1 -> Tanh -> Scale. Values chosen so every
+  // intermediate is exact in binary.
+  Eigen::MatrixXd w1(3, 2);
+  w1 << 1, 1, 2, -1, -1, -1;
+  Eigen::VectorXd b1(3);
+  b1 << 0.5, 0, 1;
+  Eigen::VectorXd mean(3), var(3), gamma(3), beta(3);
+  mean << 0.5, 1, -1;
+  var << 3.75, 0.75, 0.75;  // + eps 0.25 -> sd 2, 1, 1
+  gamma << 1, 2, 0.5;
+  beta << 0, 1, 0;
+  Eigen::MatrixXd w2(1, 6);
+  w2 << 1, 2, 3, 4, -1, 2;
+  Eigen::VectorXd b2(1);
+  b2 << 0.25;
+  std::vector<Layer> layers = {Layer::linear(w1, b1),
+                               Layer::batchNorm(mean, var, gamma, beta, 0.25),
+                               Layer::crelu(),
+                               Layer::linear(w2, b2),
+                               Layer::tanh(),
+                               Layer::scaleBy(Eigen::VectorXd::Constant(1, 0.1))};
+  auto p = Policy::fromLayers(metaFor(2, 1, 0.1), layers);
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  EXPECT_EQ(p->maxWidth(), 6);
+
+  // x = (1, 2): linear (3.5, 0, -2); bn ((3.5-0.5)/2*1+0, (0-1)/1*2+1, (-2+1)/1*0.5+0) = (1.5, -1, -0.5);
+  // crelu (1.5, 0, 0, 0, 1, 0.5); linear 1.5 + 0 + 0 + 0 - 1 + 1 + 0.25 = 1.75; tanh; * 0.1.
+  Eigen::VectorXd x(2);
+  x << 1, 2;
+  const Eigen::VectorXd y = p->act(x);
+  ASSERT_EQ(y.size(), 1);
+  EXPECT_DOUBLE_EQ(y[0], 0.1 * std::tanh(1.75));
+}
+
+TEST(Policy, HandComputedReluNetwork) {
+  Eigen::MatrixXd w1(3, 2);
+  w1 << 1, -1, -2, 1, 0.5, 0.5;
+  Eigen::MatrixXd w2(1, 3);
+  w2 << 2, 3, 4;
+  auto p = Policy::fromLayers(metaFor(2, 1), {Layer::linear(w1, Eigen::VectorXd::Zero(3)), Layer::relu(),
+                                               Layer::linear(w2, Eigen::VectorXd::Constant(1, -1.0))});
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  Eigen::VectorXd x(2);
+  x << 1, 2;
+  // linear (-1, 0, 1.5); relu (0, 0, 1.5); linear 4 * 1.5 - 1 = 5.
+  EXPECT_DOUBLE_EQ(p->act(x)[0], 5.0);
+  x << -2, 1;  // linear (-3, 5, -0.5); relu (0, 5, 0); 15 - 1 = 14
+  EXPECT_DOUBLE_EQ(p->act(x)[0], 14.0);
+}
+
+TEST(Policy, CReluDoublesTheWidth) {
+  auto p = Policy::fromLayers(metaFor(3, 6), {Layer::crelu()});
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  Eigen::VectorXd x(3), expected(6);
+  x << 1.5, -2, 0;
+  expected << 1.5, 0, 0, 0, 2, 0;
+  EXPECT_EQ(p->act(x), expected);
+
+  // A chain that forgets the doubling is rejected, naming the layer that reads the wrong width.
+  auto bad = Policy::fromLayers(metaFor(3, 2), {Layer::crelu(), Layer::linear(Eigen::MatrixXd::Ones(2, 3),
+                                                                              Eigen::VectorXd::Zero(2))});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_TRUE(contains(bad.status().message(), "layer 1 (kLinear)")) << bad.status().message();
+  EXPECT_TRUE(contains(bad.status().message(), "6 wide")) << bad.status().message();
+}
+
+TEST(Policy, BatchNormMatchesItsFormula) {
+  Rng rng(3);
+  const int n = 17;
+  Layer bn = randomBatchNorm(rng, n);
+  bn.eps = 1e-3;
+  auto p = Policy::fromLayers(metaFor(n, n), {bn});
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::VectorXd x = randomVector(rng, n, -3, 3);
+    const Eigen::VectorXd y = p->act(x);
+    for (int i = 0; i < n; ++i) {
+      const double expected = (x[i] - bn.mean[i]) / std::sqrt(bn.var[i] + bn.eps) * bn.gamma[i] + bn.beta[i];
+      EXPECT_NEAR(y[i], expected, 1e-14 * (1 + std::abs(expected))) << "entry " << i;
+    }
+  }
+}
+
+TEST(Policy, KernelsMatchANaiveDenseForward) {
+  for (const Policy& p : {paperActor(11), fastActor(12)}) {
+    Rng rng(5);
+    for (int trial = 0; trial < 20; ++trial) {
+      const Eigen::VectorXd x = randomVector(rng, p.stateSize(), -1, 1);
+      const Eigen::VectorXd ref = referenceForward(p, x);
+      const Eigen::VectorXd y = p.act(x);
+      ASSERT_EQ(y.size(), p.actionSize());
+      EXPECT_LE((y - ref).cwiseAbs().maxCoeff(), 1e-13) << p.meta().preset << " trial " << trial;
+    }
+  }
+}
+
+TEST(Policy, ActEqualsActBatchRowWise) {
+  for (const Policy& p : {paperActor(21), fastActor(22)}) {
+    Rng rng(6);
+    const Eigen::MatrixXd states = randomMatrix(rng, 33, p.stateSize(), 1.0);
+    const Eigen::MatrixXd actions = p.actBatch(states);
+    ASSERT_EQ(actions.rows(), 33);
+    ASSERT_EQ(actions.cols(), p.actionSize());
+    Policy::Workspace ws;
+    Eigen::VectorXd a(p.actionSize());
+    for (int r = 0; r < states.rows(); ++r) {
+      p.act(states.row(r).transpose(), a, ws);
+      EXPECT_EQ(Eigen::VectorXd(actions.row(r).transpose()), a) << "row " << r;  // bit for bit
+    }
+  }
+}
+
+TEST(Policy, ActionsStayWithinTheBound) {
+  const Policy p = paperActor(31);
+  Rng rng(7);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd a = p.act(randomVector(rng, p.stateSize(), -50, 50));
+    EXPECT_LE(a.cwiseAbs().maxCoeff(), 0.05);
+  }
+}
+
+TEST(Policy, WorkspaceIsReusedWithoutReallocation) {
+  const Policy p = paperActor(41);
+  Policy::Workspace ws;
+  Eigen::VectorXd a(p.actionSize());
+  const Eigen::VectorXd x = Eigen::VectorXd::Constant(p.stateSize(), 0.1);
+  p.act(x, a, ws);
+  EXPECT_EQ(ws.a.size(), p.maxWidth());
+  EXPECT_EQ(p.maxWidth(), 800);
+  const double* pa = ws.a.data();
+  const double* pb = ws.b.data();
+  const Eigen::VectorXd first = a;
+  p.act(x, a, ws);
+  EXPECT_EQ(ws.a.data(), pa);
+  EXPECT_EQ(ws.b.data(), pb);
+  EXPECT_EQ(a, first);
+}
+
+TEST(Policy, ConcurrentActWithPerThreadWorkspacesMatchesSerial) {
+  const Policy p = paperActor(45);
+  Rng rng(10);
+  const Eigen::MatrixXd states = randomMatrix(rng, 64, p.stateSize(), 1.0);
+  const Eigen::MatrixXd expected = p.actBatch(states);
+  std::vector<Eigen::MatrixXd> got(4, Eigen::MatrixXd(states.rows(), p.actionSize()));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      Policy::Workspace ws;
+      Eigen::VectorXd a(p.actionSize());
+      for (int r = 0; r < states.rows(); ++r) {
+        p.act(states.row(r).transpose(), a, ws);
+        got[t].row(r) = a.transpose();
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (int t = 0; t < 4; ++t) EXPECT_EQ(got[t], expected) << "thread " << t;
+}
+
+TEST(Policy, NanStatePropagatesToTheAction) {
+  const Policy p = fastActor(51);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(p.stateSize());
+  x[3] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(p.act(x).array().isNaN().all());
+}
+
+// ---- Validation
+
+TEST(Policy, FromLayersRejectsAShapeChainMismatchNamingTheLayer) {
+  Rng rng(8);
+  auto p = Policy::fromLayers(metaFor(4, 2), {randomLinear(rng, 4, 5), Layer::relu(), randomLinear(rng, 6, 2)});
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(p.status().message(), "layer 2 (kLinear): weight has 6 columns but its input is 5 wide");
+
+  Layer lin = randomLinear(rng, 4, 5);
+  lin.bias.resize(4);
+  p = Policy::fromLayers(metaFor(4, 5), {lin});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 0 (kLinear): bias has 4 entries")) << p.status().message();
+
+  Layer bn = randomBatchNorm(rng, 5);
+  bn.var.resize(3);
+  p = Policy::fromLayers(metaFor(4, 5), {randomLinear(rng, 4, 5), bn});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 1 (kBatchNorm): var has 3 entries")) << p.status().message();
+
+  bn = randomBatchNorm(rng, 5);
+  bn.var[2] = -1;
+  p = Policy::fromLayers(metaFor(4, 5), {randomLinear(rng, 4, 5), bn});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 1 (kBatchNorm): var has a negative entry")) << p.status().message();
+
+  p = Policy::fromLayers(metaFor(4, 3), {randomLinear(rng, 4, 5), Layer::scaleBy(Eigen::VectorXd::Ones(3))});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 1 (kScale): scale has 3 entries")) << p.status().message();
+
+  p = Policy::fromLayers(metaFor(4, 3), {randomLinear(rng, 4, 5)});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 0 (kLinear): the network outputs 5 values but action_size is 3"))
+      << p.status().message();
+
+  lin = randomLinear(rng, 4, 5);
+  lin.weight(1, 1) = std::numeric_limits<double>::infinity();
+  p = Policy::fromLayers(metaFor(4, 5), {lin});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 0 (kLinear): weight has a non-finite entry")) << p.status().message();
+
+  p = Policy::fromLayers(metaFor(0, 5), {randomLinear(rng, 4, 5)});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "state_size")) << p.status().message();
+
+  p = Policy::fromLayers(metaFor(4, 4), {});
+  ASSERT_FALSE(p.ok());
+
+  Layer odd;
+  odd.kind = static_cast<LayerKind>(99);
+  p = Policy::fromLayers(metaFor(4, 4), {odd});
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(contains(p.status().message(), "layer 0 (unknown): unknown layer kind 99")) << p.status().message();
+}
+
+// ---- File format
+
+TEST(PolicyFile, SaveLoadRoundTripIsBitIdentical) {
+  for (const Policy& p : {paperActor(61), fastActor(62)}) {
+    const std::string path = tempPath(p.meta().preset);
+    ASSERT_TRUE(savePolicy(p, path).ok());
+    auto q = loadPolicy(path, p.meta().robot_fingerprint, p.stateSize());
+    ASSERT_TRUE(q.ok()) << q.status().message();
+
+    const PolicyMeta &a = p.meta(), &b = q->meta();
+    EXPECT_EQ(a.robot_fingerprint, b.robot_fingerprint);
+    EXPECT_EQ(a.version, b.version);
+    EXPECT_EQ(a.state_size, b.state_size);
+    EXPECT_EQ(a.action_size, b.action_size);
+    EXPECT_EQ(a.action_bound, b.action_bound);
+    EXPECT_EQ(a.state_layout, b.state_layout);
+    EXPECT_EQ(a.hand, b.hand);
+    EXPECT_EQ(a.preset, b.preset);
+    EXPECT_EQ(a.notes, b.notes);
+    ASSERT_EQ(p.layers().size(), q->layers().size());
+    for (size_t i = 0; i < p.layers().size(); ++i) {
+      const Layer &x = p.layers()[i], &y = q->layers()[i];
+      EXPECT_EQ(x.kind, y.kind);
+      EXPECT_EQ(x.weight, y.weight) << "layer " << i;
+      EXPECT_EQ(x.bias, y.bias);
+      EXPECT_EQ(x.mean, y.mean);
+      EXPECT_EQ(x.var, y.var);
+      EXPECT_EQ(x.gamma, y.gamma);
+      EXPECT_EQ(x.beta, y.beta);
+      EXPECT_EQ(x.scale, y.scale);
+      if (x.kind == LayerKind::kBatchNorm) {
+        EXPECT_EQ(x.eps, y.eps);
+      }
+    }
+
+    Rng rng(9);
+    const Eigen::MatrixXd states = randomMatrix(rng, 50, p.stateSize(), 2.0);
+    EXPECT_EQ(p.actBatch(states), q->actBatch(states));  // bit for bit
+    std::filesystem::remove(path);
+  }
+}
+
+TEST(PolicyFile, LayoutStartsWithMagicVersionAndEndsWithChecksum) {
+  const Policy p = fastActor(71, 4, 2);
+  const std::string path = tempPath("layout");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+  const std::vector<char> b = readBytes(path);
+  ASSERT_GT(b.size(), 20u);
+  EXPECT_EQ(std::string(b.data(), 8), "POISEPOL");
+  EXPECT_EQ(b[8], 1);  // format version, little-endian u32
+  EXPECT_EQ(b[9] | b[10] | b[11], 0);
+  uint64_t stored = 0;
+  for (int i = 0; i < 8; ++i) stored |= static_cast<uint64_t>(static_cast<uint8_t>(b[b.size() - 8 + i])) << (8 * i);
+  EXPECT_EQ(stored, fnv1a(b, b.size() - 8));
+  std::filesystem::remove(path);
+}
+
+TEST(PolicyFile, CorruptedByteIsAChecksumErrorNamingTheFile) {
+  const Policy p = fastActor(81);
+  const std::string path = tempPath("corrupt");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+  std::vector<char> b = readBytes(path);
+  b[b.size() / 2] ^= 0x10;  // inside the weights
+  writeBytes(path, b);
+  auto q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kDataLoss);
+  EXPECT_TRUE(contains(q.status().message(), path + ": checksum mismatch")) << q.status().message();
+
+  // The checksum itself corrupted reads the same.
+  b[b.size() / 2] ^= 0x10;
+  b.back() ^= 0x01;
+  writeBytes(path, b);
+  q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_TRUE(contains(q.status().message(), path + ": checksum mismatch")) << q.status().message();
+  std::filesystem::remove(path);
+}
+
+TEST(PolicyFile, TruncatedFileIsReportedAsTruncated) {
+  const Policy p = paperActor(91);
+  const std::string path = tempPath("full");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+  const std::vector<char> full = readBytes(path);
+  const std::string cut = tempPath("cut");
+  for (size_t len : {size_t{0}, size_t{5}, size_t{12}, size_t{30}, full.size() / 3, full.size() - 9, full.size() - 1}) {
+    writeBytes(cut, std::vector<char>(full.begin(), full.begin() + static_cast<std::ptrdiff_t>(len)));
+    auto q = loadPolicy(cut);
+    ASSERT_FALSE(q.ok()) << "length " << len;
+    EXPECT_EQ(q.status().code(), StatusCode::kDataLoss) << "length " << len;
+    EXPECT_TRUE(contains(q.status().message(), cut + ": truncated")) << q.status().message();
+  }
+  // Extra bytes after a valid file are caught too (by the checksum, which then covers them).
+  std::vector<char> longer = full;
+  longer.push_back(0);
+  writeBytes(cut, longer);
+  EXPECT_FALSE(loadPolicy(cut).ok());
+  std::filesystem::remove(path);
+  std::filesystem::remove(cut);
+}
+
+TEST(PolicyFile, WrongMagicIsNotAPolicyFile) {
+  const std::string path = tempPath("magic");
+  writeBytes(path, std::vector<char>(64, 'x'));
+  auto q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(contains(q.status().message(), path + ": not a Poise policy file")) << q.status().message();
+  std::filesystem::remove(path);
+}
+
+TEST(PolicyFile, FutureFormatVersionIsAClearError) {
+  const Policy p = fastActor(101, 4, 2);
+  const std::string path = tempPath("future");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+  std::vector<char> b = readBytes(path);
+  b[8] = 7;
+  writeBytes(path, b);
+  auto q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the version this build reads (1)"))
+      << q.status().message();
+  std::filesystem::remove(path);
+}
+
+TEST(PolicyFile, ChecksummedButInvalidContentIsRejectedNamingTheLayer) {
+  const Policy p = fastActor(131, 4, 2);
+  const std::string path = tempPath("content");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+  const std::vector<char> good = readBytes(path);
+
+  // state_size (offset 28) edited to 3: the first Linear no longer fits the chain.
+  std::vector<char> b = good;
+  b[28] = 3;
+  reseal(b);
+  writeBytes(path, b);
+  auto q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().message(), path + ": layer 0 (kLinear): weight has 4 columns but its input is 3 wide");
+
+  // Layer 1 (ReLU) given an unknown kind tag.
+  b = good;
+  const size_t layer1 = firstLayerOffset(p.meta()) + 12 + (256 * 4 + 256) * 8;
+  ASSERT_EQ(b[layer1], static_cast<char>(LayerKind::kReLU));
+  b[layer1] = 9;
+  reseal(b);
+  writeBytes(path, b);
+  q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(q.status().message(), path + ": layer 1: unknown layer kind 9");
+
+  // Bytes after the last layer, under a valid checksum.
+  b = good;
+  b.insert(b.end() - 8, 3, '\0');
+  reseal(b);
+  writeBytes(path, b);
+  q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().message(), path + ": 3 unexpected bytes after the last layer");
+  std::filesystem::remove(path);
+}
+
+TEST(PolicyFile, FingerprintAndStateSizeMismatchesNameTheField) {
+  const Policy p = fastActor(111);
+  const std::string path = tempPath("fp");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+
+  auto q = loadPolicy(path, 0xfeedull);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(q.status().message(),
+            path + ": robot_fingerprint 0x0123456789abcdef does not match the robot 0x000000000000feed");
+
+  q = loadPolicy(path, 0, 40);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(contains(q.status().message(), path + ": state_size 52 does not match")) << q.status().message();
+  EXPECT_TRUE(contains(q.status().message(), "40")) << q.status().message();
+
+  EXPECT_TRUE(loadPolicy(path, 0x0123456789abcdefull, 52).ok());
+  EXPECT_TRUE(loadPolicy(path, 0, -1).ok());
+  std::filesystem::remove(path);
+}
+
+TEST(PolicyFile, MissingFileIsNotFoundNamingThePath) {
+  const std::string path = tempPath("missing");
+  auto q = loadPolicy(path);
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.status().code(), StatusCode::kNotFound);
+  EXPECT_TRUE(contains(q.status().message(), path)) << q.status().message();
+}
+
+TEST(PolicyFile, AtomicWriteLeavesNoTempFileAndReplacesTheOld) {
+  const std::string path = tempPath("atomic");
+  ASSERT_TRUE(savePolicy(fastActor(121, 4, 2), path).ok());
+  EXPECT_TRUE(std::filesystem::exists(path));
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+
+  Policy second = fastActor(122, 6, 3);
+  ASSERT_TRUE(savePolicy(second, path).ok());
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  auto q = loadPolicy(path);
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  EXPECT_EQ(q->stateSize(), 6);
+
+  // A directory that does not exist fails cleanly, leaving nothing behind.
+  const std::string bad = ::testing::TempDir() + "/no_such_dir_" + std::to_string(::getpid()) + "/p.pol";
+  const Status st = savePolicy(second, bad);
+  EXPECT_FALSE(st.ok());
+  EXPECT_TRUE(contains(st.message(), bad + ".tmp")) << st.message();
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace poise

@@ -1,0 +1,77 @@
+#!/usr/bin/python3
+"""Draws the paper's Fig. 3 for one or more training runs: normalized Q-value, normalized reward and
+final hand error per episode (moving averages), plus evaluation success over env steps.
+
+usage: tools/plot_training.py RUN_DIR [RUN_DIR ...] --out fig3.png
+Needs Debian's python3-matplotlib (installed by scripts/setup.sh); run with /usr/bin/python3.
+"""
+import argparse
+import csv
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def read_csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def moving_average(xs, window):
+    out, acc = [], 0.0
+    for i, x in enumerate(xs):
+        acc += x
+        if i >= window:
+            acc -= xs[i - window]
+        out.append(acc / min(i + 1, window))
+    return out
+
+
+def normalize(xs):
+    lo, hi = min(xs), max(xs)
+    return [(x - lo) / (hi - lo) if hi > lo else 0.0 for x in xs]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--out", default="fig3.png")
+    ap.add_argument("--window", type=int, default=100)
+    args = ap.parse_args()
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4))
+    for run in args.runs:
+        label = os.path.basename(os.path.normpath(run))
+        rows = read_csv(os.path.join(run, "episodes.csv"))
+        if not rows:
+            continue
+        ep = [int(r["episode"]) for r in rows]
+        q = moving_average([float(r["mean_q"]) for r in rows], args.window)
+        ret = moving_average([float(r["return"]) for r in rows], args.window)
+        err = moving_average([float(r["final_error"]) for r in rows], args.window)
+        axes[0].plot(ep, normalize(q), label=label)
+        axes[1].plot(ep, normalize(ret), label=label)
+        axes[2].plot(ep, err, label=label)
+        evals_path = os.path.join(run, "evals.csv")
+        if os.path.exists(evals_path):
+            ev = read_csv(evals_path)
+            steps = [int(r["env_steps"]) for r in ev]
+            for tol in ("0.01", "0.02", "0.05"):
+                axes[3].plot(steps, [100 * float(r["success_" + tol]) for r in ev], marker=".", label=f"{label} {tol} m")
+    axes[0].set_title("(a) normalized Q-value")
+    axes[1].set_title("(b) normalized reward")
+    axes[2].set_title("(c) final hand error [m]")
+    axes[3].set_title("evaluation success [%]")
+    for a, xl in zip(axes, ("episode", "episode", "episode", "env steps")):
+        a.set_xlabel(xl)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=110)
+    print(args.out)
+
+
+if __name__ == "__main__":
+    main()
