@@ -1,5 +1,7 @@
 #include "actor/policy.h"
 
+#include "common/atomic_file.h"
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -342,14 +344,7 @@ Eigen::MatrixXd Policy::actBatch(const Eigen::MatrixXd& states) const {
 
 namespace {
 
-uint64_t checksumOf(const uint8_t* data, size_t size) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (size_t i = 0; i < size; ++i) {
-    h ^= data[i];
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
+uint64_t checksumOf(const uint8_t* data, size_t size) { return fnv1a64(data, size); }
 
 // Little-endian regardless of the host, so files move between machines.
 class Writer {
@@ -593,29 +588,7 @@ Status writeAll(int fd, const uint8_t* p, size_t n) {
 
 Status savePolicy(const Policy& p, const std::string& path) {
   const std::vector<uint8_t> bytes = encode(p);
-  const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return ioError(tmp, "cannot create", errno);
-  Status st = writeAll(fd, bytes.data(), bytes.size());
-  if (st.ok() && ::fsync(fd) != 0) st = Status(StatusCode::kUnavailable, std::string("fsync: ") + std::strerror(errno));
-  if (::close(fd) != 0 && st.ok()) st = Status(StatusCode::kUnavailable, std::string("close: ") + std::strerror(errno));
-  if (st.ok() && ::rename(tmp.c_str(), path.c_str()) != 0) {
-    st = Status(StatusCode::kUnavailable, std::string("rename over ") + path + ": " + std::strerror(errno));
-  }
-  if (!st.ok()) {
-    ::unlink(tmp.c_str());
-    return st.withContext(tmp);
-  }
-  // The rename is durable only once the directory entry is on disk. Best effort: some
-  // filesystems refuse fsync on directories, and the file itself is already complete.
-  std::string dir = std::filesystem::path(path).parent_path().string();
-  if (dir.empty()) dir = ".";
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    (void)::fsync(dfd);
-    ::close(dfd);
-  }
-  return Status::Ok();
+  return writeFileAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
 Result<Policy> loadPolicy(const std::string& path, uint64_t expected_fingerprint, int expected_state_size) {

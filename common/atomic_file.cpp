@@ -44,6 +44,15 @@ Status writeFileAtomically(const std::string& path, const std::string& bytes) {
     ::unlink(tmp.c_str());
     return Status(StatusCode::kUnavailable, path + ": rename failed: " + std::strerror(errno));
   }
+  // The rename is durable only once the directory entry is on disk (best effort: some file
+  // systems refuse fsync on directories, and the file itself is complete).
+  const size_t slash = path.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);
+    ::close(dfd);
+  }
   return Status::Ok();
 }
 

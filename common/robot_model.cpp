@@ -10,6 +10,7 @@
 #include <sstream>
 #include <urdf_parser/urdf_parser.h>
 
+#include "common/atomic_file.h"
 #include "common/kinematics.h"
 #include "common/self_collision.h"
 
@@ -25,18 +26,7 @@ namespace fs = std::filesystem;
 // FNV-1a-style 64-bit hash: a stable fingerprint, identical across builds and hosts. Its offset
 // basis (1469598103934665603) is a digit short of the standard FNV one; kept, because shipped
 // policies carry fingerprints made with it.
-uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) { h ^= c; h *= 1099511628211ull; }
-  return h;
-}
-
-Result<std::string> readText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return notFound(path + ": cannot open file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) { return fnv1a64(s.data(), s.size(), h); }
 
 // Field readers: every error names the dotted field path.
 Status readDouble(const YAML::Node& n, const std::string& field, double* out) {
@@ -76,7 +66,7 @@ class Loader {
   explicit Loader(std::string path) : path_(std::move(path)) {}
 
   Result<RobotModelPtr> load() {
-    auto text = readText(path_);
+    auto text = readWholeFile(path_);
     if (!text.ok()) return text.status();
     YAML::Node root;
     try {
@@ -101,7 +91,7 @@ class Loader {
     fs::path urdf_path = urdf_rel;
     if (urdf_path.is_relative()) urdf_path = fs::path(path_).parent_path() / urdf_path;
     m.urdf_path = urdf_path.string();
-    auto urdf_text = readText(m.urdf_path);
+    auto urdf_text = readWholeFile(m.urdf_path);
     if (!urdf_text.ok()) return invalidArgument("urdf: " + urdf_text.status().message());
     urdf::ModelInterfaceSharedPtr urdf_model = urdf::parseURDF(*urdf_text);
     if (!urdf_model) return invalidArgument("urdf: " + m.urdf_path + ": not a valid URDF (urdfdom rejected it)");
