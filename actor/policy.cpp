@@ -573,16 +573,6 @@ Status readFile(const std::string& path, std::vector<uint8_t>* bytes) {
   return Status::Ok();
 }
 
-Status writeAll(int fd, const uint8_t* p, size_t n) {
-  while (n > 0) {
-    const ssize_t w = ::write(fd, p, n);
-    if (w < 0 && errno == EINTR) continue;
-    if (w < 0) return Status(StatusCode::kUnavailable, std::strerror(errno));
-    p += w;
-    n -= static_cast<size_t>(w);
-  }
-  return Status::Ok();
-}
 
 }  // namespace
 
