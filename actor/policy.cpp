@@ -581,9 +581,16 @@ Status savePolicy(const Policy& p, const std::string& path) {
   return writeFileAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
+std::vector<uint8_t> encodePolicy(const Policy& p) { return encode(p); }
+
 Result<Policy> loadPolicy(const std::string& path, uint64_t expected_fingerprint, int expected_state_size) {
   std::vector<uint8_t> bytes;
   POISE_RETURN_IF_ERROR(readFile(path, &bytes));
+  return decodePolicy(bytes, path, expected_fingerprint, expected_state_size);
+}
+
+Result<Policy> decodePolicy(const std::vector<uint8_t>& bytes, const std::string& path, uint64_t expected_fingerprint,
+                            int expected_state_size) {
   // A prefix of the magic is a cut-short policy file; anything else is some other file.
   const size_t magic_seen = std::min(bytes.size(), sizeof(kMagic));
   if (magic_seen > 0 && std::memcmp(bytes.data(), kMagic, magic_seen) != 0) {

@@ -144,4 +144,10 @@ Status savePolicy(const Policy& p, const std::string& path);
 // "p.pol: robot_fingerprint 0x... does not match the robot 0x...". Thread-safe.
 Result<Policy> loadPolicy(const std::string& path, uint64_t expected_fingerprint = 0, int expected_state_size = -1);
 
+// The same format in memory (the weights message on the wire carries these bytes). `source` names
+// the origin in error messages (a path, or e.g. "weights v42 from learner").
+std::vector<uint8_t> encodePolicy(const Policy& p);
+Result<Policy> decodePolicy(const std::vector<uint8_t>& bytes, const std::string& source, uint64_t expected_fingerprint = 0,
+                            int expected_state_size = -1);
+
 }  // namespace poise
