@@ -32,6 +32,7 @@ add_subdirectory(common)
 add_subdirectory(replay)
 add_subdirectory(actor)
 add_subdirectory(learner)
+add_subdirectory(proto)
 add_subdirectory(deploy)
 add_subdirectory(bench)
 

@@ -88,6 +88,8 @@ class ReachEnv {
   const Eigen::Vector3d& goal() const { return p_W_goal_; }
   Eigen::Vector3d handPosition() const { return endEffectorPosition(*model_, data_, hand_); }
   int steps() const { return steps_; }
+  const Eigen::Vector2d& zmp() const { return zmp_W_; }  // of the last step (static after a reset)
+  double margin() const { return margin_; }
   const RobotModel& model() const { return *model_; }
   const RobotModelPtr& modelPtr() const { return model_; }
   const EnvConfig& config() const { return config_; }

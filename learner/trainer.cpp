@@ -17,11 +17,6 @@ using Clock = std::chrono::steady_clock;
 
 double minutesSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count() / 60.0; }
 
-std::string rngState(const Rng& a, const Rng& b) {
-  std::ostringstream ss;
-  ss << const_cast<Rng&>(a).engine() << "\n" << const_cast<Rng&>(b).engine();
-  return ss.str();
-}
 
 }  // namespace
 

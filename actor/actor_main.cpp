@@ -1,0 +1,111 @@
+// poise-actor: one actor process (actor/actor_process.h). Parses flags, loads the robot, config and
+// optional initial policy, wires the actor and runs it until SIGINT/SIGTERM; exit 0 on a clean
+// stop, 1 on a runtime failure, 2 on bad input.
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "actor/actor_process.h"
+#include "common/config.h"
+#include "common/robot_model.h"
+#include "proto/shutdown_signal.h"
+
+namespace {
+
+const char* kUsage =
+    "usage: poise-actor [--id N] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
+    "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
+    "                   [--env-state extended|paper] [--config YAML] [--set key=value]...\n"
+    "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps)\n";
+
+int usage(const std::string& error) {
+  std::fprintf(stderr, "poise-actor: %s\n%s", error.c_str(), kUsage);
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace poise;
+  std::string robot_path, config_path;
+  std::vector<std::string> overrides;
+  ActorConfig actor;
+  int id = 0, domain = 0;
+  ConfigBinder binder;
+  EnvConfig env;
+  NoiseConfig noise;
+  env.bind(binder);
+  noise.bind(binder);
+  binder.bind("actor.id", &id);
+  binder.bind("actor.domain", &domain);
+  binder.bind("actor.envs", &actor.envs);
+  binder.bind("actor.batch", &actor.batch);
+  binder.bind("actor.seed", &actor.seed);
+  binder.bind("actor.policy", &actor.policy_path);
+  binder.bind("actor.stats_path", &actor.stats_path);
+  binder.bind("actor.log_every_s", &actor.log_every_s);
+  binder.bind("actor.max_steps_per_s", &actor.max_steps_per_s);
+  for (int i = 1; i < argc; ++i) {
+    std::string flag = argv[i], value;
+    const size_t eq = flag.find('=');
+    if (flag == "--help" || flag == "-h") {
+      std::fprintf(stdout, "%s", kUsage);
+      return 0;
+    } else if (flag.rfind("--", 0) == 0 && eq != std::string::npos) {
+      value = flag.substr(eq + 1);
+      flag = flag.substr(0, eq);
+    } else if (i + 1 < argc) {
+      value = argv[++i];
+    } else {
+      return usage(flag + ": missing value");
+    }
+    if (flag == "--robot") robot_path = value;
+    else if (flag == "--config") config_path = value;
+    else if (flag == "--set") overrides.push_back(value);
+    else if (flag == "--env-state") overrides.push_back("env.state=" + value);
+    else if (flag == "--id") overrides.push_back("actor.id=" + value);
+    else if (flag == "--domain") overrides.push_back("actor.domain=" + value);
+    else if (flag == "--envs") overrides.push_back("actor.envs=" + value);
+    else if (flag == "--batch") overrides.push_back("actor.batch=" + value);
+    else if (flag == "--seed") overrides.push_back("actor.seed=" + value);
+    else if (flag == "--policy") overrides.push_back("actor.policy=" + value);
+    else if (flag == "--stats") overrides.push_back("actor.stats_path=" + value);
+    else if (flag == "--steps-per-second-log") overrides.push_back("actor.log_every_s=" + value);
+    else if (flag == "--max-steps-per-s") overrides.push_back("actor.max_steps_per_s=" + value);
+    else return usage("unknown flag " + flag);
+  }
+  if (!config_path.empty()) {
+    const Status st = binder.loadYamlFile(config_path);
+    if (!st.ok()) return usage(st.message());
+  }
+  for (const std::string& o : overrides) {
+    const Status st = binder.setAssignment(o);
+    if (!st.ok()) return usage(st.message());
+  }
+  if (id < 0) return usage("--id: must be >= 0");
+  if (domain < 0 || domain > 232) return usage("--domain: must be in [0, 232]");
+  actor.id = static_cast<uint32_t>(id);
+  actor.domain_id = static_cast<uint32_t>(domain);
+
+  auto model = loadRobotModel(robot_path.empty() ? defaultRobotConfigPath() : robot_path);
+  if (!model.ok()) return usage(model.status().message());
+  auto created = ActorProcess::create(*model, env, noise, actor);
+  if (!created.ok()) return usage(created.status().message());
+  auto signals = ShutdownSignal::create();
+  if (!signals.ok()) return usage(signals.status().message());
+
+  ActorProcess& a = **created;
+  const Status st = a.start();
+  if (!st.ok()) {
+    std::fprintf(stderr, "poise-actor: %s\n", st.message().c_str());
+    return 1;
+  }
+  std::fprintf(stderr, "[poise-actor %d] domain %d, %d envs, batch %d, state %s, fingerprint 0x%016llx\n", id, domain, actor.envs,
+               actor.batch, env.state.c_str(), static_cast<unsigned long long>(a.fingerprint()));
+  while (!(*signals)->wait(std::chrono::milliseconds(500)))
+    if (a.failed()) break;
+  const bool failed = a.failed();
+  a.stop();
+  std::fprintf(stderr, "[poise-actor %d] stopped (%s)\n", id, failed ? "failure" : "signal");
+  return failed ? 1 : 0;
+}

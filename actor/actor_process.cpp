@@ -1,0 +1,353 @@
+#include "actor/actor_process.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "common/atomic_file.h"
+
+namespace poise {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+int64_t unixTimeMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// Distinct, deterministic seeds per actor and environment (splitmix64 of the triple).
+uint64_t mixSeed(uint64_t seed, uint64_t actor, uint64_t index) {
+  uint64_t z = seed * 0x9E3779B97F4A7C15ull + actor * 0xBF58476D1CE4E5B9ull + index * 0x94D049BB133111EBull + 1;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+}  // namespace
+
+Status ActorConfig::validate() const {
+  if (envs < 1 || envs > 4096) return invalidArgument("actor.envs: must be in [1, 4096]");
+  if (batch < 1 || batch > static_cast<int>(wire::kMaxBatchRows)) return invalidArgument("actor.batch: must be in [1, 65536]");
+  if (domain_id > 232) return invalidArgument("actor.domain: must be in [0, 232]");
+  if (!(stats_every_s > 0)) return invalidArgument("actor.stats_every_s: must be > 0");
+  if (max_steps_per_s < 0) return invalidArgument("actor.max_steps_per_s: must be >= 0");
+  return Status::Ok();
+}
+
+Result<std::unique_ptr<ActorProcess>> ActorProcess::create(RobotModelPtr model, EnvConfig env, NoiseConfig noise, ActorConfig config) {
+  POISE_RETURN_IF_ERROR(config.validate());
+  POISE_RETURN_IF_ERROR(noise.validate());
+  POISE_RETURN_IF_ERROR(env.validate());
+  std::unique_ptr<ActorProcess> a(new ActorProcess());
+  a->model_ = model;
+  a->env_config_ = env;
+  a->config_ = config;
+  for (int i = 0; i < config.envs; ++i) {
+    EnvConfig ec = env;
+    ec.seed = mixSeed(config.seed, config.id, static_cast<uint64_t>(i));
+    auto e = ReachEnv::create(model, ec);
+    if (!e.ok()) return e.status();
+    a->envs_.push_back(std::move(e).value());
+  }
+  a->state_size_ = a->envs_[0].stateSize();
+  a->action_size_ = a->envs_[0].actionSize();
+  a->fingerprint_ = wire::wireFingerprint(model->fingerprint, env.state, a->state_size_, a->action_size_);
+  a->noise_ = std::make_unique<GaussianExploration>(noise, mixSeed(config.seed, config.id, 1u << 20));
+  a->random_actions_.seed(mixSeed(config.seed, config.id, 1u << 21));
+  a->rows_ = wire::TransitionRows(ReplayDims{a->state_size_, a->action_size_, 3});
+  a->env_episode_.assign(config.envs, 0);
+  if (!config.policy_path.empty()) {
+    auto p = loadPolicy(config.policy_path, model->fingerprint, a->state_size_);
+    if (!p.ok()) return p.status();
+    if (p->actionSize() != a->action_size_)
+      return invalidArgument(config.policy_path + ": action_size " + std::to_string(p->actionSize()) + " but the robot has " +
+                             std::to_string(a->action_size_) + " actuated joints");
+    a->policy_version_ = p->meta().version;
+    a->policy_ = std::make_shared<const Policy>(std::move(p).value());
+  }
+  return a;
+}
+
+ActorProcess::~ActorProcess() { stop(); }
+
+Status ActorProcess::start() {
+  if (started_.exchange(true)) return Status(StatusCode::kFailedPrecondition, "ActorProcess: already started");
+  auto participant = dds::Participant::create(config_.domain_id);
+  if (!participant.ok()) return participant.status();
+  participant_ = std::move(participant).value();
+  auto tw = dds::Writer::create<poise_wire_TransitionBatch>(*participant_);
+  if (!tw.ok()) return tw.status();
+  transitions_writer_ = std::move(tw).value();
+  auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
+  if (!hb.ok()) return hb.status();
+  heartbeat_writer_ = std::move(hb).value();
+  auto wr = dds::Reader::create<poise_wire_PolicyWeights>(*participant_);
+  if (!wr.ok()) return wr.status();
+  weights_reader_ = std::move(wr).value();
+  for (size_t i = 0; i < envs_.size(); ++i) {
+    POISE_RETURN_IF_ERROR(envs_[i].reset().withContext("env " + std::to_string(i) + " reset"));
+    env_episode_[i] = episodes_started_++;
+  }
+  started_at_ = last_stats_at_ = Clock::now();
+  act_thread_ = std::thread([this] { actLoop(); });
+  weights_thread_ = std::thread([this] { weightsLoop(); });
+  stats_thread_ = std::thread([this] { statsLoop(); });
+  return Status::Ok();
+}
+
+void ActorProcess::stop() {
+  if (!started_.load() || stopped_.exchange(true)) return;
+  {
+    std::lock_guard<std::mutex> lock(wake_mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  if (weights_reader_) weights_reader_->cancel();
+  for (std::thread* t : {&act_thread_, &weights_thread_, &stats_thread_})
+    if (t->joinable()) t->join();
+  if (transitions_writer_) {
+    if (rows_.count > 0 && !failed_.load()) {
+      const Status st = publishBatch();
+      if (!st.ok()) std::fprintf(stderr, "[poise-actor %u] last batch not sent: %s\n", config_.id, st.message().c_str());
+    }
+    const Status acks = transitions_writer_->waitForAcks(std::chrono::seconds(2));
+    if (!acks.ok()) std::fprintf(stderr, "[poise-actor %u] %s\n", config_.id, acks.message().c_str());
+  }
+  writeStats();
+  weights_reader_.reset();
+  heartbeat_writer_.reset();
+  transitions_writer_.reset();
+  participant_.reset();
+}
+
+std::shared_ptr<const Policy> ActorProcess::currentPolicy() const {
+  std::lock_guard<std::mutex> lock(policy_mutex_);
+  return policy_;
+}
+
+Status ActorProcess::publishBatch() {
+  poise_wire_TransitionBatch msg;
+  wire::transitionsToWire(rows_, config_.id, sequence_number_, fingerprint_, &msg);
+  const bool matched = transitions_writer_->matchedReaders() > 0;
+  for (;;) {
+    const Status st = transitions_writer_->write(&msg);
+    if (st.ok()) break;
+    if (st.code() != StatusCode::kDeadlineExceeded) return st;
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++write_timeouts_;
+    }
+    if (stopping_.load()) return st;  // stopping: give up after one timeout (stop() tries once more)
+  }
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ++sequence_number_;
+  ++published_batches_;
+  published_transitions_ += static_cast<uint64_t>(rows_.count);
+  if (!matched) {
+    ++unmatched_batches_;
+    unmatched_transitions_ += static_cast<uint64_t>(rows_.count);
+  }
+  rows_.clear();
+  return Status::Ok();
+}
+
+void ActorProcess::actLoop() {
+  const int S = state_size_, A = action_size_;
+  const double bound = envs_[0].actionBound();
+  Eigen::VectorXd state(S), action(A);
+  std::vector<float> s(S), s2(S), act(A), achieved(3);
+  Policy::Workspace ws;
+  const auto pace = config_.max_steps_per_s > 0
+                        ? std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(envs_.size() / config_.max_steps_per_s))
+                        : Clock::duration::zero();
+  auto next_round = Clock::now();
+  while (!stopping_.load()) {
+    const std::shared_ptr<const Policy> policy = currentPolicy();
+    const uint64_t version = policy ? policy->meta().version : 0;
+    for (size_t i = 0; i < envs_.size() && !stopping_.load(); ++i) {
+      ReachEnv& env = envs_[i];
+      state = env.state();
+      const double t = static_cast<double>(steps_.load(std::memory_order_relaxed));
+      if (policy) {
+        policy->act(state, action, ws);
+        noise_->perturb(action, bound, t);
+      } else {
+        for (int a = 0; a < A; ++a) action[a] = random_actions_.uniform(-bound, bound);
+      }
+      const StepResult r = env.step(action);
+      for (int k = 0; k < S; ++k) {
+        s[k] = static_cast<float>(state[k]);
+        s2[k] = static_cast<float>(env.state()[k]);
+      }
+      for (int a = 0; a < A; ++a) act[a] = static_cast<float>(std::clamp(action[a], -bound, bound));
+      const Eigen::Vector3d hand = env.handPosition();
+      for (int k = 0; k < 3; ++k) achieved[k] = static_cast<float>(hand[k]);
+      const TransitionView tv{s.data(), act.data(), static_cast<float>(r.reward), s2.data(), r.done, achieved.data(),
+                              r.stable && r.collision_free, config_.id, env_episode_[i], static_cast<uint32_t>(env.steps()), version};
+      rows_.append(tv);
+      steps_.fetch_add(1, std::memory_order_relaxed);
+      if (r.done || r.truncated) {
+        const Status st = env.reset();
+        if (!st.ok()) {
+          std::lock_guard<std::mutex> lock(stats_mutex_);
+          error_ = st.message();
+          failed_ = true;
+          return;
+        }
+        std::lock_guard<std::mutex> lock(stats_mutex_);
+        ++episodes_;
+        env_episode_[i] = episodes_started_++;
+      }
+      if (rows_.count >= config_.batch) {
+        const Status st = publishBatch();
+        if (!st.ok() && st.code() == StatusCode::kDeadlineExceeded && stopping_.load()) return;
+        if (!st.ok()) {
+          std::fprintf(stderr, "[poise-actor %u] publish: %s\n", config_.id, st.message().c_str());
+          std::lock_guard<std::mutex> lock(stats_mutex_);
+          error_ = st.message();
+          failed_ = true;
+          return;
+        }
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      sigma_ = noise_->sigma(static_cast<double>(steps_.load(std::memory_order_relaxed)));
+      policy_version_ = version;
+    }
+    if (pace != Clock::duration::zero()) {
+      next_round += pace;
+      const auto now = Clock::now();
+      if (next_round < now - std::chrono::milliseconds(100)) next_round = now;  // no burst after a stall
+      std::this_thread::sleep_until(next_round);  // pacing only (at most one round long), not a wait for data
+    }
+  }
+}
+
+void ActorProcess::onWeights(const poise_wire_PolicyWeights& msg) {
+  auto p = wire::policyFromWire(msg, fingerprint_, model_->fingerprint, state_size_, action_size_);
+  if (!p.ok()) {
+    const std::string reason = wire::rejectionReason(p.status());
+    uint64_t n;
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      n = ++weights_rejected_[reason];
+    }
+    if (n <= 5 || n % 100 == 0)
+      std::fprintf(stderr, "[poise-actor %u] rejected weights (%llu so far for %s): %s\n", config_.id, static_cast<unsigned long long>(n),
+                   reason.c_str(), p.status().message().c_str());
+    return;
+  }
+  auto next = std::make_shared<const Policy>(std::move(p).value());
+  {
+    std::lock_guard<std::mutex> lock(policy_mutex_);
+    if (policy_ && policy_->meta().version >= next->meta().version) return;  // stale or repeated
+    policy_ = std::move(next);
+  }
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ++weights_received_;
+}
+
+void ActorProcess::weightsLoop() {
+  const std::function<void(const poise_wire_PolicyWeights&)> handle = [this](const poise_wire_PolicyWeights& m) { onWeights(m); };
+  while (!stopping_.load()) {
+    auto n = weights_reader_->takeEach<poise_wire_PolicyWeights>(std::chrono::milliseconds(200), 4, handle);
+    if (!n.ok()) {
+      std::fprintf(stderr, "[poise-actor %u] weights: %s\n", config_.id, n.status().message().c_str());
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      error_ = n.status().message();
+      failed_ = true;
+      return;
+    }
+  }
+}
+
+void ActorProcess::statsLoop() {
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.stats_every_s));
+  auto next = Clock::now() + period;
+  auto next_log = config_.log_every_s > 0
+                      ? Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.log_every_s))
+                      : Clock::time_point::max();
+  std::unique_lock<std::mutex> lock(wake_mutex_);
+  while (!stopping_.load()) {
+    if (wake_.wait_until(lock, std::min(next, next_log), [this] { return stopping_.load(); })) break;
+    lock.unlock();
+    const auto now = Clock::now();
+    if (now >= next) {
+      writeStats();
+      next += period;
+      if (next < now) next = now + period;
+    }
+    if (now >= next_log) {
+      std::lock_guard<std::mutex> s(stats_mutex_);
+      std::fprintf(stderr, "[poise-actor %u] steps %llu  %.0f steps/s  batches %llu  policy v%llu\n", config_.id,
+                   static_cast<unsigned long long>(steps_.load()), steps_per_s_, static_cast<unsigned long long>(published_batches_),
+                   static_cast<unsigned long long>(policy_version_));
+      next_log = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.log_every_s));
+    }
+    lock.lock();
+  }
+}
+
+std::string ActorProcess::statsJson() const {
+  nlohmann::json j;
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  j["id"] = config_.id;
+  j["envs"] = config_.envs;
+  j["steps"] = steps_.load();
+  j["steps_per_s"] = steps_per_s_;
+  j["episodes"] = episodes_;
+  j["published_batches"] = published_batches_;
+  j["published_transitions"] = published_transitions_;
+  j["unmatched_batches"] = unmatched_batches_;
+  j["unmatched_transitions"] = unmatched_transitions_;
+  j["write_timeouts"] = write_timeouts_;
+  j["policy_version"] = policy_version_;
+  j["weights_received"] = weights_received_;
+  j["weights_rejected"] = nlohmann::json::object();
+  for (const auto& [reason, n] : weights_rejected_) j["weights_rejected"][reason] = n;
+  j["sigma"] = sigma_;
+  char fp[24];
+  std::snprintf(fp, sizeof fp, "0x%016llx", static_cast<unsigned long long>(fingerprint_));
+  j["fingerprint"] = fp;
+  j["error"] = error_;
+  j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  return j.dump();
+}
+
+void ActorProcess::writeStats() {
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    const auto now = Clock::now();
+    const double dt = std::chrono::duration<double>(now - last_stats_at_).count();
+    const uint64_t steps = steps_.load();
+    if (dt > 0.05) {
+      steps_per_s_ = static_cast<double>(steps - steps_at_last_stats_) / dt;
+      steps_at_last_stats_ = steps;
+      last_stats_at_ = now;
+    }
+  }
+  const std::string json = statsJson();
+  if (!config_.stats_path.empty()) {
+    const Status st = writeFileAtomically(config_.stats_path, json + "\n");
+    if (!st.ok()) std::fprintf(stderr, "[poise-actor %u] stats: %s\n", config_.id, st.message().c_str());
+  }
+  if (heartbeat_writer_) {
+    wire::HeartbeatInfo info;
+    info.role = "actor";
+    info.id = config_.id;
+    info.fingerprint = fingerprint_;
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      info.sequence_number = heartbeat_seq_++;
+    }
+    info.unix_time_ms = unixTimeMs();
+    info.stats_json = json;
+    poise_wire_Heartbeat msg;
+    wire::heartbeatToWire(info, &msg);
+    const Status st = heartbeat_writer_->write(&msg);
+    if (!st.ok()) std::fprintf(stderr, "[poise-actor %u] heartbeat: %s\n", config_.id, st.message().c_str());
+  }
+}
+
+}  // namespace poise

@@ -1,0 +1,122 @@
+// ActorProcess: one actor of the distributed service. Steps M ReachEnv instances round-robin in
+// one acting thread, acts with the current policy plus decaying Gaussian exploration
+// (actor/exploration.h), or with uniformly random actions while it has no policy, and publishes
+// the transitions in TransitionBatch messages of `batch` rows on the DDS transitions topic.
+//
+// Contract:
+// - Never waits for a learner. A weights thread takes PolicyWeights (transient-local: a late
+//   joiner gets the latest), validates and decodes them (proto/wire_convert.h) and, when the version
+//   is newer than the one in use, swaps the shared policy pointer under a mutex held only for the
+//   pointer copy; the acting thread picks it up at its next step and never blocks on decoding.
+//   Rejected weights are counted under their reason and logged.
+// - Every transition is tagged with the policy version that produced it (0 = random actions) and
+//   with its episode (numbered per actor across its environments) and step.
+// - Backpressure: a write blocks up to dds::kTransitionsMaxBlocking; on timeout the same batch is
+//   retried (counted in write_timeouts) until it goes through or stop() is called. Nothing is
+//   dropped silently: batches written while no replay was matched are counted (unmatched_batches,
+//   unmatched_transitions): DDS does not deliver them (volatile topic), every other batch arrives.
+// - stop() is idempotent: wakes and joins every thread, publishes the partial last batch, waits
+//   up to 2 s for the replay's acknowledgements, writes the final stats. The destructor calls it.
+// - Stats JSON (every second, atomically, to stats_path): {"id", "steps", "steps_per_s",
+//   "episodes", "published_batches", "published_transitions", "unmatched_batches", "unmatched_transitions",
+//   "write_timeouts", "policy_version", "weights_received", "weights_rejected": {reason: n},
+//   "sigma", "envs"}.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "actor/exploration.h"
+#include "actor/policy.h"
+#include "common/environment.h"
+#include "common/robot_model.h"
+#include "proto/dds_transport.h"
+#include "proto/wire_convert.h"
+
+namespace poise {
+
+struct ActorConfig {
+  uint32_t id = 0;
+  int envs = 1;                   // ReachEnv instances stepped round-robin
+  uint32_t domain_id = 0;
+  int batch = 64;                 // transitions per TransitionBatch
+  uint64_t seed = 1;
+  std::string policy_path;        // optional initial policy
+  std::string stats_path;         // empty: no stats file
+  double stats_every_s = 1.0;
+  double log_every_s = 0;         // > 0: print steps/s to stderr this often
+  double max_steps_per_s = 0;     // > 0: throttle the acting thread (tests, shared machines)
+
+  Status validate() const;
+};
+
+class ActorProcess {
+ public:
+  static Result<std::unique_ptr<ActorProcess>> create(RobotModelPtr model, EnvConfig env, NoiseConfig noise, ActorConfig config);
+  ~ActorProcess();
+  ActorProcess(const ActorProcess&) = delete;
+  ActorProcess& operator=(const ActorProcess&) = delete;
+
+  Status start();
+  void stop();
+  bool failed() const { return failed_.load(); }
+  std::string statsJson() const;
+  uint64_t fingerprint() const { return fingerprint_; }
+
+ private:
+  ActorProcess() = default;
+  void actLoop();
+  void weightsLoop();
+  void onWeights(const poise_wire_PolicyWeights& msg);
+  Status publishBatch();
+  void statsLoop();
+  void writeStats();
+  std::shared_ptr<const Policy> currentPolicy() const;
+
+  RobotModelPtr model_;
+  EnvConfig env_config_;
+  ActorConfig config_;
+  std::vector<ReachEnv> envs_;
+  std::unique_ptr<GaussianExploration> noise_;
+  Rng random_actions_{1};
+  int state_size_ = 0, action_size_ = 0;
+  uint64_t fingerprint_ = 0;
+
+  std::unique_ptr<dds::Participant> participant_;
+  std::unique_ptr<dds::Writer> transitions_writer_, heartbeat_writer_;
+  std::unique_ptr<dds::Reader> weights_reader_;
+  std::thread act_thread_, weights_thread_, stats_thread_;
+  std::mutex wake_mutex_;
+  std::condition_variable wake_;  // the stats thread waits on it (guarded by wake_mutex_)
+  std::atomic<bool> stopping_{false}, failed_{false}, started_{false}, stopped_{false};
+
+  mutable std::mutex policy_mutex_;            // guards policy_ (pointer copy only)
+  std::shared_ptr<const Policy> policy_;
+
+  // Owned by the acting thread (and by stop() after it joined).
+  wire::TransitionRows rows_;
+  uint64_t sequence_number_ = 0, episodes_started_ = 0;
+  std::vector<uint64_t> env_episode_;
+
+  mutable std::mutex stats_mutex_;             // guards everything below
+  std::atomic<uint64_t> steps_{0};              // written by the acting thread only
+  uint64_t episodes_ = 0, published_batches_ = 0, published_transitions_ = 0, unmatched_batches_ = 0, unmatched_transitions_ = 0,
+           write_timeouts_ = 0;
+  uint64_t weights_received_ = 0, policy_version_ = 0, heartbeat_seq_ = 0;
+  std::map<std::string, uint64_t> weights_rejected_;
+  double steps_per_s_ = 0, sigma_ = 0;
+  uint64_t steps_at_last_stats_ = 0;
+  std::chrono::steady_clock::time_point last_stats_at_;
+  std::string error_;
+  std::chrono::steady_clock::time_point started_at_;
+};
+
+}  // namespace poise

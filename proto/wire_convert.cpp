@@ -1,0 +1,245 @@
+#include "proto/wire_convert.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "common/atomic_file.h"
+
+namespace poise::wire {
+namespace {
+
+std::string hex(uint64_t v) {
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+template <typename T, typename Seq>
+void pointTo(const std::vector<T>& v, Seq* seq) {
+  seq->_buffer = const_cast<T*>(v.data());
+  seq->_length = static_cast<uint32_t>(v.size());
+  seq->_maximum = static_cast<uint32_t>(v.size());
+  seq->_release = false;
+}
+
+template <typename Seq>
+Status checkLength(const char* field, const Seq& seq, uint32_t count, uint32_t width, const char* unit) {
+  const uint64_t expected = uint64_t{count} * width;
+  if (seq._length != expected || (expected > 0 && seq._buffer == nullptr)) {
+    std::string exp = width == 1 ? std::to_string(count) : std::to_string(count) + "*" + std::to_string(width);
+    return invalidArgument(std::string("TransitionBatch.") + field + ": expected " + exp + " " + unit + ", got " +
+                           std::to_string(seq._length));
+  }
+  return Status::Ok();
+}
+
+Status checkFinite(const char* field, const dds_sequence_float& seq) {
+  for (uint32_t i = 0; i < seq._length; ++i)
+    if (!std::isfinite(seq._buffer[i]))
+      return invalidArgument(std::string("TransitionBatch.") + field + ": non-finite value at index " + std::to_string(i));
+  return Status::Ok();
+}
+
+}  // namespace
+
+uint64_t wireFingerprint(uint64_t robot_fingerprint, const std::string& state_layout, int state_size, int action_size) {
+  uint64_t h = fnv1a64(&robot_fingerprint, sizeof robot_fingerprint);
+  h = fnv1a64(state_layout.data(), state_layout.size(), h);
+  const int32_t sizes[2] = {state_size, action_size};
+  return fnv1a64(sizes, sizeof sizes, h);
+}
+
+uint64_t wireFingerprintOf(const PolicyMeta& meta) {
+  return wireFingerprint(meta.robot_fingerprint, meta.state_layout, meta.state_size, meta.action_size);
+}
+
+// ---- TransitionRows ----
+
+void TransitionRows::clear() {
+  count = 0;
+  state.clear(), action.clear(), reward.clear(), next_state.clear(), achieved_goal.clear();
+  terminal.clear(), safe.clear(), episode.clear(), policy_version.clear(), step.clear();
+}
+
+void TransitionRows::append(const TransitionView& t) {
+  POISE_DEMAND(t.state != nullptr && t.action != nullptr && t.next_state != nullptr);
+  POISE_DEMAND(dims.goal == 0 || t.achieved_goal != nullptr);
+  state.insert(state.end(), t.state, t.state + dims.state);
+  action.insert(action.end(), t.action, t.action + dims.action);
+  reward.push_back(t.reward);
+  next_state.insert(next_state.end(), t.next_state, t.next_state + dims.state);
+  if (dims.goal > 0) achieved_goal.insert(achieved_goal.end(), t.achieved_goal, t.achieved_goal + dims.goal);
+  terminal.push_back(t.terminal ? 1 : 0);
+  safe.push_back(t.safe ? 1 : 0);
+  episode.push_back(t.episode);
+  step.push_back(t.step);
+  policy_version.push_back(t.policy_version);
+  ++count;
+}
+
+TransitionView TransitionRows::view(int i, uint32_t actor_id) const {
+  POISE_DEMAND(i >= 0 && i < count);
+  TransitionView v;
+  v.state = state.data() + size_t(i) * dims.state;
+  v.action = action.data() + size_t(i) * dims.action;
+  v.reward = reward[i];
+  v.next_state = next_state.data() + size_t(i) * dims.state;
+  v.terminal = terminal[i] != 0;
+  v.achieved_goal = dims.goal > 0 ? achieved_goal.data() + size_t(i) * dims.goal : nullptr;
+  v.safe = safe[i] != 0;
+  v.actor_id = actor_id;
+  v.episode = episode[i];
+  v.step = step[i];
+  v.policy_version = policy_version[i];
+  return v;
+}
+
+// ---- TransitionBatch ----
+
+void transitionsToWire(const TransitionRows& rows, uint32_t actor_id, uint64_t sequence_number, uint64_t fingerprint,
+                       poise_wire_TransitionBatch* out) {
+  *out = poise_wire_TransitionBatch{};
+  out->format_version = kFormatVersion;
+  out->fingerprint = fingerprint;
+  out->actor_id = actor_id;
+  out->sequence_number = sequence_number;
+  out->count = static_cast<uint32_t>(rows.count);
+  out->state_dim = static_cast<uint32_t>(rows.dims.state);
+  out->action_dim = static_cast<uint32_t>(rows.dims.action);
+  out->goal_dim = static_cast<uint32_t>(rows.dims.goal);
+  pointTo(rows.state, &out->states);
+  pointTo(rows.action, &out->actions);
+  pointTo(rows.reward, &out->rewards);
+  pointTo(rows.next_state, &out->next_states);
+  pointTo(rows.achieved_goal, &out->achieved_goals);
+  pointTo(rows.terminal, &out->terminals);
+  pointTo(rows.safe, &out->safe);
+  pointTo(rows.episode, &out->episodes);
+  pointTo(rows.step, &out->steps);
+  pointTo(rows.policy_version, &out->policy_versions);
+}
+
+Status validateTransitions(const poise_wire_TransitionBatch& m, const TransitionShape& e) {
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("TransitionBatch.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  if (m.fingerprint != e.fingerprint)
+    return invalidArgument("TransitionBatch.fingerprint: expected " + hex(e.fingerprint) + ", got " + hex(m.fingerprint) +
+                           " (another robot, state layout or action size)");
+  auto dim = [](const char* f, uint32_t got, int want) -> Status {
+    if (got != static_cast<uint32_t>(want))
+      return invalidArgument(std::string("TransitionBatch.") + f + ": expected " + std::to_string(want) + ", got " + std::to_string(got));
+    return Status::Ok();
+  };
+  POISE_RETURN_IF_ERROR(dim("state_dim", m.state_dim, e.dims.state));
+  POISE_RETURN_IF_ERROR(dim("action_dim", m.action_dim, e.dims.action));
+  POISE_RETURN_IF_ERROR(dim("goal_dim", m.goal_dim, e.dims.goal));
+  if (m.count == 0 || m.count > kMaxBatchRows)
+    return invalidArgument("TransitionBatch.count: expected 1.." + std::to_string(kMaxBatchRows) + ", got " + std::to_string(m.count));
+  const uint32_t n = m.count;
+  POISE_RETURN_IF_ERROR(checkLength("states", m.states, n, m.state_dim, "floats"));
+  POISE_RETURN_IF_ERROR(checkLength("actions", m.actions, n, m.action_dim, "floats"));
+  POISE_RETURN_IF_ERROR(checkLength("rewards", m.rewards, n, 1, "floats"));
+  POISE_RETURN_IF_ERROR(checkLength("next_states", m.next_states, n, m.state_dim, "floats"));
+  POISE_RETURN_IF_ERROR(checkLength("achieved_goals", m.achieved_goals, n, m.goal_dim, "floats"));
+  POISE_RETURN_IF_ERROR(checkLength("terminals", m.terminals, n, 1, "flags"));
+  POISE_RETURN_IF_ERROR(checkLength("safe", m.safe, n, 1, "flags"));
+  POISE_RETURN_IF_ERROR(checkLength("episodes", m.episodes, n, 1, "ids"));
+  POISE_RETURN_IF_ERROR(checkLength("steps", m.steps, n, 1, "ids"));
+  POISE_RETURN_IF_ERROR(checkLength("policy_versions", m.policy_versions, n, 1, "ids"));
+  POISE_RETURN_IF_ERROR(checkFinite("states", m.states));
+  POISE_RETURN_IF_ERROR(checkFinite("actions", m.actions));
+  POISE_RETURN_IF_ERROR(checkFinite("rewards", m.rewards));
+  POISE_RETURN_IF_ERROR(checkFinite("next_states", m.next_states));
+  POISE_RETURN_IF_ERROR(checkFinite("achieved_goals", m.achieved_goals));
+  return Status::Ok();
+}
+
+Result<std::vector<TransitionView>> transitionsFromWire(const poise_wire_TransitionBatch& m, const TransitionShape& e) {
+  POISE_RETURN_IF_ERROR(validateTransitions(m, e));
+  std::vector<TransitionView> views(m.count);
+  for (uint32_t i = 0; i < m.count; ++i) {
+    TransitionView& v = views[i];
+    v.state = m.states._buffer + size_t(i) * m.state_dim;
+    v.action = m.actions._buffer + size_t(i) * m.action_dim;
+    v.reward = m.rewards._buffer[i];
+    v.next_state = m.next_states._buffer + size_t(i) * m.state_dim;
+    v.terminal = m.terminals._buffer[i] != 0;
+    v.achieved_goal = m.goal_dim > 0 ? m.achieved_goals._buffer + size_t(i) * m.goal_dim : nullptr;
+    v.safe = m.safe._buffer[i] != 0;
+    v.actor_id = m.actor_id;
+    v.episode = m.episodes._buffer[i];
+    v.step = m.steps._buffer[i];
+    v.policy_version = m.policy_versions._buffer[i];
+  }
+  return views;
+}
+
+// ---- PolicyWeights ----
+
+void weightsToWire(const std::vector<uint8_t>& encoded, const PolicyMeta& meta, uint64_t learner_updates,
+                   poise_wire_PolicyWeights* out) {
+  *out = poise_wire_PolicyWeights{};
+  out->format_version = kFormatVersion;
+  out->fingerprint = wireFingerprintOf(meta);
+  out->version = meta.version;
+  out->learner_updates = learner_updates;
+  pointTo(encoded, &out->policy);
+}
+
+Result<Policy> policyFromWire(const poise_wire_PolicyWeights& m, uint64_t expected_fingerprint, uint64_t robot_fingerprint,
+                              int state_size, int action_size) {
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("PolicyWeights.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  if (m.fingerprint != expected_fingerprint)
+    return invalidArgument("PolicyWeights.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint) +
+                           " (another robot, state layout or action size)");
+  if (m.policy._length == 0 || m.policy._buffer == nullptr) return invalidArgument("PolicyWeights.policy: empty");
+  std::vector<uint8_t> bytes(m.policy._buffer, m.policy._buffer + m.policy._length);
+  auto p = decodePolicy(bytes, "weights v" + std::to_string(m.version), robot_fingerprint, state_size);
+  if (!p.ok()) return p.status().withContext("PolicyWeights.policy");
+  if (p->actionSize() != action_size)
+    return invalidArgument("PolicyWeights.policy: action_size " + std::to_string(p->actionSize()) + ", expected " +
+                           std::to_string(action_size));
+  if (p->meta().version != m.version)
+    return invalidArgument("PolicyWeights.version: " + std::to_string(m.version) + " but the policy says " +
+                           std::to_string(p->meta().version));
+  return p;
+}
+
+// ---- Heartbeat ----
+
+void heartbeatToWire(const HeartbeatInfo& info, poise_wire_Heartbeat* out) {
+  *out = poise_wire_Heartbeat{};
+  out->role = const_cast<char*>(info.role.c_str());
+  out->id = info.id;
+  out->format_version = kFormatVersion;
+  out->fingerprint = info.fingerprint;
+  out->sequence_number = info.sequence_number;
+  out->unix_time_ms = info.unix_time_ms;
+  out->stats_json = const_cast<char*>(info.stats_json.c_str());
+}
+
+Result<HeartbeatInfo> heartbeatFromWire(const poise_wire_Heartbeat& m) {
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("Heartbeat.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  HeartbeatInfo h;
+  h.role = m.role ? m.role : "";
+  h.id = m.id;
+  h.fingerprint = m.fingerprint;
+  h.sequence_number = m.sequence_number;
+  h.unix_time_ms = m.unix_time_ms;
+  h.stats_json = m.stats_json ? m.stats_json : "";
+  return h;
+}
+
+std::string rejectionReason(const Status& status) {
+  const std::string& m = status.message();
+  const size_t colon = m.find(": ");
+  return colon == std::string::npos || colon == 0 ? std::string("unknown") : m.substr(0, colon);
+}
+
+}  // namespace poise::wire

@@ -1,0 +1,92 @@
+// Wire conversion: the one place that converts between the DDS wire types of proto/poise_wire.idl
+// and Poise's in-process types, and validates every incoming message.
+//
+// Contract:
+// - wireFingerprint() is what every message carries: FNV-1a of the robot fingerprint
+//   (RobotModel::fingerprint), the state layout name and the state and action sizes. Producers and
+//   consumers (actors, replay, learner, IK server) compute it the same way from their own config.
+// - *ToWire() fill a wire struct whose sequences POINT INTO the caller's memory (no copy, _release
+//   false): the source must outlive the write of that struct.
+// - *FromWire() validate first (format_version, fingerprint, dims, every array length, finite
+//   values) and return a Status naming the field, e.g.
+//   "TransitionBatch.states: expected 64*104 floats, got 10". A foreign or malformed message is an
+//   expected outcome: never an abort. rejectionReason(status) is the field name before the first
+//   ": " ("TransitionBatch.states"), the key under which a receiver counts its rejections.
+// - transitionsFromWire() returns views into the wire sample (valid while the sample, e.g. a DDS
+//   loan, is); each is ready for ReplayBuffer::insert.
+// - No state, thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "actor/policy.h"
+#include "common/status.h"
+#include "poise_wire.h"
+#include "replay/replay_buffer.h"
+
+namespace poise::wire {
+
+inline constexpr uint32_t kFormatVersion = poise_wire_kWireFormatVersion;
+inline constexpr uint32_t kMaxBatchRows = 1u << 16;  // larger TransitionBatch counts are rejected
+
+uint64_t wireFingerprint(uint64_t robot_fingerprint, const std::string& state_layout, int state_size, int action_size);
+// The fingerprint a policy's weights travel under (from its meta).
+uint64_t wireFingerprintOf(const PolicyMeta& meta);
+
+// What a receiver expects of incoming transitions.
+struct TransitionShape {
+  uint64_t fingerprint = 0;
+  ReplayDims dims;  // goal is the achieved_goal width (3 for the hand position)
+};
+
+// Owning, growable rows of transitions (the actor's batch under construction), row-major.
+struct TransitionRows {
+  ReplayDims dims;
+  int count = 0;
+  std::vector<float> state, action, reward, next_state, achieved_goal;
+  std::vector<uint8_t> terminal, safe;
+  std::vector<uint64_t> episode, policy_version;
+  std::vector<uint32_t> step;
+
+  explicit TransitionRows(ReplayDims d = {}) : dims(d) {}
+  void clear();
+  // Copies one transition in; its pointers must cover dims (achieved_goal may be null iff goal == 0).
+  void append(const TransitionView& t);
+  // Row i as a view into these vectors (actor_id from the argument).
+  TransitionView view(int i, uint32_t actor_id) const;
+};
+
+// ---- TransitionBatch ----
+void transitionsToWire(const TransitionRows& rows, uint32_t actor_id, uint64_t sequence_number, uint64_t fingerprint,
+                       poise_wire_TransitionBatch* out);
+Status validateTransitions(const poise_wire_TransitionBatch& msg, const TransitionShape& expected);
+Result<std::vector<TransitionView>> transitionsFromWire(const poise_wire_TransitionBatch& msg, const TransitionShape& expected);
+
+// ---- PolicyWeights ----
+// `encoded` holds encodePolicy(policy) bytes; version and fingerprint come from the policy's meta.
+void weightsToWire(const std::vector<uint8_t>& encoded, const PolicyMeta& meta, uint64_t learner_updates,
+                   poise_wire_PolicyWeights* out);
+// Checks format_version and fingerprint, then decodes (decodePolicy checks robot fingerprint and
+// state size) and that the decoded version and action size agree with the message.
+Result<Policy> policyFromWire(const poise_wire_PolicyWeights& msg, uint64_t expected_fingerprint, uint64_t robot_fingerprint,
+                              int state_size, int action_size);
+
+// ---- Heartbeat ----
+struct HeartbeatInfo {
+  std::string role;
+  uint32_t id = 0;
+  uint64_t fingerprint = 0;
+  uint64_t sequence_number = 0;
+  int64_t unix_time_ms = 0;
+  std::string stats_json;
+};
+// Points into `info` (its strings must outlive the write).
+void heartbeatToWire(const HeartbeatInfo& info, poise_wire_Heartbeat* out);
+Result<HeartbeatInfo> heartbeatFromWire(const poise_wire_Heartbeat& msg);
+
+// "TransitionBatch.states" for "TransitionBatch.states: expected ..."; "unknown" when there is none.
+std::string rejectionReason(const Status& status);
+
+}  // namespace poise::wire

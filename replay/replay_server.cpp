@@ -1,0 +1,257 @@
+#include "replay/replay_server.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "common/atomic_file.h"
+
+namespace poise {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+int64_t unixTimeMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+void ReplayServerConfig::bind(ConfigBinder& b, const std::string& p) {
+  b.bind(p + "snapshot_path", &snapshot_path);
+  b.bind(p + "snapshot_every_s", &snapshot_every_s);
+  b.bind(p + "stats_path", &stats_path);
+  b.bind(p + "stats_every_s", &stats_every_s);
+  b.bind(p + "take_max", &take_max);
+}
+
+Status ReplayServerConfig::validate() const {
+  if (domain_id > 232) return invalidArgument("server.domain: must be in [0, 232]");
+  if (!(stats_every_s > 0)) return invalidArgument("server.stats_every_s: must be > 0");
+  if (take_max <= 0) return invalidArgument("server.take_max: must be > 0");
+  return Status::Ok();
+}
+
+Result<std::unique_ptr<ReplayServer>> ReplayServer::create(RobotModelPtr model, EnvConfig env, ReplayConfig replay,
+                                                           ReplayServerConfig server) {
+  POISE_RETURN_IF_ERROR(env.validate());
+  POISE_RETURN_IF_ERROR(replay.validate());
+  POISE_RETURN_IF_ERROR(server.validate());
+  if (replay.her_fraction > 0 && env.state != "extended")
+    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended");
+  std::unique_ptr<ReplayServer> s(new ReplayServer());
+  const int A = model->numActuated();
+  const int S = ReachEnv::stateSizeFor(env.state, A);
+  s->model_ = model;
+  s->env_ = env;
+  s->config_ = server;
+  s->shape_.dims = ReplayDims{S, A, 3};
+  s->shape_.fingerprint = wire::wireFingerprint(model->fingerprint, env.state, S, A);
+  GoalRelabeler relabel = nullptr;
+  if (replay.her_fraction > 0)
+    relabel = [env, A](float* st, float* s2, float* r, float* term, const float* goal, bool safe) {
+      ReachEnv::relabelGoal(env, A, st, s2, r, term, goal, safe);
+    };
+  auto buffer = ReplayBuffer::create(s->shape_.dims, replay, relabel);
+  if (!buffer.ok()) return buffer.status();
+  s->buffer_ = std::move(buffer).value();
+  return s;
+}
+
+ReplayServer::~ReplayServer() { stop(); }
+
+Status ReplayServer::start() {
+  if (started_.exchange(true)) return Status(StatusCode::kFailedPrecondition, "ReplayServer: already started");
+  started_at_ = Clock::now();
+  if (!config_.snapshot_path.empty() && std::filesystem::exists(config_.snapshot_path)) {
+    const Status st = buffer_->load(config_.snapshot_path);
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    if (st.ok()) {
+      restored_rows_ = buffer_->size();
+      std::fprintf(stderr, "[poise-replay] restored %zu transitions from %s\n", buffer_->size(), config_.snapshot_path.c_str());
+    } else {
+      restore_error_ = st.message();
+      std::fprintf(stderr, "[poise-replay] snapshot not restored, starting empty: %s\n", st.message().c_str());
+    }
+  }
+  auto participant = dds::Participant::create(config_.domain_id);
+  if (!participant.ok()) return participant.status();
+  participant_ = std::move(participant).value();
+  auto reader = dds::Reader::create<poise_wire_TransitionBatch>(*participant_);
+  if (!reader.ok()) return reader.status();
+  reader_ = std::move(reader).value();
+  auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
+  if (!hb.ok()) return hb.status();
+  heartbeat_writer_ = std::move(hb).value();
+
+  receive_thread_ = std::thread([this] { receiveLoop(); });
+  snapshot_thread_ = std::thread([this] { snapshotLoop(); });
+  stats_thread_ = std::thread([this] { statsLoop(); });
+  return Status::Ok();
+}
+
+void ReplayServer::stop() {
+  if (!started_.load() || stopped_.exchange(true)) return;
+  {
+    std::lock_guard<std::mutex> lock(wake_mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  if (reader_) reader_->cancel();
+  for (std::thread* t : {&receive_thread_, &snapshot_thread_, &stats_thread_})
+    if (t->joinable()) t->join();
+  if (!config_.snapshot_path.empty()) {
+    const Status st = writeSnapshot();
+    if (!st.ok()) std::fprintf(stderr, "[poise-replay] final snapshot failed: %s\n", st.message().c_str());
+  }
+  writeStats();
+  heartbeat_writer_.reset();
+  reader_.reset();
+  participant_.reset();
+}
+
+void ReplayServer::fail(const Status& s) {
+  std::fprintf(stderr, "[poise-replay] error: %s\n", s.message().c_str());
+  {
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    error_ = s.message();
+  }
+  failed_ = true;
+}
+
+void ReplayServer::receiveLoop() {
+  const std::function<void(const poise_wire_TransitionBatch&)> handle = [this](const poise_wire_TransitionBatch& m) { onBatch(m); };
+  while (!stopping_.load()) {
+    auto n = reader_->takeEach<poise_wire_TransitionBatch>(std::chrono::milliseconds(100), config_.take_max, handle);
+    if (!n.ok()) {
+      fail(n.status());
+      return;
+    }
+  }
+}
+
+void ReplayServer::onBatch(const poise_wire_TransitionBatch& msg) {
+  auto views = wire::transitionsFromWire(msg, shape_);
+  if (!views.ok()) {
+    const std::string reason = wire::rejectionReason(views.status());
+    uint64_t count;
+    {
+      std::lock_guard<std::mutex> lock(counters_mutex_);
+      count = ++rejected_[reason];
+    }
+    if (count <= 5 || count % 1000 == 0)
+      std::fprintf(stderr, "[poise-replay] rejected batch from actor %u (%llu so far for %s): %s\n", msg.actor_id,
+                   static_cast<unsigned long long>(count), reason.c_str(), views.status().message().c_str());
+    return;
+  }
+  for (const TransitionView& v : *views) buffer_->insert(v);
+  std::lock_guard<std::mutex> lock(counters_mutex_);
+  inserted_since_start_ += views->size();
+  per_actor_[msg.actor_id] += views->size();
+  batches_per_actor_[msg.actor_id] += 1;
+  auto next = next_sequence_.find(msg.actor_id);
+  if (next != next_sequence_.end() && msg.sequence_number > next->second)
+    missing_batches_[msg.actor_id] += msg.sequence_number - next->second;
+  else if (next == next_sequence_.end())
+    missing_batches_[msg.actor_id] += 0;
+  next_sequence_[msg.actor_id] = msg.sequence_number + 1;
+}
+
+Status ReplayServer::writeSnapshot() {
+  const auto t0 = Clock::now();
+  const Status st = buffer_->save(config_.snapshot_path);
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  if (st.ok()) {
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    ++snapshots_written_;
+    last_snapshot_ms_ = ms;
+  }
+  return st;
+}
+
+void ReplayServer::snapshotLoop() {
+  if (config_.snapshot_path.empty() || config_.snapshot_every_s <= 0) return;
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.snapshot_every_s));
+  auto next = Clock::now() + period;
+  std::unique_lock<std::mutex> lock(wake_mutex_);
+  while (!stopping_.load()) {
+    if (wake_.wait_until(lock, next, [this] { return stopping_.load(); })) break;
+    lock.unlock();
+    const Status st = writeSnapshot();
+    if (!st.ok()) std::fprintf(stderr, "[poise-replay] snapshot failed: %s\n", st.message().c_str());
+    next = Clock::now() + period;
+    lock.lock();
+  }
+}
+
+void ReplayServer::statsLoop() {
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.stats_every_s));
+  auto next = Clock::now();
+  std::unique_lock<std::mutex> lock(wake_mutex_);
+  while (!stopping_.load()) {
+    if (wake_.wait_until(lock, next, [this] { return stopping_.load(); })) break;
+    lock.unlock();
+    writeStats();
+    next += period;
+    if (next < Clock::now()) next = Clock::now() + period;
+    lock.lock();
+  }
+}
+
+std::string ReplayServer::statsJson() const {
+  nlohmann::json j;
+  j["inserted"] = buffer_->inserted();
+  j["size"] = buffer_->size();
+  j["capacity"] = buffer_->capacity();
+  char fp[24];
+  std::snprintf(fp, sizeof fp, "0x%016llx", static_cast<unsigned long long>(shape_.fingerprint));
+  j["fingerprint"] = fp;
+  j["state_layout"] = env_.state;
+  j["snapshot_path"] = config_.snapshot_path;
+  std::lock_guard<std::mutex> lock(counters_mutex_);
+  j["inserted_since_start"] = inserted_since_start_;
+  auto perId = [](const std::map<uint32_t, uint64_t>& m) {
+    nlohmann::json o = nlohmann::json::object();
+    for (const auto& [id, n] : m) o[std::to_string(id)] = n;
+    return o;
+  };
+  j["per_actor"] = perId(per_actor_);
+  j["batches_per_actor"] = perId(batches_per_actor_);
+  j["missing_batches"] = perId(missing_batches_);
+  j["rejected"] = nlohmann::json::object();
+  for (const auto& [reason, n] : rejected_) j["rejected"][reason] = n;
+  j["snapshots_written"] = snapshots_written_;
+  j["last_snapshot_ms"] = last_snapshot_ms_;
+  j["restored_rows"] = restored_rows_;
+  j["restore_error"] = restore_error_;
+  j["error"] = error_;
+  j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  return j.dump();
+}
+
+void ReplayServer::writeStats() {
+  const std::string json = statsJson();
+  if (!config_.stats_path.empty()) {
+    const Status st = writeFileAtomically(config_.stats_path, json + "\n");
+    if (!st.ok()) std::fprintf(stderr, "[poise-replay] stats: %s\n", st.message().c_str());
+  }
+  if (heartbeat_writer_) {
+    wire::HeartbeatInfo info;
+    info.role = "replay";
+    info.id = 0;
+    info.fingerprint = shape_.fingerprint;
+    {
+      std::lock_guard<std::mutex> lock(counters_mutex_);
+      info.sequence_number = heartbeat_seq_++;
+    }
+    info.unix_time_ms = unixTimeMs();
+    info.stats_json = json;
+    poise_wire_Heartbeat msg;
+    wire::heartbeatToWire(info, &msg);
+    const Status st = heartbeat_writer_->write(&msg);
+    if (!st.ok()) std::fprintf(stderr, "[poise-replay] heartbeat: %s\n", st.message().c_str());
+  }
+}
+
+}  // namespace poise

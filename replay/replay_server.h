@@ -1,0 +1,106 @@
+// ReplayServer: the process-level owner of experience. Subscribes to the DDS transitions topic,
+// validates every TransitionBatch (proto/wire_convert.h), inserts the accepted rows into a
+// ReplayBuffer, counts what it received and rejected, snapshots the buffer to disk periodically,
+// and reports its stats (a JSON file written atomically, and a Heartbeat on the stats topic).
+//
+// Contract:
+// - create() validates the config and builds the buffer (dims from the robot and env.state); it
+//   does no DDS or file I/O. start() restores the snapshot when the file exists (a bad snapshot is
+//   logged and counted in stats as restore_error, the buffer starts empty), joins the DDS domain
+//   and starts three threads: receive (WaitSet with a 100 ms timeout), snapshot (every
+//   snapshot_every_s, on a condition variable) and stats (every stats_every_s).
+// - stop() is idempotent: cancels the reader, wakes and joins every thread, then writes a final
+//   snapshot (when a path is set) and a final stats file. The destructor calls stop().
+// - A rejected message is counted under rejectionReason() of its Status ("TransitionBatch.fingerprint")
+//   and logged (the first 5 per reason, then every 1000th); it never stops the server.
+// - Stats JSON: {"inserted": buffer's total (restored included), "inserted_since_start", "size",
+//   "capacity", "per_actor": {"<id>": transitions received}, "batches_per_actor": {...},
+//   "missing_batches": {"<id>": gaps in the actor's sequence numbers}, "rejected": {reason: count},
+//   "snapshots_written", "snapshot_path", "last_snapshot_ms", "restored_rows", "restore_error",
+//   "fingerprint", "uptime_s"}.
+// - Thread-safe: statsJson() and counters may be read from any thread while it runs.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "common/environment.h"
+#include "common/robot_model.h"
+#include "common/status.h"
+#include "proto/dds_transport.h"
+#include "proto/wire_convert.h"
+#include "replay/replay_buffer.h"
+
+namespace poise {
+
+struct ReplayServerConfig {
+  uint32_t domain_id = 0;
+  std::string snapshot_path;      // empty: no snapshots, no restore
+  double snapshot_every_s = 60;   // <= 0: only the final snapshot at stop()
+  std::string stats_path;         // empty: no stats file
+  double stats_every_s = 1.0;
+  int take_max = 32;              // batches taken per wakeup
+
+  void bind(ConfigBinder& b, const std::string& prefix = "server.");
+  Status validate() const;
+};
+
+class ReplayServer {
+ public:
+  static Result<std::unique_ptr<ReplayServer>> create(RobotModelPtr model, EnvConfig env, ReplayConfig replay,
+                                                      ReplayServerConfig server);
+  ~ReplayServer();
+  ReplayServer(const ReplayServer&) = delete;
+  ReplayServer& operator=(const ReplayServer&) = delete;
+
+  Status start();
+  void stop();
+
+  // A thread hit an unrecoverable DDS error (its Status is in stats as "error"); main should stop.
+  bool failed() const { return failed_.load(); }
+  std::string statsJson() const;
+  ReplayBuffer& buffer() { return *buffer_; }
+  uint64_t fingerprint() const { return shape_.fingerprint; }
+
+ private:
+  ReplayServer() = default;
+  void receiveLoop();
+  void snapshotLoop();
+  void statsLoop();
+  void onBatch(const poise_wire_TransitionBatch& msg);
+  Status writeSnapshot();
+  void writeStats();
+  void fail(const Status& s);
+
+  RobotModelPtr model_;
+  EnvConfig env_;
+  ReplayServerConfig config_;
+  wire::TransitionShape shape_;
+  std::unique_ptr<ReplayBuffer> buffer_;
+
+  std::unique_ptr<dds::Participant> participant_;
+  std::unique_ptr<dds::Reader> reader_;
+  std::unique_ptr<dds::Writer> heartbeat_writer_;
+
+  std::thread receive_thread_, snapshot_thread_, stats_thread_;
+  std::atomic<bool> stopping_{false}, failed_{false}, started_{false}, stopped_{false};
+  std::mutex wake_mutex_;
+  std::condition_variable wake_;  // snapshot and stats threads wait on it (guarded by wake_mutex_)
+
+  mutable std::mutex counters_mutex_;  // guards everything below
+  std::map<uint32_t, uint64_t> per_actor_, batches_per_actor_, missing_batches_, next_sequence_;
+  std::map<std::string, uint64_t> rejected_;
+  uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
+  double last_snapshot_ms_ = 0;
+  std::string restore_error_, error_;
+  std::chrono::steady_clock::time_point started_at_;
+};
+
+}  // namespace poise

@@ -1,0 +1,394 @@
+// Integration of the distributed service's first slice with real processes: poise-replay and
+// poise-actor started from POISE_BIN_DIR on a DDS domain of their own (loopback), checked through
+// their stats files and the DDS topics, stopped with SIGTERM. Every child must exit by itself
+// within its timeout; one that needs SIGKILL fails the test (and is killed and reaped anyway).
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/syscall.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "actor/policy.h"
+#include "common/environment.h"
+#include "proto/dds_transport.h"
+#include "proto/wire_convert.h"
+#include "replay/replay_buffer.h"
+#include "test_support.h"
+
+extern char** environ;
+
+namespace poise {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+using std::chrono::seconds;
+
+// A child process: posix_spawn with stdout+stderr to a log file; reaped in every path.
+class Child {
+ public:
+  Child(const std::string& name, const std::vector<std::string>& args, const std::string& log_path) : name_(name), log_(log_path) {
+    std::vector<char*> argv;
+    const std::string exe = std::string(POISE_BIN_DIR) + "/" + name;
+    argv.push_back(const_cast<char*>(exe.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    const int rc = posix_spawn(&pid_, exe.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) {
+      ADD_FAILURE() << "posix_spawn " << exe << ": " << std::strerror(rc);
+      pid_ = -1;
+    }
+  }
+  ~Child() {
+    if (running()) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  bool running() const { return pid_ > 0 && !exited_; }
+  void terminate() {
+    if (running()) ::kill(pid_, SIGTERM);
+  }
+  // Waits for the exit (pidfd + poll, so no sleep loop); true and the status when it exited in time.
+  bool waitExit(milliseconds timeout) {
+    if (!running()) return exited_;
+    const int fd = static_cast<int>(::syscall(SYS_pidfd_open, pid_, 0));
+    if (fd >= 0) {
+      pollfd p{fd, POLLIN, 0};
+      ::poll(&p, 1, static_cast<int>(timeout.count()));
+      ::close(fd);
+    }
+    int st = 0;
+    const pid_t r = ::waitpid(pid_, &st, fd >= 0 ? WNOHANG : 0);
+    if (r == pid_) {
+      exited_ = true;
+      status_ = st;
+    }
+    return exited_;
+  }
+  // SIGTERM, then wait; SIGKILL as a last resort (a test failure). Returns the exit code or -1.
+  int stop(milliseconds timeout = milliseconds(10000)) {
+    terminate();
+    if (!waitExit(timeout)) {
+      ADD_FAILURE() << name_ << " (pid " << pid_ << ") did not exit within " << timeout.count() << " ms of SIGTERM; SIGKILL\n" << log();
+      ::kill(pid_, SIGKILL);
+      waitExit(milliseconds(5000));
+      return -1;
+    }
+    return WIFEXITED(status_) ? WEXITSTATUS(status_) : -1;
+  }
+  std::string log() const {
+    std::ifstream in(log_);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return name_ + " log:\n" + ss.str();
+  }
+  pid_t pid() const { return pid_; }
+
+ private:
+  std::string name_, log_;
+  pid_t pid_ = -1;
+  bool exited_ = false;
+  int status_ = 0;
+};
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return nullptr;
+  try {
+    return nlohmann::json::parse(in);
+  } catch (...) {
+    return nullptr;
+  }
+}
+
+// Re-reads `path` until pred(json) holds or the timeout passes; returns the last json read.
+// (Files are written once a second by the processes: this is a bounded check, not a data path.)
+nlohmann::json waitForJson(const std::string& path, milliseconds timeout, const std::function<bool(const nlohmann::json&)>& pred) {
+  const auto deadline = Clock::now() + timeout;
+  nlohmann::json j;
+  for (;;) {
+    j = readJson(path);
+    if (!j.is_null() && pred(j)) return j;
+    if (Clock::now() > deadline) return j;
+    std::this_thread::sleep_for(milliseconds(100));
+  }
+}
+
+uint64_t count(const nlohmann::json& j, const char* field, const std::string& key) {
+  if (j.is_null() || !j.contains(field) || !j[field].contains(key)) return 0;
+  return j[field][key].get<uint64_t>();
+}
+
+class DdsIntegration : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char tmpl[] = "/tmp/poise_dds_test_XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+    model_ = test::defaultRobot();
+    ASSERT_TRUE(model_);
+    A_ = model_->numActuated();
+    S_ = ReachEnv::stateSizeFor("extended", A_);
+    fingerprint_ = wire::wireFingerprint(model_->fingerprint, "extended", S_, A_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    if (!HasFailure()) fs::remove_all(dir_, ec);
+    else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
+  }
+  // Each test its own domain: a per-process base from the pid plus a per-test offset.
+  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 90) * 2 + offset; }
+  std::string path(const std::string& name) const { return dir_ + "/" + name; }
+
+  std::string dir_;
+  RobotModelPtr model_;
+  int S_ = 0, A_ = 0;
+  uint64_t fingerprint_ = 0;
+};
+
+TEST_F(DdsIntegration, ReplayReceivesFromTwoActorsRejectsForeignAndSnapshots) {
+  const uint32_t dom = domain(0);
+  const std::string d = std::to_string(dom);
+  Child replay("poise-replay",
+               {"--domain", d, "--stats", path("replay.json"), "--snapshot", path("replay.snap"), "--snapshot-every-s", "2", "--set",
+                "replay.capacity=50000"},
+               path("replay.log"));
+  auto rj = waitForJson(path("replay.json"), seconds(10), [](const nlohmann::json&) { return true; });
+  ASSERT_FALSE(rj.is_null()) << replay.log();
+
+  // The test joins the domain too: it watches heartbeats and publishes foreign messages.
+  auto participant = dds::Participant::create(dom);
+  ASSERT_TRUE(participant.ok()) << participant.status().message();
+  auto heartbeats = dds::Reader::create<poise_wire_Heartbeat>(**participant);
+  ASSERT_TRUE(heartbeats.ok()) << heartbeats.status().message();
+  auto writer = dds::Writer::create<poise_wire_TransitionBatch>(**participant);
+  ASSERT_TRUE(writer.ok()) << writer.status().message();
+
+  Child actor1("poise-actor", {"--id", "1", "--domain", d, "--stats", path("actor1.json"), "--max-steps-per-s", "3000", "--seed", "11"},
+               path("actor1.log"));
+  Child actor2("poise-actor",
+               {"--id", "2", "--envs", "3", "--domain", d, "--stats", path("actor2.json"), "--max-steps-per-s", "3000", "--seed", "12"},
+               path("actor2.log"));
+
+  // Foreign messages: a wrong fingerprint, and a right one with a short states array.
+  ASSERT_TRUE((*writer)->waitForReaders(1, seconds(10)).ok());
+  wire::TransitionRows rows(ReplayDims{S_, A_, 3});
+  {
+    std::vector<float> s(S_, 0.1f), a(A_, 0.0f), g(3, 0.0f);
+    for (int i = 0; i < 4; ++i) rows.append(TransitionView{s.data(), a.data(), -1.0f, s.data(), false, g.data(), true, 99, 0, 1, 0});
+  }
+  poise_wire_TransitionBatch foreign;
+  wire::transitionsToWire(rows, 99, 0, fingerprint_ ^ 0x1234, &foreign);
+  ASSERT_TRUE((*writer)->write(&foreign).ok());
+  poise_wire_TransitionBatch truncated;
+  wire::transitionsToWire(rows, 99, 1, fingerprint_, &truncated);
+  truncated.states._length = 10;
+  ASSERT_TRUE((*writer)->write(&truncated).ok());
+  EXPECT_FALSE(wire::validateTransitions(truncated, {fingerprint_, {S_, A_, 3}}).ok());
+  EXPECT_EQ(wire::validateTransitions(truncated, {fingerprint_, {S_, A_, 3}}).message(),
+            "TransitionBatch.states: expected 4*" + std::to_string(S_) + " floats, got 10");
+
+  // Both actors' transitions arrive, the foreign batches are counted, a periodic snapshot is written.
+  rj = waitForJson(path("replay.json"), seconds(15), [](const nlohmann::json& j) {
+    return count(j, "per_actor", "1") > 0 && count(j, "per_actor", "2") > 0 && count(j, "rejected", "TransitionBatch.fingerprint") >= 1 &&
+           count(j, "rejected", "TransitionBatch.states") >= 1 && j["snapshots_written"].get<uint64_t>() >= 1;
+  });
+  EXPECT_GT(count(rj, "per_actor", "1"), 0u) << rj.dump() << replay.log();
+  EXPECT_GT(count(rj, "per_actor", "2"), 0u) << rj.dump();
+  EXPECT_EQ(count(rj, "rejected", "TransitionBatch.fingerprint"), 1u) << rj.dump();
+  EXPECT_EQ(count(rj, "rejected", "TransitionBatch.states"), 1u) << rj.dump();
+  EXPECT_EQ(count(rj, "per_actor", "99"), 0u) << rj.dump();
+  EXPECT_GE(rj["snapshots_written"].get<uint64_t>(), 1u) << rj.dump();
+  EXPECT_TRUE(fs::exists(path("replay.snap")));
+
+  // Heartbeats of the replay arrive on the stats topic.
+  bool saw_replay_heartbeat = false;
+  for (int i = 0; i < 20 && !saw_replay_heartbeat; ++i) {
+    auto n = (*heartbeats)->takeEach<poise_wire_Heartbeat>(milliseconds(500), 16, [&](const poise_wire_Heartbeat& m) {
+      auto h = wire::heartbeatFromWire(m);
+      if (h.ok() && h->role == "replay" && h->fingerprint == fingerprint_ && !h->stats_json.empty()) saw_replay_heartbeat = true;
+    });
+    ASSERT_TRUE(n.ok()) << n.status().message();
+  }
+  EXPECT_TRUE(saw_replay_heartbeat);
+
+  // Let the service run ~10 s in all (several periodic snapshots while inserting).
+  rj = waitForJson(path("replay.json"), seconds(12), [](const nlohmann::json& j) { return j["uptime_s"].get<double>() >= 10.0; });
+  EXPECT_GE(rj["snapshots_written"].get<uint64_t>(), 3u) << rj.dump();
+
+  // Stop the actors first: each flushes its last batch and waits for the acknowledgements.
+  EXPECT_EQ(actor1.stop(), 0) << actor1.log();
+  EXPECT_EQ(actor2.stop(), 0) << actor2.log();
+  const auto a1 = readJson(path("actor1.json")), a2 = readJson(path("actor2.json"));
+  ASSERT_FALSE(a1.is_null());
+  ASSERT_FALSE(a2.is_null());
+  EXPECT_GT(a1["steps"].get<uint64_t>(), 0u);
+  EXPECT_EQ(a2["envs"].get<int>(), 3);
+  auto delivered = [](const nlohmann::json& a) {
+    return a["published_transitions"].get<uint64_t>() - a["unmatched_transitions"].get<uint64_t>();
+  };
+  // Every transition an actor published while the replay was listening arrived, exactly.
+  rj = waitForJson(path("replay.json"), seconds(5), [&](const nlohmann::json& j) {
+    return count(j, "per_actor", "1") == delivered(a1) && count(j, "per_actor", "2") == delivered(a2);
+  });
+  EXPECT_EQ(replay.stop(), 0) << replay.log();
+  rj = readJson(path("replay.json"));
+  ASSERT_FALSE(rj.is_null());
+  EXPECT_EQ(count(rj, "per_actor", "1"), delivered(a1)) << rj.dump() << "\n" << a1.dump();
+  EXPECT_EQ(count(rj, "per_actor", "2"), delivered(a2)) << rj.dump() << "\n" << a2.dump();
+  EXPECT_EQ(count(rj, "missing_batches", "1"), 0u);
+  EXPECT_EQ(count(rj, "missing_batches", "2"), 0u);
+  EXPECT_EQ(rj["inserted"].get<uint64_t>(), count(rj, "per_actor", "1") + count(rj, "per_actor", "2"));
+
+  // The final snapshot loads into a buffer of the same shape and holds what the replay held.
+  ReplayConfig rc;
+  rc.capacity = 50000;
+  ReplayBuffer restored({S_, A_, 3}, rc);
+  const Status st = restored.load(path("replay.snap"));
+  ASSERT_TRUE(st.ok()) << st.message();
+  EXPECT_EQ(restored.size(), rj["size"].get<size_t>());
+  EXPECT_EQ(restored.inserted(), rj["inserted"].get<uint64_t>());
+  SampleBatch batch;
+  ASSERT_TRUE(restored.sample(16, &batch));
+  for (float r : batch.reward) EXPECT_TRUE(std::isfinite(r));
+
+  // A restart restores the snapshot.
+  Child again("poise-replay", {"--domain", d, "--stats", path("replay2.json"), "--snapshot", path("replay.snap"), "--snapshot-every-s", "0",
+                               "--set", "replay.capacity=50000"},
+              path("replay2.log"));
+  auto r2 = waitForJson(path("replay2.json"), seconds(10), [](const nlohmann::json&) { return true; });
+  EXPECT_EQ(r2.is_null() ? 0 : r2["restored_rows"].get<size_t>(), rj["size"].get<size_t>()) << again.log();
+  EXPECT_EQ(again.stop(), 0) << again.log();
+}
+
+// A policy that maps the state to an action (Linear -> tanh -> scale), with the given version.
+Policy makePolicy(const RobotModel& model, int S, int A, uint64_t version) {
+  PolicyMeta meta;
+  meta.robot_fingerprint = model.fingerprint;
+  meta.version = version;
+  meta.state_size = S;
+  meta.action_size = A;
+  meta.action_bound = 0.05;
+  meta.state_layout = "extended";
+  meta.hand = "right";
+  Rng rng(version);
+  Eigen::MatrixXd w(A, S);
+  for (int i = 0; i < A; ++i)
+    for (int j = 0; j < S; ++j) w(i, j) = 0.1 * rng.normal();
+  std::vector<Layer> layers{Layer::linear(w, Eigen::VectorXd::Zero(A)), Layer::tanh(), Layer::scaleBy(Eigen::VectorXd::Constant(A, 0.05))};
+  auto p = Policy::fromLayers(meta, layers);
+  POISE_DEMAND(p.ok());
+  return std::move(p).value();
+}
+
+TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
+  const uint32_t dom = domain(1);
+  auto participant = dds::Participant::create(dom);
+  ASSERT_TRUE(participant.ok()) << participant.status().message();
+  auto weights = dds::Writer::create<poise_wire_PolicyWeights>(**participant);
+  ASSERT_TRUE(weights.ok()) << weights.status().message();
+  auto publish = [&](const Policy& p, uint64_t fingerprint) {
+    const std::vector<uint8_t> bytes = encodePolicy(p);
+    poise_wire_PolicyWeights msg;
+    wire::weightsToWire(bytes, p.meta(), p.meta().version, &msg);
+    msg.fingerprint = fingerprint;
+    const Status st = (*weights)->write(&msg);
+    EXPECT_TRUE(st.ok()) << st.message();
+  };
+  // Published before the actor exists: transient-local hands it to the late joiner.
+  publish(makePolicy(*model_, S_, A_, 7), fingerprint_);
+
+  Child actor("poise-actor", {"--id", "5", "--domain", std::to_string(dom), "--stats", path("actor.json"), "--max-steps-per-s", "2000"},
+              path("actor.log"));
+  auto aj = waitForJson(path("actor.json"), seconds(10), [](const nlohmann::json& j) { return j["policy_version"].get<uint64_t>() == 7; });
+  ASSERT_FALSE(aj.is_null()) << actor.log();
+  EXPECT_EQ(aj["policy_version"].get<uint64_t>(), 7u) << aj.dump() << actor.log();
+  EXPECT_EQ(aj["weights_received"].get<uint64_t>(), 1u);
+
+  // Foreign weights are rejected and counted; newer good ones are swapped in without a restart.
+  publish(makePolicy(*model_, S_, A_, 8), fingerprint_ ^ 0xff);
+  aj = waitForJson(path("actor.json"), seconds(5),
+                   [](const nlohmann::json& j) { return count(j, "weights_rejected", "PolicyWeights.fingerprint") == 1; });
+  EXPECT_EQ(count(aj, "weights_rejected", "PolicyWeights.fingerprint"), 1u) << aj.dump();
+  publish(makePolicy(*model_, S_, A_, 9), fingerprint_);
+  aj = waitForJson(path("actor.json"), seconds(5), [](const nlohmann::json& j) { return j["policy_version"].get<uint64_t>() == 9; });
+  EXPECT_EQ(aj["policy_version"].get<uint64_t>(), 9u) << aj.dump();
+  EXPECT_EQ(aj["weights_received"].get<uint64_t>(), 2u);
+
+  // No replay on this domain: the actor kept acting and counted what nobody received.
+  EXPECT_EQ(actor.stop(), 0) << actor.log();
+  aj = readJson(path("actor.json"));
+  ASSERT_FALSE(aj.is_null());
+  EXPECT_GT(aj["steps"].get<uint64_t>(), 1000u);
+  EXPECT_EQ(aj["unmatched_batches"].get<uint64_t>(), aj["published_batches"].get<uint64_t>());
+  EXPECT_GT(aj["published_batches"].get<uint64_t>(), 0u);
+}
+
+TEST(WireConvert, RowsRoundTripAndFieldNamedErrors) {
+  const ReplayDims dims{5, 2, 3};
+  const uint64_t fp = wire::wireFingerprint(42, "paper", 5, 2);
+  EXPECT_NE(fp, wire::wireFingerprint(42, "extended", 5, 2));
+  EXPECT_NE(fp, wire::wireFingerprint(43, "paper", 5, 2));
+  wire::TransitionRows rows(dims);
+  std::vector<float> s{1, 2, 3, 4, 5}, s2{6, 7, 8, 9, 10}, a{0.1f, -0.1f}, g{0.5f, 0.6f, 0.7f};
+  rows.append(TransitionView{s.data(), a.data(), -2.5f, s2.data(), true, g.data(), false, 3, 17, 4, 12});
+  rows.append(TransitionView{s2.data(), a.data(), 1.0f, s.data(), false, g.data(), true, 3, 17, 5, 12});
+  poise_wire_TransitionBatch msg;
+  wire::transitionsToWire(rows, 3, 8, fp, &msg);
+  auto views = wire::transitionsFromWire(msg, {fp, dims});
+  ASSERT_TRUE(views.ok()) << views.status().message();
+  ASSERT_EQ(views->size(), 2u);
+  const TransitionView& v = (*views)[0];
+  EXPECT_EQ(v.state[4], 5.0f);
+  EXPECT_EQ(v.next_state[0], 6.0f);
+  EXPECT_EQ(v.reward, -2.5f);
+  EXPECT_TRUE(v.terminal);
+  EXPECT_FALSE(v.safe);
+  EXPECT_EQ(v.achieved_goal[2], 0.7f);
+  EXPECT_EQ(v.actor_id, 3u);
+  EXPECT_EQ(v.episode, 17u);
+  EXPECT_EQ(v.step, 4u);
+  EXPECT_EQ(v.policy_version, 12u);
+  EXPECT_EQ((*views)[1].step, 5u);
+
+  auto reason = [&](poise_wire_TransitionBatch m, const wire::TransitionShape& shape) {
+    return wire::rejectionReason(wire::validateTransitions(m, shape));
+  };
+  EXPECT_EQ(reason(msg, {fp + 1, dims}), "TransitionBatch.fingerprint");
+  EXPECT_EQ(reason(msg, {fp, {6, 2, 3}}), "TransitionBatch.state_dim");
+  poise_wire_TransitionBatch bad = msg;
+  bad.format_version = 99;
+  EXPECT_EQ(reason(bad, {fp, dims}), "TransitionBatch.format_version");
+  bad = msg;
+  bad.steps._length = 1;
+  EXPECT_EQ(reason(bad, {fp, dims}), "TransitionBatch.steps");
+  std::vector<float> nan_reward{1.0f, std::nanf("")};
+  bad = msg;
+  bad.rewards._buffer = nan_reward.data();
+  EXPECT_EQ(reason(bad, {fp, dims}), "TransitionBatch.rewards");
+  bad = msg;
+  bad.count = 0;
+  EXPECT_EQ(reason(bad, {fp, dims}), "TransitionBatch.count");
+}
+
+}  // namespace
+}  // namespace poise
