@@ -26,7 +26,8 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   rep.success_rate.assign(opt.tolerances.size(), 0.0);
   const double largest = opt.tolerances.empty() ? 0.0 : *std::max_element(opt.tolerances.begin(), opt.tolerances.end());
   std::vector<double> errors;
-  long steps = 0, stable_steps = 0, free_steps = 0, success_steps = 0, success_stable = 0, unsafe_trials = 0;
+  long steps = 0, stable_steps = 0, free_steps = 0, success_steps = 0, success_stable = 0, near_steps = 0, near_stable = 0,
+       unsafe_trials = 0;
   Policy::Workspace ws;
   Eigen::VectorXd action(e.actionSize());
   for (int t = 0; t < opt.trials; ++t) {
@@ -51,8 +52,12 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
     for (size_t k = 0; k < opt.tolerances.size(); ++k)
       if (safe && r.distance < opt.tolerances[k]) rep.success_rate[k] += 1.0;
     if (r.distance < largest) {
-      success_steps += n;
-      success_stable += trial_stable;
+      near_steps += n;
+      near_stable += trial_stable;
+      if (safe) {
+        success_steps += n;
+        success_stable += trial_stable;
+      }
     }
   }
   for (double& s : rep.success_rate) s /= opt.trials;
@@ -65,6 +70,7 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   rep.stable_fraction = static_cast<double>(stable_steps) / steps;
   rep.collision_free_fraction = static_cast<double>(free_steps) / steps;
   rep.successful_stable_fraction = success_steps ? static_cast<double>(success_stable) / success_steps : 1.0;
+  rep.near_goal_stable_fraction = near_steps ? static_cast<double>(near_stable) / near_steps : 1.0;
   rep.mean_steps = static_cast<double>(steps) / opt.trials;
   rep.unsafe_trial_fraction = static_cast<double>(unsafe_trials) / opt.trials;
   return rep;

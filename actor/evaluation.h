@@ -25,7 +25,8 @@ struct EvalReport {
   double mean_final_error = 0.0, median_final_error = 0.0;  // m
   double stable_fraction = 0.0;          // over all steps of all trials
   double collision_free_fraction = 0.0;  // over all steps of all trials
-  double successful_stable_fraction = 1.0;  // over the steps of trials successful at the largest tolerance
+  double successful_stable_fraction = 1.0;  // over the steps of successful trials (1 by the definition of success)
+  double near_goal_stable_fraction = 1.0;   // over the steps of trials ending within the largest tolerance, safe or not
   double mean_steps = 0.0;
   double unsafe_trial_fraction = 0.0;    // trials with at least one unstable or colliding step
 };

@@ -28,6 +28,7 @@ json reportJson(const EvalReport& r) {
           {"stable_fraction", r.stable_fraction},
           {"collision_free_fraction", r.collision_free_fraction},
           {"successful_stable_fraction", r.successful_stable_fraction},
+          {"near_goal_stable_fraction", r.near_goal_stable_fraction},
           {"unsafe_trial_fraction", r.unsafe_trial_fraction},
           {"mean_steps", r.mean_steps}};
 }
