@@ -5,7 +5,7 @@ set -euo pipefail
 PKGS=(build-essential cmake pkg-config git
       libeigen3-dev cyclonedds-dev cyclonedds-tools libtorch-dev
       libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc
-      libgtest-dev libgmock-dev libbenchmark-dev liburdfdom-dev libopenblas0-openmp
+      libgtest-dev libgmock-dev libbenchmark-dev liburdfdom-dev libtinyxml-dev libopenblas0-openmp
       libyaml-cpp-dev nlohmann-json3-dev python3 python3-matplotlib python3-grpcio python3-grpc-tools liborocos-kdl-dev)
 missing=()
 for p in "${PKGS[@]}"; do
