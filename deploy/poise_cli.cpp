@@ -10,6 +10,7 @@ int robotCommand(int argc, char** argv);
 int episodeCommand(int argc, char** argv);
 int learnCommand(int argc, char** argv);
 int evalCommand(int argc, char** argv);
+int trainCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
@@ -21,7 +22,10 @@ void usage() {
                "  learn    [--preset paper|fast|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
                "           [--resume CKPT] [--set key=value ...]    in-process training\n"
                "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--json] [--out FILE]\n"
-               "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n");
+               "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
+               "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
+               "           [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"
+               "                                                     distributed training: replay + learner + N actors\n");
 }
 }  // namespace
 
@@ -35,6 +39,7 @@ int main(int argc, char** argv) {
   if (cmd == "episode") return poise::cli::episodeCommand(argc, argv);
   if (cmd == "learn") return poise::cli::learnCommand(argc, argv);
   if (cmd == "eval") return poise::cli::evalCommand(argc, argv);
+  if (cmd == "train") return poise::cli::trainCommand(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
   usage();
   return poise::cli::kExitBadInput;

@@ -276,20 +276,23 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
   return std::move(p).value();
 }
 
+std::vector<std::pair<std::string, torch::nn::Module*>> Agent::namedNetworks() const {
+  std::vector<std::pair<std::string, torch::nn::Module*>> out = {
+      {"actor", actor_.ptr().get()}, {"actor_target", actor_target_.ptr().get()},
+      {"critic1", critic1_.ptr().get()}, {"critic1_target", critic1_target_.ptr().get()}};
+  if (critic2_) {
+    out.push_back({"critic2", critic2_.ptr().get()});
+    out.push_back({"critic2_target", critic2_target_.ptr().get()});
+  }
+  return out;
+}
+
 Status Agent::saveCheckpoint(const std::string& path, const std::string& extra_state) const {
   torch::serialize::OutputArchive archive;
-  auto sub = [&](const std::string& key, const torch::nn::Module& m) {
+  for (const auto& [key, module] : namedNetworks()) {
     torch::serialize::OutputArchive a;
-    m.save(a);
+    module->save(a);
     archive.write(key, a);
-  };
-  sub("actor", *actor_);
-  sub("actor_target", *actor_target_);
-  sub("critic1", *critic1_);
-  sub("critic1_target", *critic1_target_);
-  if (critic2_) {
-    sub("critic2", *critic2_);
-    sub("critic2_target", *critic2_target_);
   }
   torch::serialize::OutputArchive ao, co;
   actor_opt_->save(ao);
@@ -324,18 +327,10 @@ Result<std::string> Agent::loadCheckpoint(const std::string& path) {
       return invalidArgument(path + ": shape: checkpoint is for state " + std::to_string(shape[0].item<int64_t>()) + ", action " +
                              std::to_string(shape[1].item<int64_t>()) + ", twin " + std::to_string(shape[2].item<int64_t>()) +
                              "; this learner has state " + std::to_string(state_size_) + ", action " + std::to_string(action_size_));
-    auto sub = [&](const std::string& key, torch::nn::Module& m) {
+    for (const auto& [key, module] : namedNetworks()) {
       torch::serialize::InputArchive a;
       archive.read(key, a);
-      m.load(a);
-    };
-    sub("actor", *actor_);
-    sub("actor_target", *actor_target_);
-    sub("critic1", *critic1_);
-    sub("critic1_target", *critic1_target_);
-    if (critic2_) {
-      sub("critic2", *critic2_);
-      sub("critic2_target", *critic2_target_);
+      module->load(a);
     }
     torch::serialize::InputArchive ao, co;
     archive.read("actor_opt", ao);

@@ -93,6 +93,8 @@ class Agent {
   torch::Tensor state_mean_, state_m2_;
   double state_count_ = 0.0;
   torch::Tensor normalize(const torch::Tensor& s) const;
+  // Every network with its checkpoint key, so save and load cannot drift apart.
+  std::vector<std::pair<std::string, torch::nn::Module*>> namedNetworks() const;
   void observeStates(const torch::Tensor& s);
 };
 

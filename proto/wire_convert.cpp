@@ -16,6 +16,11 @@ std::string hex(uint64_t v) {
 }
 
 template <typename T, typename Seq>
+void copyFrom(const Seq& seq, std::vector<T>* v) {
+  v->assign(seq._buffer, seq._buffer + seq._length);
+}
+
+template <typename T, typename Seq>
 void pointTo(const std::vector<T>& v, Seq* seq) {
   seq->_buffer = const_cast<T*>(v.data());
   seq->_length = static_cast<uint32_t>(v.size());
@@ -24,20 +29,21 @@ void pointTo(const std::vector<T>& v, Seq* seq) {
 }
 
 template <typename Seq>
-Status checkLength(const char* field, const Seq& seq, uint32_t count, uint32_t width, const char* unit) {
+Status checkLength(const char* field, const Seq& seq, uint32_t count, uint32_t width, const char* unit,
+                   const char* type = "TransitionBatch") {
   const uint64_t expected = uint64_t{count} * width;
   if (seq._length != expected || (expected > 0 && seq._buffer == nullptr)) {
     std::string exp = width == 1 ? std::to_string(count) : std::to_string(count) + "*" + std::to_string(width);
-    return invalidArgument(std::string("TransitionBatch.") + field + ": expected " + exp + " " + unit + ", got " +
+    return invalidArgument(std::string(type) + "." + field + ": expected " + exp + " " + unit + ", got " +
                            std::to_string(seq._length));
   }
   return Status::Ok();
 }
 
-Status checkFinite(const char* field, const dds_sequence_float& seq) {
+Status checkFinite(const char* field, const dds_sequence_float& seq, const char* type = "TransitionBatch") {
   for (uint32_t i = 0; i < seq._length; ++i)
     if (!std::isfinite(seq._buffer[i]))
-      return invalidArgument(std::string("TransitionBatch.") + field + ": non-finite value at index " + std::to_string(i));
+      return invalidArgument(std::string(type) + "." + field + ": non-finite value at index " + std::to_string(i));
   return Status::Ok();
 }
 
@@ -207,6 +213,131 @@ Result<Policy> policyFromWire(const poise_wire_PolicyWeights& m, uint64_t expect
     return invalidArgument("PolicyWeights.version: " + std::to_string(m.version) + " but the policy says " +
                            std::to_string(p->meta().version));
   return p;
+}
+
+// ---- SampleRequest / SampleReply ----
+
+void sampleRequestToWire(const SampleRequestInfo& info, uint64_t fingerprint, poise_wire_SampleRequest* out) {
+  *out = poise_wire_SampleRequest{};
+  out->format_version = kFormatVersion;
+  out->fingerprint = fingerprint;
+  out->learner_id = info.learner_id;
+  out->request_id = info.request_id;
+  out->batch_size = info.batch_size;
+  out->min_size = info.min_size;
+  out->timeout_ms = info.timeout_ms;
+}
+
+Result<SampleRequestInfo> sampleRequestFromWire(const poise_wire_SampleRequest& m, uint64_t expected_fingerprint) {
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("SampleRequest.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  if (m.fingerprint != expected_fingerprint)
+    return invalidArgument("SampleRequest.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint) +
+                           " (another robot, state layout or action size)");
+  if (m.batch_size == 0 || m.batch_size > kMaxSampleRows)
+    return invalidArgument("SampleRequest.batch_size: expected 1.." + std::to_string(kMaxSampleRows) + ", got " +
+                           std::to_string(m.batch_size));
+  SampleRequestInfo info;
+  info.learner_id = m.learner_id;
+  info.request_id = m.request_id;
+  info.batch_size = m.batch_size;
+  info.min_size = m.min_size;
+  info.timeout_ms = m.timeout_ms;
+  return info;
+}
+
+void sampleReplyToWire(const SampleBatch& b, const ReplayDims& dims, uint32_t learner_id, uint64_t request_id,
+                       uint64_t fingerprint, const Status& served, const std::string& status_message,
+                       poise_wire_SampleReply* out) {
+  *out = poise_wire_SampleReply{};
+  out->format_version = kFormatVersion;
+  out->fingerprint = fingerprint;
+  out->learner_id = learner_id;
+  out->request_id = request_id;
+  out->status_code = static_cast<uint32_t>(served.code());
+  out->status_message = const_cast<char*>(status_message.c_str());
+  out->state_dim = static_cast<uint32_t>(dims.state);
+  out->action_dim = static_cast<uint32_t>(dims.action);
+  out->goal_dim = static_cast<uint32_t>(dims.goal);
+  if (!served.ok()) return;  // count 0, empty sequences
+  out->count = static_cast<uint32_t>(b.size);
+  pointTo(b.state, &out->states);
+  pointTo(b.action, &out->actions);
+  pointTo(b.reward, &out->rewards);
+  pointTo(b.next_state, &out->next_states);
+  pointTo(b.terminal, &out->terminals);
+  pointTo(b.weight, &out->weights);
+  pointTo(b.hindsight_goal, &out->hindsight_goals);
+  pointTo(b.key, &out->keys);
+  pointTo(b.policy_version, &out->policy_versions);
+  pointTo(b.relabeled, &out->relabeled);
+  pointTo(b.safe, &out->safe);
+}
+
+Result<SampleReplyInfo> sampleReplyFromWire(const poise_wire_SampleReply& m, uint64_t expected_fingerprint,
+                                            const ReplayDims& e) {
+  constexpr const char* kType = "SampleReply";
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("SampleReply.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  if (m.fingerprint != expected_fingerprint)
+    return invalidArgument("SampleReply.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint) +
+                           " (another robot, state layout or action size)");
+  SampleReplyInfo info;
+  info.learner_id = m.learner_id;
+  info.request_id = m.request_id;
+  if (m.status_code != 0) {
+    if (m.status_code > static_cast<uint32_t>(StatusCode::kUnavailable))
+      return invalidArgument("SampleReply.status_code: unknown value " + std::to_string(m.status_code));
+    if (m.count != 0) return invalidArgument("SampleReply.count: expected 0 with status_code " + std::to_string(m.status_code) +
+                                             ", got " + std::to_string(m.count));
+    info.served = Status(static_cast<StatusCode>(m.status_code), m.status_message ? m.status_message : "");
+    return info;
+  }
+  auto dim = [](const char* f, uint32_t got, int want) -> Status {
+    if (got != static_cast<uint32_t>(want))
+      return invalidArgument(std::string("SampleReply.") + f + ": expected " + std::to_string(want) + ", got " + std::to_string(got));
+    return Status::Ok();
+  };
+  POISE_RETURN_IF_ERROR(dim("state_dim", m.state_dim, e.state));
+  POISE_RETURN_IF_ERROR(dim("action_dim", m.action_dim, e.action));
+  POISE_RETURN_IF_ERROR(dim("goal_dim", m.goal_dim, e.goal));
+  if (m.count == 0 || m.count > kMaxSampleRows)
+    return invalidArgument("SampleReply.count: expected 1.." + std::to_string(kMaxSampleRows) + ", got " + std::to_string(m.count));
+  const uint32_t n = m.count;
+  POISE_RETURN_IF_ERROR(checkLength("states", m.states, n, m.state_dim, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("actions", m.actions, n, m.action_dim, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("rewards", m.rewards, n, 1, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("next_states", m.next_states, n, m.state_dim, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("terminals", m.terminals, n, 1, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("weights", m.weights, n, 1, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("hindsight_goals", m.hindsight_goals, n, m.goal_dim, "floats", kType));
+  POISE_RETURN_IF_ERROR(checkLength("keys", m.keys, n, 1, "ids", kType));
+  POISE_RETURN_IF_ERROR(checkLength("policy_versions", m.policy_versions, n, 1, "ids", kType));
+  POISE_RETURN_IF_ERROR(checkLength("relabeled", m.relabeled, n, 1, "flags", kType));
+  POISE_RETURN_IF_ERROR(checkLength("safe", m.safe, n, 1, "flags", kType));
+  POISE_RETURN_IF_ERROR(checkFinite("states", m.states, kType));
+  POISE_RETURN_IF_ERROR(checkFinite("actions", m.actions, kType));
+  POISE_RETURN_IF_ERROR(checkFinite("rewards", m.rewards, kType));
+  POISE_RETURN_IF_ERROR(checkFinite("next_states", m.next_states, kType));
+  POISE_RETURN_IF_ERROR(checkFinite("terminals", m.terminals, kType));
+  POISE_RETURN_IF_ERROR(checkFinite("weights", m.weights, kType));
+  POISE_RETURN_IF_ERROR(checkFinite("hindsight_goals", m.hindsight_goals, kType));
+  SampleBatch& b = info.batch;
+  b.size = static_cast<int>(n);
+  copyFrom(m.states, &b.state);
+  copyFrom(m.actions, &b.action);
+  copyFrom(m.rewards, &b.reward);
+  copyFrom(m.next_states, &b.next_state);
+  copyFrom(m.terminals, &b.terminal);
+  copyFrom(m.weights, &b.weight);
+  copyFrom(m.hindsight_goals, &b.hindsight_goal);
+  copyFrom(m.keys, &b.key);
+  copyFrom(m.policy_versions, &b.policy_version);
+  copyFrom(m.relabeled, &b.relabeled);
+  copyFrom(m.safe, &b.safe);
+  return info;
 }
 
 // ---- Heartbeat ----

@@ -73,6 +73,36 @@ void weightsToWire(const std::vector<uint8_t>& encoded, const PolicyMeta& meta, 
 Result<Policy> policyFromWire(const poise_wire_PolicyWeights& msg, uint64_t expected_fingerprint, uint64_t robot_fingerprint,
                               int state_size, int action_size);
 
+// ---- SampleRequest / SampleReply ----
+struct SampleRequestInfo {
+  uint32_t learner_id = 0;
+  uint64_t request_id = 0;
+  uint32_t batch_size = 0;
+  uint32_t min_size = 1;
+  uint32_t timeout_ms = 0;
+};
+inline constexpr uint32_t kMaxSampleRows = 1u << 16;  // larger batch_size / count values are rejected
+void sampleRequestToWire(const SampleRequestInfo& info, uint64_t fingerprint, poise_wire_SampleRequest* out);
+// Checks format_version, fingerprint and batch_size in 1..kMaxSampleRows.
+Result<SampleRequestInfo> sampleRequestFromWire(const poise_wire_SampleRequest& msg, uint64_t expected_fingerprint);
+
+// A decoded reply: `served` is the replay's answer (ok, or the status it sent with count 0);
+// `batch` is an owning copy (empty unless served is ok).
+struct SampleReplyInfo {
+  uint32_t learner_id = 0;
+  uint64_t request_id = 0;
+  Status served;
+  SampleBatch batch;
+};
+// Points into `batch` and `status_message` (they must outlive the write). A non-ok `served` sends
+// count 0 and empty arrays whatever `batch` holds; `status_message` holds served's message.
+void sampleReplyToWire(const SampleBatch& batch, const ReplayDims& dims, uint32_t learner_id, uint64_t request_id,
+                       uint64_t fingerprint, const Status& served, const std::string& status_message,
+                       poise_wire_SampleReply* out);
+// Checks format_version, fingerprint, dims, every array length and finite values; copies the rows.
+Result<SampleReplyInfo> sampleReplyFromWire(const poise_wire_SampleReply& msg, uint64_t expected_fingerprint,
+                                            const ReplayDims& expected);
+
 // ---- Heartbeat ----
 struct HeartbeatInfo {
   std::string role;

@@ -1,5 +1,6 @@
 #include "replay/replay_server.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -84,8 +85,15 @@ Status ReplayServer::start() {
   auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
   if (!hb.ok()) return hb.status();
   heartbeat_writer_ = std::move(hb).value();
+  auto requests = dds::Reader::create<poise_wire_SampleRequest>(*participant_);
+  if (!requests.ok()) return requests.status();
+  request_reader_ = std::move(requests).value();
+  auto replies = dds::Writer::create<poise_wire_SampleReply>(*participant_);
+  if (!replies.ok()) return replies.status();
+  reply_writer_ = std::move(replies).value();
 
   receive_thread_ = std::thread([this] { receiveLoop(); });
+  sample_thread_ = std::thread([this] { sampleLoop(); });
   snapshot_thread_ = std::thread([this] { snapshotLoop(); });
   stats_thread_ = std::thread([this] { statsLoop(); });
   return Status::Ok();
@@ -99,7 +107,8 @@ void ReplayServer::stop() {
   }
   wake_.notify_all();
   if (reader_) reader_->cancel();
-  for (std::thread* t : {&receive_thread_, &snapshot_thread_, &stats_thread_})
+  if (request_reader_) request_reader_->cancel();
+  for (std::thread* t : {&receive_thread_, &sample_thread_, &snapshot_thread_, &stats_thread_})
     if (t->joinable()) t->join();
   if (!config_.snapshot_path.empty()) {
     const Status st = writeSnapshot();
@@ -107,6 +116,8 @@ void ReplayServer::stop() {
   }
   writeStats();
   heartbeat_writer_.reset();
+  reply_writer_.reset();
+  request_reader_.reset();
   reader_.reset();
   participant_.reset();
 }
@@ -128,6 +139,53 @@ void ReplayServer::receiveLoop() {
       fail(n.status());
       return;
     }
+  }
+}
+
+void ReplayServer::sampleLoop() {
+  const std::function<void(const poise_wire_SampleRequest&)> handle = [this](const poise_wire_SampleRequest& m) {
+    onSampleRequest(m);
+  };
+  while (!stopping_.load()) {
+    auto n = request_reader_->takeEach<poise_wire_SampleRequest>(std::chrono::milliseconds(100), 8, handle);
+    if (!n.ok()) {
+      fail(n.status());
+      return;
+    }
+  }
+}
+
+void ReplayServer::onSampleRequest(const poise_wire_SampleRequest& msg) {
+  auto req = wire::sampleRequestFromWire(msg, shape_.fingerprint);
+  if (!req.ok()) {
+    const std::string reason = wire::rejectionReason(req.status());
+    uint64_t count;
+    {
+      std::lock_guard<std::mutex> lock(counters_mutex_);
+      count = ++rejected_[reason];
+    }
+    if (count <= 5 || count % 1000 == 0)
+      std::fprintf(stderr, "[poise-replay] rejected sample request from learner %u (%llu so far for %s): %s\n", msg.learner_id,
+                   static_cast<unsigned long long>(count), reason.c_str(), req.status().message().c_str());
+    return;
+  }
+  const size_t min_size = std::max<size_t>(req->min_size, 1);
+  Status served = Status::Ok();
+  if (!buffer_->sample(static_cast<int>(req->batch_size), &sample_scratch_, min_size))
+    served = Status(StatusCode::kUnavailable, "replay holds " + std::to_string(buffer_->size()) + " transitions, fewer than min_size " +
+                                                  std::to_string(min_size));
+  const std::string message = served.message();
+  poise_wire_SampleReply reply;
+  wire::sampleReplyToWire(sample_scratch_, shape_.dims, req->learner_id, req->request_id, shape_.fingerprint, served, message, &reply);
+  const Status st = reply_writer_->write(&reply);
+  std::lock_guard<std::mutex> lock(counters_mutex_);
+  ++sample_requests_;
+  if (!st.ok()) {
+    if (++sample_write_errors_ <= 5) std::fprintf(stderr, "[poise-replay] sample reply: %s\n", st.message().c_str());
+  } else if (served.ok()) {
+    samples_served_ += static_cast<uint64_t>(sample_scratch_.size);
+  } else {
+    ++sample_replies_empty_;
   }
 }
 
@@ -221,6 +279,10 @@ std::string ReplayServer::statsJson() const {
   j["missing_batches"] = perId(missing_batches_);
   j["rejected"] = nlohmann::json::object();
   for (const auto& [reason, n] : rejected_) j["rejected"][reason] = n;
+  j["sample_requests"] = sample_requests_;
+  j["samples_served"] = samples_served_;
+  j["sample_replies_empty"] = sample_replies_empty_;
+  j["sample_write_errors"] = sample_write_errors_;
   j["snapshots_written"] = snapshots_written_;
   j["last_snapshot_ms"] = last_snapshot_ms_;
   j["restored_rows"] = restored_rows_;

@@ -7,8 +7,14 @@
 // - create() validates the config and builds the buffer (dims from the robot and env.state); it
 //   does no DDS or file I/O. start() restores the snapshot when the file exists (a bad snapshot is
 //   logged and counted in stats as restore_error, the buffer starts empty), joins the DDS domain
-//   and starts three threads: receive (WaitSet with a 100 ms timeout), snapshot (every
-//   snapshot_every_s, on a condition variable) and stats (every stats_every_s).
+//   and starts four threads: receive (WaitSet with a 100 ms timeout), sample (answers SampleRequest
+//   messages, WaitSet with a 100 ms timeout), snapshot (every snapshot_every_s, on a condition
+//   variable) and stats (every stats_every_s).
+// - Sampling: each valid SampleRequest gets one SampleReply (keyed by its learner_id, same
+//   request_id) built from ReplayBuffer::sample(batch_size, min_size); when the buffer holds fewer
+//   than max(min_size, 1) rows the reply has count 0, status_code kUnavailable and a message. A
+//   malformed or foreign request is counted under rejected ("SampleRequest.fingerprint") and not
+//   answered. A reply write that fails (kDeadlineExceeded) is counted in sample_write_errors.
 // - stop() is idempotent: cancels the reader, wakes and joins every thread, then writes a final
 //   snapshot (when a path is set) and a final stats file. The destructor calls stop().
 // - A rejected message is counted under rejectionReason() of its Status ("TransitionBatch.fingerprint")
@@ -17,7 +23,8 @@
 //   "capacity", "per_actor": {"<id>": transitions received}, "batches_per_actor": {...},
 //   "missing_batches": {"<id>": gaps in the actor's sequence numbers}, "rejected": {reason: count},
 //   "snapshots_written", "snapshot_path", "last_snapshot_ms", "restored_rows", "restore_error",
-//   "fingerprint", "uptime_s"}.
+//   "fingerprint", "uptime_s", "sample_requests" (valid requests), "samples_served" (rows sent),
+//   "sample_replies_empty", "sample_write_errors"}.
 // - Thread-safe: statsJson() and counters may be read from any thread while it runs.
 #pragma once
 
@@ -72,6 +79,8 @@ class ReplayServer {
  private:
   ReplayServer() = default;
   void receiveLoop();
+  void sampleLoop();
+  void onSampleRequest(const poise_wire_SampleRequest& msg);
   void snapshotLoop();
   void statsLoop();
   void onBatch(const poise_wire_TransitionBatch& msg);
@@ -88,8 +97,11 @@ class ReplayServer {
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Reader> reader_;
   std::unique_ptr<dds::Writer> heartbeat_writer_;
+  std::unique_ptr<dds::Reader> request_reader_;
+  std::unique_ptr<dds::Writer> reply_writer_;
+  SampleBatch sample_scratch_;  // sample thread only
 
-  std::thread receive_thread_, snapshot_thread_, stats_thread_;
+  std::thread receive_thread_, sample_thread_, snapshot_thread_, stats_thread_;
   std::atomic<bool> stopping_{false}, failed_{false}, started_{false}, stopped_{false};
   std::mutex wake_mutex_;
   std::condition_variable wake_;  // snapshot and stats threads wait on it (guarded by wake_mutex_)
@@ -97,6 +109,7 @@ class ReplayServer {
   mutable std::mutex counters_mutex_;  // guards everything below
   std::map<uint32_t, uint64_t> per_actor_, batches_per_actor_, missing_batches_, next_sequence_;
   std::map<std::string, uint64_t> rejected_;
+  uint64_t sample_requests_ = 0, samples_served_ = 0, sample_replies_empty_ = 0, sample_write_errors_ = 0;
   uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
   double last_snapshot_ms_ = 0;
   std::string restore_error_, error_;

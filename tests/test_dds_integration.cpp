@@ -156,7 +156,7 @@ class DdsIntegration : public ::testing::Test {
     else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
   }
   // Each test its own domain: a per-process base from the pid plus a per-test offset.
-  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 90) * 2 + offset; }
+  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 60) * 3 + offset; }
   std::string path(const std::string& name) const { return dir_ + "/" + name; }
 
   std::string dir_;
@@ -341,6 +341,113 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
   EXPECT_GT(aj["steps"].get<uint64_t>(), 1000u);
   EXPECT_EQ(aj["unmatched_batches"].get<uint64_t>(), aj["published_batches"].get<uint64_t>());
   EXPECT_GT(aj["published_batches"].get<uint64_t>(), 0u);
+}
+
+// The whole loop: actors -> replay -> learner (sample requests) -> weights -> actors. Tiny networks
+// and a low warm-up so it runs on a loaded machine.
+TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
+  const uint32_t dom = domain(2);
+  const std::string d = std::to_string(dom);
+  Child replay("poise-replay", {"--domain", d, "--stats", path("replay.json"), "--set", "replay.capacity=50000"}, path("replay.log"));
+  Child learner("poise-learner",
+                {"--domain", d, "--out", path("learner"), "--stats", path("learner.json"), "--publish-every", "20", "--checkpoint-every",
+                 "200", "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32", "--set", "train.warmup_steps=256",
+                 "--set", "train.threads=1"},
+                path("learner.log"));
+  Child actor1("poise-actor", {"--id", "1", "--domain", d, "--stats", path("actor1.json"), "--max-steps-per-s", "2000", "--seed", "11"},
+               path("actor1.log"));
+  Child actor2("poise-actor", {"--id", "2", "--domain", d, "--stats", path("actor2.json"), "--max-steps-per-s", "2000", "--seed", "12"},
+               path("actor2.log"));
+  auto version = [](const nlohmann::json& j) {
+    return j.is_null() || !j.contains("policy_version") ? uint64_t{0} : j["policy_version"].get<uint64_t>();
+  };
+  auto a1 = waitForJson(path("actor1.json"), seconds(25), [&](const nlohmann::json& j) { return version(j) > 0; });
+  auto a2 = waitForJson(path("actor2.json"), seconds(10), [&](const nlohmann::json& j) { return version(j) > 0; });
+  auto lj = waitForJson(path("learner.json"), seconds(10), [](const nlohmann::json& j) {
+    return j["updates"].get<uint64_t>() > 0 && !j["checkpoint_path"].get<std::string>().empty();
+  });
+  EXPECT_GT(version(a1), 0u) << a1.dump() << "\n" << learner.log() << actor1.log();
+  EXPECT_GT(version(a2), 0u) << a2.dump() << "\n" << learner.log() << actor2.log();
+
+  EXPECT_EQ(learner.stop(), 0) << learner.log();
+  EXPECT_EQ(actor1.stop(), 0) << actor1.log();
+  EXPECT_EQ(actor2.stop(), 0) << actor2.log();
+  EXPECT_EQ(replay.stop(), 0) << replay.log();
+
+  const auto rj = readJson(path("replay.json"));
+  ASSERT_FALSE(rj.is_null()) << replay.log();
+  EXPECT_GT(count(rj, "per_actor", "1"), 0u) << rj.dump();
+  EXPECT_GT(count(rj, "per_actor", "2"), 0u) << rj.dump();
+  EXPECT_GT(rj["sample_requests"].get<uint64_t>(), 0u) << rj.dump();
+  EXPECT_GT(rj["samples_served"].get<uint64_t>(), 0u) << rj.dump();
+  EXPECT_TRUE(rj["rejected"].empty()) << rj.dump();
+
+  lj = readJson(path("learner.json"));
+  ASSERT_FALSE(lj.is_null()) << learner.log();
+  EXPECT_GT(lj["updates"].get<uint64_t>(), 0u) << lj.dump();
+  EXPECT_GT(lj["weights_version"].get<uint64_t>(), 0u) << lj.dump();
+  EXPECT_EQ(lj["error"].get<std::string>(), "") << lj.dump();
+  EXPECT_TRUE(lj["rejected"].empty()) << lj.dump();
+  const std::string ckpt = lj["checkpoint_path"].get<std::string>();
+  EXPECT_EQ(ckpt, path("learner") + "/checkpoint.bin") << lj.dump();
+  std::error_code ec;
+  EXPECT_TRUE(fs::exists(ckpt, ec)) << ckpt;
+  EXPECT_GT(fs::file_size(ckpt, ec), 0u) << ckpt;
+  // The actors' transitions carry the learner's versions once they swapped its weights in.
+  EXPECT_LE(version(readJson(path("actor1.json"))), lj["weights_version"].get<uint64_t>());
+}
+
+TEST(WireConvert, SampleRequestAndReplyRoundTripAndFieldNamedErrors) {
+  const ReplayDims dims{4, 2, 3};
+  wire::SampleRequestInfo info;
+  info.learner_id = 3;
+  info.request_id = 42;
+  info.batch_size = 2;
+  info.min_size = 10;
+  poise_wire_SampleRequest req;
+  wire::sampleRequestToWire(info, 0xabc, &req);
+  auto back = wire::sampleRequestFromWire(req, 0xabc);
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->request_id, 42u);
+  EXPECT_EQ(back->min_size, 10u);
+  EXPECT_EQ(wire::rejectionReason(wire::sampleRequestFromWire(req, 0xabd).status()), "SampleRequest.fingerprint");
+  req.batch_size = 0;
+  EXPECT_EQ(wire::rejectionReason(wire::sampleRequestFromWire(req, 0xabc).status()), "SampleRequest.batch_size");
+
+  SampleBatch b;
+  b.size = 2;
+  b.state.assign(8, 0.5f);
+  b.action.assign(4, 0.01f);
+  b.reward = {-1.0f, 0.0f};
+  b.next_state.assign(8, 0.25f);
+  b.terminal = {0.0f, 1.0f};
+  b.weight = {1.0f, 1.0f};
+  b.hindsight_goal.assign(6, 0.0f);
+  b.key = {7, 8};
+  b.policy_version = {0, 5};
+  b.relabeled = {0, 0};
+  b.safe = {1, 1};
+  const std::string no_message;
+  poise_wire_SampleReply rep;
+  wire::sampleReplyToWire(b, dims, 3, 42, 0xabc, Status::Ok(), no_message, &rep);
+  auto got = wire::sampleReplyFromWire(rep, 0xabc, dims);
+  ASSERT_TRUE(got.ok()) << got.status().message();
+  EXPECT_TRUE(got->served.ok());
+  EXPECT_EQ(got->batch.size, 2);
+  EXPECT_EQ(got->batch.policy_version, b.policy_version);
+  EXPECT_EQ(got->batch.next_state, b.next_state);
+  rep.rewards._length = 1;
+  auto bad = wire::sampleReplyFromWire(rep, 0xabc, dims);
+  EXPECT_EQ(wire::rejectionReason(bad.status()), "SampleReply.rewards") << bad.status().message();
+
+  const Status empty(StatusCode::kUnavailable, "replay holds 3 transitions");
+  const std::string msg = empty.message();
+  wire::sampleReplyToWire(b, dims, 3, 43, 0xabc, empty, msg, &rep);
+  EXPECT_EQ(rep.count, 0u);
+  auto e = wire::sampleReplyFromWire(rep, 0xabc, dims);
+  ASSERT_TRUE(e.ok()) << e.status().message();
+  EXPECT_EQ(e->served.code(), StatusCode::kUnavailable);
+  EXPECT_EQ(e->batch.size, 0);
 }
 
 TEST(WireConvert, RowsRoundTripAndFieldNamedErrors) {

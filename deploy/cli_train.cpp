@@ -1,0 +1,66 @@
+// `poise train`: the launcher subcommand. Parses flags into a LaunchConfig and runs it
+// (deploy/launcher.h); prints the summary path. Exit 0 on a completed or interrupted run.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+
+#include "deploy/cli_util.h"
+#include "deploy/launcher.h"
+
+namespace poise::cli {
+
+int trainCommand(int argc, char** argv) {
+  Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every"}, {"--set"}, {});
+  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("train", st);
+  LaunchConfig cfg;
+  auto actors = flags.getInt("--actors", 2);
+  auto envs = flags.getInt("--envs", 2);
+  auto minutes = flags.getDouble("--minutes", 0.0);
+  auto steps = flags.getDouble("--steps", 0.0);
+  auto rate = flags.getDouble("--actor-rate", 0.0);
+  auto publish = flags.getInt("--publish-every", 0);
+  auto domain = flags.getInt("--domain", static_cast<int>(::getpid() % 233));
+  for (const auto* r : {&actors, &envs, &domain, &publish})
+    if (!r->ok()) return fail("train", r->status());
+  for (const auto* r : {&minutes, &steps, &rate})
+    if (!r->ok()) return fail("train", r->status());
+  if (*minutes < 0) return fail("train", invalidArgument("--minutes: must be >= 0"));
+  if (*steps < 0) return fail("train", invalidArgument("--steps: must be >= 0"));
+  if (*domain < 0 || *domain > 232) return fail("train", invalidArgument("--domain: must be in 0..232"));
+  if (*rate < 0) return fail("train", invalidArgument("--actor-rate: must be >= 0"));
+  if (*publish < 0) return fail("train", invalidArgument("--publish-every: must be >= 0"));
+  cfg.actor_rate = *rate;
+  cfg.publish_every = *publish;
+  cfg.actors = *actors;
+  cfg.envs = *envs;
+  cfg.max_minutes = *minutes;
+  cfg.max_steps = static_cast<uint64_t>(*steps);
+  cfg.domain = static_cast<uint32_t>(*domain);
+  cfg.preset = flags.get("--preset", "fast");
+  cfg.robot = flags.get("--robot");
+  cfg.learner_sets = flags.all("--set");
+  cfg.progress = true;
+  std::string out = flags.get("--out");
+  if (out.empty()) {
+    char b[64];
+    const std::time_t t = std::time(nullptr);
+    std::tm tm{};
+    ::localtime_r(&t, &tm);
+    std::strftime(b, sizeof b, "runs/train-%Y%m%d-%H%M%S", &tm);
+    out = b;
+  }
+  cfg.run_dir = out;
+  auto bin = executableDir();
+  if (!bin.ok()) return fail("train", bin.status());
+  cfg.bin_dir = *bin;
+  std::fprintf(stderr, "[poise train] run %s, domain %u, %d actors x %d envs, preset %s\n", out.c_str(), cfg.domain, cfg.actors, cfg.envs,
+               cfg.preset.c_str());
+  auto summary = runTraining(cfg);
+  if (!summary.ok()) return fail("train", summary.status());
+  std::printf("%s\n", summary->c_str());
+  return kExitOk;
+}
+
+}  // namespace poise::cli

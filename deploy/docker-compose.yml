@@ -1,0 +1,68 @@
+# The distributed trainer as services: one replay, one learner, two actors, from one image
+# (deploy/Dockerfile), on the host network (DDS discovery over loopback with the shipped
+# deploy/cyclonedds.xml, which is used while CYCLONEDDS_URI is unset), with the run folder on a
+# shared volume (/run/poise: stats JSON, logs, replay snapshot, learner checkpoints).
+#
+#   docker compose -f deploy/docker-compose.yml up --build          # POISE_DOMAIN=7 by default
+#   docker compose -f deploy/docker-compose.yml up --scale actor=4
+#
+# Actor ids: each actor replica claims the first free slot 1..64 by holding a flock on
+# /run/poise/actor-N.lock for its lifetime (the lock fd is inherited across exec), so replicas get
+# distinct ids without swarm templates and a restarted replica reuses a freed id.
+# UNVALIDATED: written without a Docker engine on the development machine.
+name: poise
+
+x-poise: &poise
+  image: poise:latest
+  build:
+    context: ..
+    dockerfile: deploy/Dockerfile
+  network_mode: host
+  working_dir: /poise
+  volumes:
+    - run:/run/poise
+  stop_signal: SIGTERM
+  stop_grace_period: 15s
+  environment:
+    POISE_DOMAIN: ${POISE_DOMAIN:-7}
+
+services:
+  replay:
+    <<: *poise
+    restart: unless-stopped
+    command:
+      - sh
+      - -c
+      - exec poise-replay --domain "$$POISE_DOMAIN" --stats /run/poise/replay.json --snapshot /run/poise/replay.snap --snapshot-every-s 60
+
+  learner:
+    <<: *poise
+    restart: unless-stopped
+    depends_on: [replay]
+    command:
+      - sh
+      - -c
+      - exec poise-learner --domain "$$POISE_DOMAIN" --preset fast --out /run/poise/learner --stats /run/poise/learner.json
+
+  actor:
+    <<: *poise
+    restart: on-failure
+    depends_on: [replay, learner]
+    deploy:
+      replicas: 2
+    command:
+      - sh
+      - -c
+      - |
+        for i in $$(seq 1 64); do
+          exec 9>"/run/poise/actor-$$i.lock"
+          if flock -n 9; then
+            exec poise-actor --id "$$i" --envs 2 --domain "$$POISE_DOMAIN" --stats "/run/poise/actor-$$i.json"
+          fi
+          exec 9>&-
+        done
+        echo "no free actor slot in 1..64" >&2
+        exit 1
+
+volumes:
+  run: {}

@@ -1,0 +1,401 @@
+// The `poise train` launcher (see launcher.h for the contract).
+#include "deploy/launcher.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "common/atomic_file.h"
+
+namespace poise {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+volatile sig_atomic_t g_stop_signal = 0;
+void onStopSignal(int sig) { g_stop_signal = sig; }
+
+constexpr int kMaxRestartsPerActor = 10;
+constexpr auto kStopTimeout = std::chrono::seconds(10);
+
+// One supervised child process. fork + exec; stdout/stderr appended to its log.
+struct Child {
+  std::string name;   // "replay", "learner", "actor1", ...
+  std::string exe;
+  std::vector<std::string> args;
+  std::string log_path, stats_path;
+  pid_t pid = -1;
+  int exit_code = -1;  // last exit code; -1 when killed by a signal or never exited
+  bool killed = false; // needed SIGKILL
+  int restarts = 0;
+  nlohmann::json carried = nlohmann::json::object();  // counters of earlier incarnations (actors)
+
+  bool running() const { return pid > 0; }
+
+  Status spawn() {
+    const pid_t parent = ::getpid();
+    const pid_t p = ::fork();
+    if (p < 0) return Status(StatusCode::kInternal, name + ": fork: " + std::strerror(errno));
+    if (p == 0) {
+      // Child (the launcher is single-threaded, so this is safe before exec).
+      ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+      if (::getppid() != parent) ::_exit(127);
+      ::unsetenv("CYCLONEDDS_URI");
+      const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (fd >= 0) {
+        ::dup2(fd, 1);
+        ::dup2(fd, 2);
+        ::close(fd);
+      }
+      std::vector<char*> argv;
+      argv.push_back(const_cast<char*>(exe.c_str()));
+      for (auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      ::execv(exe.c_str(), argv.data());
+      std::fprintf(stderr, "exec %s: %s\n", exe.c_str(), std::strerror(errno));
+      ::_exit(127);
+    }
+    pid = p;
+    return Status::Ok();
+  }
+
+  // Non-blocking reap; true when the child has exited (pid reset, exit_code set).
+  bool reap() {
+    if (pid <= 0) return false;
+    int st = 0;
+    const pid_t r = ::waitpid(pid, &st, WNOHANG);
+    if (r != pid) return false;
+    exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    pid = -1;
+    return true;
+  }
+};
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return nlohmann::json::object();
+  try {
+    auto j = nlohmann::json::parse(in);
+    return j.is_object() ? j : nlohmann::json::object();
+  } catch (...) {
+    return nlohmann::json::object();
+  }
+}
+
+uint64_t u64(const nlohmann::json& j, const char* key) {
+  if (!j.contains(key) || !j[key].is_number()) return 0;
+  return j[key].get<uint64_t>();
+}
+double f64(const nlohmann::json& j, const char* key) {
+  if (!j.contains(key) || !j[key].is_number()) return 0.0;
+  return j[key].get<double>();
+}
+
+// SIGTERM to every running child, wait up to kStopTimeout (together), SIGKILL the rest, reap all.
+void stopAll(std::vector<Child*> children) {
+  for (Child* c : children)
+    if (c->running()) ::kill(c->pid, SIGTERM);
+  const auto deadline = Clock::now() + kStopTimeout;
+  for (;;) {
+    bool any = false;
+    for (Child* c : children) {
+      c->reap();
+      any = any || c->running();
+    }
+    if (!any) return;
+    if (Clock::now() > deadline) break;
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  for (Child* c : children) {
+    if (!c->running()) continue;
+    std::fprintf(stderr, "\n[poise train] %s (pid %d) did not exit within %lld s of SIGTERM: SIGKILL\n", c->name.c_str(), c->pid,
+                 static_cast<long long>(kStopTimeout.count()));
+    ::kill(c->pid, SIGKILL);
+    c->killed = true;
+    int st = 0;
+    ::waitpid(c->pid, &st, 0);  // SIGKILL cannot be ignored: this returns promptly
+    c->pid = -1;
+    c->exit_code = -1;
+  }
+}
+
+std::string fmtCount(double v) {
+  char b[32];
+  if (v >= 1e6) std::snprintf(b, sizeof b, "%.2fM", v / 1e6);
+  else if (v >= 1e4) std::snprintf(b, sizeof b, "%.1fk", v / 1e3);
+  else std::snprintf(b, sizeof b, "%.0f", v);
+  return b;
+}
+
+std::string fmtDuration(double s) {
+  if (!std::isfinite(s) || s < 0) return "--";
+  char b[32];
+  const long t = std::lround(s);
+  std::snprintf(b, sizeof b, "%ld:%02ld", t / 60, t % 60);
+  return b;
+}
+
+// Counters of an actor across incarnations: the current stats plus what earlier ones reported.
+uint64_t actorTotal(const Child& a, const nlohmann::json& now, const char* key) { return u64(now, key) + u64(a.carried, key); }
+
+}  // namespace
+
+Result<std::string> executableDir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) return Status(StatusCode::kInternal, "/proc/self/exe: " + ec.message());
+  return p.parent_path().string();
+}
+
+Result<std::string> runTraining(const LaunchConfig& cfg) {
+  if (cfg.actors < 1) return invalidArgument("--actors: must be >= 1");
+  if (cfg.envs < 1) return invalidArgument("--envs: must be >= 1");
+  if (cfg.domain > 232) return invalidArgument("--domain: must be in 0..232");
+  for (const char* n : {"poise-replay", "poise-learner", "poise-actor"}) {
+    const fs::path exe = fs::path(cfg.bin_dir) / n;
+    if (::access(exe.c_str(), X_OK) != 0) return notFound(exe.string() + ": not found or not executable");
+  }
+  std::error_code ec;
+  fs::create_directories(cfg.run_dir, ec);
+  if (ec) return invalidArgument(cfg.run_dir + ": cannot create: " + ec.message());
+  const fs::path run = fs::absolute(cfg.run_dir);
+  const std::string dom = std::to_string(cfg.domain);
+  auto file = [&](const std::string& n) { return (run / n).string(); };
+
+  Child replay;
+  replay.name = "replay";
+  replay.exe = (fs::path(cfg.bin_dir) / "poise-replay").string();
+  replay.stats_path = file("replay.json");
+  replay.log_path = file("replay.log");
+  replay.args = {"--domain", dom, "--stats", replay.stats_path, "--snapshot", file("replay.snap")};
+  if (!cfg.robot.empty()) replay.args.insert(replay.args.end(), {"--robot", cfg.robot});
+
+  Child learner;
+  learner.name = "learner";
+  learner.exe = (fs::path(cfg.bin_dir) / "poise-learner").string();
+  learner.stats_path = file("learner.json");
+  learner.log_path = file("learner.log");
+  // A preset name is configs/NAME.yaml: from the working directory, else the source tree the
+  // binaries were built in (bin_dir/../../configs); passed on as a file path.
+  std::string preset = cfg.preset;
+  if (preset.find('/') == std::string::npos && preset.find(".yaml") == std::string::npos) {
+    for (const fs::path& c : {fs::path("configs") / (preset + ".yaml"), fs::path(cfg.bin_dir) / ".." / ".." / "configs" / (preset + ".yaml")})
+      if (fs::exists(c)) {
+        preset = fs::absolute(c).lexically_normal().string();
+        break;
+      }
+  }
+  learner.args = {"--domain", dom, "--preset", preset, "--out", file("learner"), "--stats", learner.stats_path};
+  if (!cfg.robot.empty()) learner.args.insert(learner.args.end(), {"--robot", cfg.robot});
+  if (cfg.publish_every > 0) learner.args.insert(learner.args.end(), {"--publish-every", std::to_string(cfg.publish_every)});
+  for (const auto& s : cfg.learner_sets) learner.args.insert(learner.args.end(), {"--set", s});
+
+  std::vector<Child> actors(static_cast<size_t>(cfg.actors));
+  for (int i = 0; i < cfg.actors; ++i) {
+    Child& a = actors[static_cast<size_t>(i)];
+    const std::string id = std::to_string(i + 1);
+    a.name = "actor" + id;
+    a.exe = (fs::path(cfg.bin_dir) / "poise-actor").string();
+    a.stats_path = file(a.name + ".json");
+    a.log_path = file(a.name + ".log");
+    a.args = {"--id", id, "--envs", std::to_string(cfg.envs), "--domain", dom, "--stats", a.stats_path};
+    if (!cfg.robot.empty()) a.args.insert(a.args.end(), {"--robot", cfg.robot});
+    if (cfg.actor_rate > 0) a.args.insert(a.args.end(), {"--max-steps-per-s", std::to_string(cfg.actor_rate)});
+  }
+  std::vector<Child*> all{&replay, &learner};
+  for (auto& a : actors) all.push_back(&a);
+  std::vector<Child*> actor_ptrs;
+  for (auto& a : actors) actor_ptrs.push_back(&a);
+
+  // Stop requests for the duration of the run; the previous handlers are restored at the end.
+  g_stop_signal = 0;
+  struct sigaction sa {}, old_int {}, old_term {};
+  sa.sa_handler = onStopSignal;
+  sigemptyset(&sa.sa_mask);
+  ::sigaction(SIGINT, &sa, &old_int);
+  ::sigaction(SIGTERM, &sa, &old_term);
+
+  Status error = Status::Ok();
+  std::string stop_reason;
+  const auto started = Clock::now();
+
+  // Replay first (so the actors' first batches find a reader), then learner, then actors.
+  error = replay.spawn();
+  if (error.ok()) {
+    const auto deadline = Clock::now() + std::chrono::seconds(15);
+    while (!fs::exists(replay.stats_path) && Clock::now() < deadline && !g_stop_signal && !replay.reap())
+      std::this_thread::sleep_for(milliseconds(50));
+    if (!replay.running()) error = Status(StatusCode::kUnavailable, "poise-replay exited at start; see " + replay.log_path);
+    else if (!fs::exists(replay.stats_path)) error = Status(StatusCode::kDeadlineExceeded, "poise-replay: no stats within 15 s; see " + replay.log_path);
+  }
+  if (error.ok()) error = learner.spawn();
+  if (error.ok()) {
+    // The learner loads LibTorch and builds its networks: actors start once it reports (bounded).
+    const auto deadline = Clock::now() + std::chrono::seconds(60);
+    while (!fs::exists(learner.stats_path) && Clock::now() < deadline && !g_stop_signal && !learner.reap())
+      std::this_thread::sleep_for(milliseconds(50));
+    if (!learner.running()) error = Status(StatusCode::kUnavailable, "poise-learner exited at start; see " + learner.log_path);
+    else if (!fs::exists(learner.stats_path)) error = Status(StatusCode::kDeadlineExceeded, "poise-learner: no stats within 60 s; see " + learner.log_path);
+  }
+  for (auto& a : actors)
+    if (error.ok() && !g_stop_signal) error = a.spawn();
+
+  uint64_t last_steps = 0;
+  auto last_t = Clock::now();
+  double steps_per_s = 0;
+  bool printed = false;
+  while (error.ok()) {
+    // One tick: sleep up to 1 s, waking for stop signals and child exits.
+    for (int i = 0; i < 10 && !g_stop_signal; ++i) std::this_thread::sleep_for(milliseconds(100));
+    if (g_stop_signal) {
+      stop_reason = g_stop_signal == SIGINT ? "SIGINT" : "SIGTERM";
+      break;
+    }
+    for (Child* c : {&replay, &learner})
+      if (c->reap()) error = Status(StatusCode::kUnavailable, "poise-" + c->name + " exited unexpectedly (code " + std::to_string(c->exit_code) + "); see " + c->log_path);
+    if (!error.ok()) break;
+    for (auto& a : actors) {
+      if (!a.reap()) continue;
+      // Keep the dead incarnation's counters, move its stats aside, start a new one.
+      const nlohmann::json last = readJson(a.stats_path);
+      for (const char* k : {"steps", "published_transitions", "published_batches", "unmatched_transitions", "episodes"})
+        a.carried[k] = u64(a.carried, k) + u64(last, k);
+      fs::rename(a.stats_path, a.stats_path + "." + std::to_string(a.restarts), ec);
+      if (a.restarts >= kMaxRestartsPerActor) {
+        error = Status(StatusCode::kUnavailable, "poise-" + a.name + " died " + std::to_string(a.restarts + 1) + " times; see " + a.log_path);
+        break;
+      }
+      ++a.restarts;
+      std::fprintf(stderr, "\n[poise train] %s exited (code %d); restart %d\n", a.name.c_str(), a.exit_code, a.restarts);
+      error = a.spawn();
+      if (!error.ok()) break;
+    }
+    if (!error.ok()) break;
+
+    // Progress from the stats files.
+    const nlohmann::json rj = readJson(replay.stats_path), lj = readJson(learner.stats_path);
+    uint64_t steps = 0;
+    for (auto& a : actors) steps += actorTotal(a, readJson(a.stats_path), "steps");
+    const auto now = Clock::now();
+    const double dt = std::chrono::duration<double>(now - last_t).count();
+    if (dt > 0) steps_per_s = static_cast<double>(steps - std::min(steps, last_steps)) / dt;
+    last_steps = steps;
+    last_t = now;
+    const double elapsed = std::chrono::duration<double>(now - started).count();
+    double eta = INFINITY;
+    if (cfg.max_minutes > 0) eta = std::min(eta, cfg.max_minutes * 60.0 - elapsed);
+    if (cfg.max_steps > 0 && steps_per_s > 0) eta = std::min(eta, static_cast<double>(cfg.max_steps - std::min(steps, cfg.max_steps)) / steps_per_s);
+    if (cfg.progress) {
+      int restarts = 0;
+      for (auto& a : actors) restarts += a.restarts;
+      std::fprintf(stderr, "\r[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  lag %.1f  weights v%llu  restarts %d  ETA %s   ",
+                   fmtCount(static_cast<double>(steps)).c_str(), fmtCount(steps_per_s).c_str(), f64(lj, "updates_per_s"),
+                   fmtCount(static_cast<double>(u64(lj, "updates"))).c_str(), fmtCount(static_cast<double>(u64(rj, "size"))).c_str(),
+                   f64(lj, "policy_lag"), static_cast<unsigned long long>(u64(lj, "weights_version")), restarts, fmtDuration(eta).c_str());
+      std::fflush(stderr);
+      printed = true;
+    }
+    if (cfg.max_steps > 0 && steps >= cfg.max_steps) {
+      stop_reason = "steps";
+      break;
+    }
+    if (cfg.max_minutes > 0 && elapsed >= cfg.max_minutes * 60.0) {
+      stop_reason = "minutes";
+      break;
+    }
+  }
+  if (printed) std::fprintf(stderr, "\n");
+  if (!error.ok()) stop_reason = "error";
+
+  // Actors first (they flush their last batch and wait for acks), then let the replay take the
+  // last in-flight batches (bounded), then learner and replay (final checkpoint, final snapshot).
+  stopAll(actor_ptrs);
+  {
+    const auto deadline = Clock::now() + std::chrono::seconds(3);
+    while (replay.running() && Clock::now() < deadline) {
+      const nlohmann::json rj = readJson(replay.stats_path);
+      bool caught_up = rj.contains("per_actor");
+      for (size_t i = 0; caught_up && i < actors.size(); ++i) {
+        const std::string id = std::to_string(i + 1);
+        const uint64_t got = rj["per_actor"].contains(id) ? rj["per_actor"][id].get<uint64_t>() : 0;
+        caught_up = got >= actorTotal(actors[i], readJson(actors[i].stats_path), "published_transitions");
+      }
+      if (caught_up) break;
+      std::this_thread::sleep_for(milliseconds(200));
+    }
+  }
+  stopAll({&learner});
+  stopAll({&replay});
+  ::sigaction(SIGINT, &old_int, nullptr);
+  ::sigaction(SIGTERM, &old_term, nullptr);
+
+  // Summary from the final stats files (each process writes them on exit).
+  const nlohmann::json rj = readJson(replay.stats_path), lj = readJson(learner.stats_path);
+  nlohmann::json s;
+  s["run_dir"] = run.string();
+  s["domain"] = cfg.domain;
+  s["stop_reason"] = stop_reason;
+  s["error"] = error.ok() ? "" : error.message();
+  s["elapsed_s"] = std::chrono::duration<double>(Clock::now() - started).count();
+  s["actors"] = nlohmann::json::array();
+  uint64_t total_steps = 0;
+  for (size_t i = 0; i < actors.size(); ++i) {
+    const Child& a = actors[i];
+    const nlohmann::json aj = readJson(a.stats_path);
+    const std::string id = std::to_string(i + 1);
+    nlohmann::json o;
+    o["id"] = static_cast<int>(i + 1);
+    o["steps"] = actorTotal(a, aj, "steps");
+    o["episodes"] = actorTotal(a, aj, "episodes");
+    o["transitions_published"] = actorTotal(a, aj, "published_transitions");
+    o["transitions_unmatched"] = actorTotal(a, aj, "unmatched_transitions");
+    o["transitions_received"] = rj.contains("per_actor") && rj["per_actor"].contains(id) ? rj["per_actor"][id].get<uint64_t>() : 0;
+    o["final_policy_version"] = u64(aj, "policy_version");
+    o["restarts"] = a.restarts;
+    o["exit_code"] = a.exit_code;
+    o["killed"] = a.killed;
+    total_steps += o["steps"].get<uint64_t>();
+    s["actors"].push_back(o);
+  }
+  s["env_steps"] = total_steps;
+  s["learner"] = {{"updates", u64(lj, "updates")},
+                  {"weights_published", u64(lj, "weights_published")},
+                  {"weights_version", u64(lj, "weights_version")},
+                  {"policy_lag", f64(lj, "policy_lag")},
+                  {"critic_loss", f64(lj, "critic_loss")},
+                  {"actor_loss", f64(lj, "actor_loss")},
+                  {"checkpoint_path", lj.contains("checkpoint_path") ? lj["checkpoint_path"] : nlohmann::json("")},
+                  {"checkpoints_written", u64(lj, "checkpoints_written")},
+                  {"exit_code", learner.exit_code},
+                  {"killed", learner.killed}};
+  s["replay"] = {{"size", u64(rj, "size")},
+                 {"inserted_since_start", u64(rj, "inserted_since_start")},
+                 {"rejected", rj.contains("rejected") ? rj["rejected"] : nlohmann::json::object()},
+                 {"missing_batches", rj.contains("missing_batches") ? rj["missing_batches"] : nlohmann::json::object()},
+                 {"samples_served", u64(rj, "samples_served")},
+                 {"exit_code", replay.exit_code},
+                 {"killed", replay.killed}};
+  s["evaluation"] = {{"available", false},
+                     {"reason", "the learner writes only its checkpoint (checkpoint.bin), no policy file; evaluate an exported policy with `poise eval`"}};
+  const std::string summary = file("summary.json");
+  const Status ws = writeFileAtomically(summary, s.dump(2) + "\n");
+  if (!ws.ok()) return ws.withContext("summary");
+  if (!error.ok()) return error;
+  return summary;
+}
+
+}  // namespace poise

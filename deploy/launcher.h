@@ -1,0 +1,48 @@
+// The `poise train` launcher: starts poise-replay, poise-learner and N poise-actor processes on one
+// DDS domain (loopback: CYCLONEDDS_URI is unset for the children, so the shipped config is used),
+// shows one progress line refreshed in place each second, restarts an actor that dies unexpectedly,
+// and stops everything on a stop request (SIGINT/SIGTERM), at max_minutes or at max_steps.
+//
+// Contract: every child gets SIGTERM, up to 10 s to exit, then SIGKILL; every child is reaped on
+// every path (no orphans). Children are forked into the launcher's process group and carry
+// PR_SET_PDEATHSIG(SIGTERM), so they also stop when the launcher is killed. Each child's stats file
+// (<run>/<name>.json) and log (<run>/<name>.log) live in the run folder, the learner's checkpoints
+// in <run>/learner/. At the end <run>/summary.json is written atomically. The replay or learner
+// dying unexpectedly stops the run with a non-ok Status (the summary is still written). Start
+// order: replay, then learner, then actors once the learner reports (its stats file exists).
+// Step and time limits are checked once a second from the stats files, so a run overshoots
+// --steps by up to one second of acting.
+// Not thread-safe: one launch per process (it installs SIGINT/SIGTERM handlers for its duration).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+
+namespace poise {
+
+struct LaunchConfig {
+  std::string bin_dir;      // folder holding poise-replay, poise-learner, poise-actor
+  std::string run_dir;      // created if missing
+  int actors = 2;
+  int envs = 2;             // per actor
+  std::string preset = "fast";
+  std::string robot;        // empty: the processes' default robot
+  double max_minutes = 0;   // 0: no time limit
+  uint64_t max_steps = 0;   // 0: no step limit (env steps summed over actors)
+  uint32_t domain = 0;
+  std::vector<std::string> learner_sets;  // key=value, forwarded to the learner
+  double actor_rate = 0;     // max env steps/s per actor (poise-actor --max-steps-per-s); 0: unlimited
+  int publish_every = 0;     // learner --publish-every K; 0: the learner's default
+  bool progress = true;     // print the progress line on stderr
+};
+
+// The folder of the running executable (/proc/self/exe), or a non-ok Status.
+Result<std::string> executableDir();
+
+// Runs the whole training; returns the summary.json path. Blocks until the run ends.
+Result<std::string> runTraining(const LaunchConfig& config);
+
+}  // namespace poise

@@ -1,0 +1,336 @@
+#include "learner/learner_process.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "common/atomic_file.h"
+#include "learner/agent.h"
+
+namespace poise {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+int64_t unixTimeMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+Status LearnerProcessConfig::validate() const {
+  if (domain_id > 232) return invalidArgument("learner.domain: must be in [0, 232]");
+  if (publish_every < 1) return invalidArgument("--publish-every: must be >= 1");
+  if (checkpoint_every < 1) return invalidArgument("--checkpoint-every: must be >= 1");
+  if (prefetch < 2) return invalidArgument("--prefetch: must be >= 2");
+  if (request_timeout_ms < 1) return invalidArgument("--request-timeout-ms: must be >= 1");
+  if (max_minutes < 0) return invalidArgument("--minutes: must be >= 0");
+  if (!(stats_every_s > 0)) return invalidArgument("--stats-every-s: must be > 0");
+  if (out_dir.empty()) return invalidArgument("--out: must not be empty");
+  return Status::Ok();
+}
+
+LearnerProcess::LearnerProcess() = default;
+
+Result<std::unique_ptr<LearnerProcess>> LearnerProcess::create(TrainConfig train, LearnerProcessConfig config) {
+  POISE_RETURN_IF_ERROR(train.validate());
+  POISE_RETURN_IF_ERROR(config.validate());
+  if (train.learner.batch_size < 1 || static_cast<uint32_t>(train.learner.batch_size) > wire::kMaxSampleRows)
+    return invalidArgument("learner.batch_size: must be in 1.." + std::to_string(wire::kMaxSampleRows));
+  auto model = loadRobotModel(train.robot.empty() ? defaultRobotConfigPath() : train.robot);
+  if (!model.ok()) return model.status();
+  auto env = ReachEnv::create(*model, train.env);
+  if (!env.ok()) return env.status();
+  std::unique_ptr<LearnerProcess> p(new LearnerProcess());
+  const int S = env->stateSize(), A = env->actionSize();
+  p->train_ = train;
+  p->config_ = config;
+  p->model_ = *model;
+  p->dims_ = ReplayDims{S, A, 3};
+  p->fingerprint_ = wire::wireFingerprint((*model)->fingerprint, train.env.state, S, A);
+  torch::set_num_threads(train.threads);
+  p->agent_ = std::make_unique<Agent>(S, A, env->actionBound(), train.learner);
+  p->meta_.robot_fingerprint = (*model)->fingerprint;
+  p->meta_.state_layout = train.env.state;
+  p->meta_.hand = train.env.hand;
+  p->meta_.preset = train.preset;
+  p->checkpoint_file_ = (std::filesystem::path(config.out_dir) / "checkpoint.bin").string();
+  return p;
+}
+
+LearnerProcess::~LearnerProcess() { stop(); }
+
+Status LearnerProcess::start() {
+  if (started_.exchange(true)) return Status(StatusCode::kFailedPrecondition, "LearnerProcess: already started");
+  started_at_ = rate_at_ = Clock::now();
+  std::error_code ec;
+  std::filesystem::create_directories(config_.out_dir, ec);
+  if (ec) return invalidArgument("--out: cannot create '" + config_.out_dir + "': " + ec.message());
+  auto participant = dds::Participant::create(config_.domain_id);
+  if (!participant.ok()) return participant.status();
+  participant_ = std::move(participant).value();
+  auto req = dds::Writer::create<poise_wire_SampleRequest>(*participant_);
+  if (!req.ok()) return req.status();
+  request_writer_ = std::move(req).value();
+  auto rep = dds::Reader::create<poise_wire_SampleReply>(*participant_);
+  if (!rep.ok()) return rep.status();
+  reply_reader_ = std::move(rep).value();
+  auto w = dds::Writer::create<poise_wire_PolicyWeights>(*participant_);
+  if (!w.ok()) return w.status();
+  weights_writer_ = std::move(w).value();
+  auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
+  if (!hb.ok()) return hb.status();
+  heartbeat_writer_ = std::move(hb).value();
+  learn_thread_ = std::thread([this] { learnLoop(); });
+  stats_thread_ = std::thread([this] { statsLoop(); });
+  return Status::Ok();
+}
+
+void LearnerProcess::stop() {
+  if (!started_.load() || stopped_.exchange(true)) return;
+  {
+    std::lock_guard<std::mutex> lock(wake_mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  if (reply_reader_) reply_reader_->cancel();
+  for (std::thread* t : {&learn_thread_, &stats_thread_})
+    if (t->joinable()) t->join();
+  if (weights_writer_) (void)weights_writer_->waitForAcks(std::chrono::milliseconds(1000));
+  writeStats();
+  heartbeat_writer_.reset();
+  weights_writer_.reset();
+  reply_reader_.reset();
+  request_writer_.reset();
+  participant_.reset();
+}
+
+bool LearnerProcess::done() const {
+  if (config_.max_minutes <= 0 || !started_.load()) return false;
+  return std::chrono::duration<double>(Clock::now() - started_at_).count() >= config_.max_minutes * 60.0;
+}
+
+void LearnerProcess::fail(const Status& s) {
+  std::fprintf(stderr, "[poise-learner] error: %s\n", s.message().c_str());
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    error_ = s.message();
+  }
+  failed_ = true;
+}
+
+Status LearnerProcess::publishWeights() {
+  const uint64_t version = agent_->updates();
+  meta_.version = version;
+  meta_.notes = "distributed learner " + std::to_string(config_.id) + " updates=" + std::to_string(version);
+  const Policy policy = agent_->exportPolicy(meta_);
+  const std::vector<uint8_t> bytes = encodePolicy(policy);
+  poise_wire_PolicyWeights msg;
+  wire::weightsToWire(bytes, policy.meta(), version, &msg);
+  POISE_RETURN_IF_ERROR(weights_writer_->write(&msg));
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  weights_version_ = version;
+  ++weights_published_;
+  return Status::Ok();
+}
+
+Status LearnerProcess::checkpoint() {
+  std::string extra;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    extra = std::to_string(agent_->updates()) + " " + std::to_string(weights_version_);
+  }
+  POISE_RETURN_IF_ERROR(agent_->saveCheckpoint(checkpoint_file_, extra));
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  checkpoint_path_ = checkpoint_file_;
+  ++checkpoints_written_;
+  return Status::Ok();
+}
+
+void LearnerProcess::learnLoop() {
+  const uint32_t batch_size = static_cast<uint32_t>(train_.learner.batch_size);
+  const uint32_t min_size = static_cast<uint32_t>(std::max(train_.warmup_steps, train_.learner.batch_size));
+  const auto request_timeout = std::chrono::milliseconds(config_.request_timeout_ms);
+  std::map<uint64_t, Clock::time_point> in_flight;  // request_id -> sent at
+  uint64_t next_request = 1;
+  Clock::time_point backoff_until = Clock::now();
+  std::deque<SampleBatch> ready;
+
+  auto send = [&]() -> Status {
+    wire::SampleRequestInfo info;
+    info.learner_id = config_.id;
+    info.request_id = next_request;
+    info.batch_size = batch_size;
+    info.min_size = min_size;
+    info.timeout_ms = static_cast<uint32_t>(config_.request_timeout_ms);
+    poise_wire_SampleRequest msg;
+    wire::sampleRequestToWire(info, fingerprint_, &msg);
+    POISE_RETURN_IF_ERROR(request_writer_->write(&msg));
+    in_flight[next_request++] = Clock::now();
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++requests_sent_;
+    return Status::Ok();
+  };
+
+  const std::function<void(const poise_wire_SampleReply&)> on_reply = [&](const poise_wire_SampleReply& m) {
+    if (m.learner_id != config_.id) return;
+    auto it = in_flight.find(m.request_id);
+    if (it == in_flight.end()) return;  // late answer to a request we re-sent
+    in_flight.erase(it);
+    auto r = wire::sampleReplyFromWire(m, fingerprint_, dims_);
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    if (!r.ok()) {
+      const std::string reason = wire::rejectionReason(r.status());
+      const uint64_t n = ++rejected_[reason];
+      if (n <= 5 || n % 1000 == 0) std::fprintf(stderr, "[poise-learner] rejected reply: %s\n", r.status().message().c_str());
+      return;
+    }
+    if (!r->served.ok()) {
+      ++replies_empty_;
+      backoff_until = Clock::now() + std::chrono::milliseconds(200);
+      return;
+    }
+    ++replies_ok_;
+    ready.push_back(std::move(r->batch));
+  };
+
+  uint64_t since_publish = 0, since_checkpoint = 0;
+  while (!stopping_.load()) {
+    // Expire unanswered requests, then top up to the prefetch depth.
+    const auto now = Clock::now();
+    for (auto it = in_flight.begin(); it != in_flight.end();) {
+      if (now - it->second > request_timeout) {
+        it = in_flight.erase(it);
+        std::lock_guard<std::mutex> lock(stats_mutex_);
+        ++request_timeouts_;
+      } else {
+        ++it;
+      }
+    }
+    if (now >= backoff_until && request_writer_->matchedReaders() > 0) {
+      while (static_cast<int>(in_flight.size()) < config_.prefetch) {
+        const Status st = send();
+        if (st.code() == StatusCode::kDeadlineExceeded) break;  // replay is slow: retry next round
+        if (!st.ok()) return fail(st);
+      }
+    }
+    if (ready.empty()) {
+      auto n = reply_reader_->takeEach<poise_wire_SampleReply>(std::chrono::milliseconds(100), 16, on_reply);
+      if (!n.ok()) return fail(n.status());
+      continue;
+    }
+    SampleBatch batch = std::move(ready.front());
+    ready.pop_front();
+    const UpdateMetrics metrics = agent_->update(batch);
+    double mean_version = 0;
+    for (uint64_t v : batch.policy_version) mean_version += static_cast<double>(v);
+    if (!batch.policy_version.empty()) mean_version /= static_cast<double>(batch.policy_version.size());
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      updates_ = agent_->updates();
+      policy_lag_ = static_cast<double>(weights_version_) - mean_version;
+      critic_loss_ = metrics.critic_loss;
+      if (metrics.actor_updated) actor_loss_ = metrics.actor_loss;
+      mean_q_ = metrics.mean_q;
+    }
+    if (++since_publish >= static_cast<uint64_t>(config_.publish_every)) {
+      since_publish = 0;
+      const Status st = publishWeights();
+      if (st.code() != StatusCode::kOk) std::fprintf(stderr, "[poise-learner] publish: %s\n", st.message().c_str());
+    }
+    if (++since_checkpoint >= static_cast<uint64_t>(config_.checkpoint_every)) {
+      since_checkpoint = 0;
+      const Status st = checkpoint();
+      if (!st.ok()) std::fprintf(stderr, "[poise-learner] checkpoint: %s\n", st.message().c_str());
+    }
+  }
+  // Final weights and checkpoint (the learn thread owns the Agent).
+  if (agent_->updates() > 0) {
+    const Status pub = publishWeights();
+    if (!pub.ok()) std::fprintf(stderr, "[poise-learner] final publish: %s\n", pub.message().c_str());
+  }
+  const Status st = checkpoint();
+  if (!st.ok()) std::fprintf(stderr, "[poise-learner] final checkpoint: %s\n", st.message().c_str());
+}
+
+void LearnerProcess::statsLoop() {
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.stats_every_s));
+  auto next = Clock::now();
+  std::unique_lock<std::mutex> lock(wake_mutex_);
+  while (!stopping_.load()) {
+    if (wake_.wait_until(lock, next, [this] { return stopping_.load(); })) break;
+    lock.unlock();
+    writeStats();
+    next += period;
+    if (next < Clock::now()) next = Clock::now() + period;
+    lock.lock();
+  }
+}
+
+std::string LearnerProcess::statsJson() const {
+  nlohmann::json j;
+  j["id"] = config_.id;
+  char fp[24];
+  std::snprintf(fp, sizeof fp, "0x%016llx", static_cast<unsigned long long>(fingerprint_));
+  j["fingerprint"] = fp;
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  j["updates"] = updates_;
+  j["updates_per_s"] = updates_per_s_;
+  j["weights_version"] = weights_version_;
+  j["weights_published"] = weights_published_;
+  j["policy_lag"] = policy_lag_;
+  j["requests_sent"] = requests_sent_;
+  j["replies_ok"] = replies_ok_;
+  j["replies_empty"] = replies_empty_;
+  j["request_timeouts"] = request_timeouts_;
+  j["rejected"] = nlohmann::json::object();
+  for (const auto& [reason, n] : rejected_) j["rejected"][reason] = n;
+  j["checkpoint_path"] = checkpoint_path_;
+  j["checkpoints_written"] = checkpoints_written_;
+  j["critic_loss"] = critic_loss_;
+  j["actor_loss"] = actor_loss_;
+  j["mean_q"] = mean_q_;
+  j["error"] = error_;
+  j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  return j.dump();
+}
+
+void LearnerProcess::writeStats() {
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    const auto now = Clock::now();
+    const double dt = std::chrono::duration<double>(now - rate_at_).count();
+    if (dt > 0.5) {
+      updates_per_s_ = static_cast<double>(updates_ - rate_updates_) / dt;
+      rate_updates_ = updates_;
+      rate_at_ = now;
+    }
+  }
+  const std::string json = statsJson();
+  if (!config_.stats_path.empty()) {
+    const Status st = writeFileAtomically(config_.stats_path, json + "\n");
+    if (!st.ok()) std::fprintf(stderr, "[poise-learner] stats: %s\n", st.message().c_str());
+  }
+  if (heartbeat_writer_) {
+    wire::HeartbeatInfo info;
+    info.role = "learner";
+    info.id = config_.id;
+    info.fingerprint = fingerprint_;
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      info.sequence_number = heartbeat_seq_++;
+    }
+    info.unix_time_ms = unixTimeMs();
+    info.stats_json = json;
+    poise_wire_Heartbeat msg;
+    wire::heartbeatToWire(info, &msg);
+    const Status st = heartbeat_writer_->write(&msg);
+    if (!st.ok()) std::fprintf(stderr, "[poise-learner] heartbeat: %s\n", st.message().c_str());
+  }
+}
+
+}  // namespace poise

@@ -1,0 +1,122 @@
+// LearnerProcess: the learner of the distributed service. Pulls sampled batches from poise-replay
+// over DDS (SampleRequest / SampleReply), runs Agent::update on each, publishes the exported actor
+// as PolicyWeights every `publish_every` updates, checkpoints the agent, and reports its stats.
+// This header is LibTorch-free (the Agent lives behind a pointer in the .cpp).
+//
+// Contract:
+// - create() validates the config, loads the robot, builds the Agent (dims from the robot and
+//   env.state, the same fingerprint as the replay and the actors); it does no DDS or file I/O.
+//   start() creates out_dir, joins the DDS domain and starts two threads: learn and stats.
+// - learn thread (owns the Agent): keeps `prefetch` (>= 2) SampleRequests in flight, each for
+//   learner.batch_size rows with min_size = max(train.warmup_steps, batch_size); waits for replies
+//   on a WaitSet with a 100 ms timeout. A reply for another learner_id or an unknown request_id is
+//   ignored; a malformed one is counted under rejected (by rejectionReason) and its request is
+//   re-sent; an empty reply (replay has too few rows) is counted and its request is re-sent after
+//   a 200 ms backoff; a request unanswered for request_timeout_ms is counted and re-sent. Each
+//   valid batch gets one Agent::update. Prioritized replay: TD errors are NOT sent back (there is
+//   no wire message for priorities), so priorities stay at their insertion value.
+// - Every publish_every updates (and once at stop): exportPolicy with version = update count and
+//   publishes encodePolicy bytes on the weights topic (transient-local keep-last 1).
+// - Every checkpoint_every updates and at stop: Agent::saveCheckpoint to out_dir/checkpoint.bin
+//   (atomic: the Agent writes path.tmp and renames); the path is in the stats once written.
+// - done() turns true once max_minutes have passed (0 = never); main then calls stop().
+// - stop() is idempotent: stops and joins the threads (the learn thread takes the final
+//   checkpoint and publishes the final weights before it exits), waits up to 1 s for the weights'
+//   acknowledgements, writes the final stats. The destructor calls it.
+// - Stats JSON (every stats_every_s, atomically, to stats_path; also a Heartbeat, role "learner"):
+//   {"id", "updates", "updates_per_s", "weights_version", "weights_published", "policy_lag" (weights
+//   version minus the mean policy_version of the last batch), "requests_sent", "replies_ok",
+//   "replies_empty", "request_timeouts", "rejected": {reason: n}, "checkpoint_path",
+//   "checkpoints_written", "critic_loss", "actor_loss", "mean_q", "error", "uptime_s"}.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "common/robot_model.h"
+#include "common/status.h"
+#include "learner/trainer.h"
+#include "proto/dds_transport.h"
+#include "proto/wire_convert.h"
+
+namespace poise {
+
+class Agent;
+
+struct LearnerProcessConfig {
+  uint32_t id = 0;
+  uint32_t domain_id = 0;
+  std::string out_dir = "runs/learner";
+  int publish_every = 200;          // updates between weight publications
+  int checkpoint_every = 5000;      // updates between checkpoints
+  int prefetch = 2;                 // sample requests kept in flight (>= 2)
+  int request_timeout_ms = 5000;    // re-send a request unanswered this long
+  double max_minutes = 0;           // 0 = until stopped
+  std::string stats_path;           // empty: no stats file
+  double stats_every_s = 1.0;
+
+  Status validate() const;
+};
+
+class LearnerProcess {
+ public:
+  static Result<std::unique_ptr<LearnerProcess>> create(TrainConfig train, LearnerProcessConfig config);
+  ~LearnerProcess();
+  LearnerProcess(const LearnerProcess&) = delete;
+  LearnerProcess& operator=(const LearnerProcess&) = delete;
+
+  Status start();
+  void stop();
+
+  bool failed() const { return failed_.load(); }
+  bool done() const;
+  std::string statsJson() const;
+  uint64_t fingerprint() const { return fingerprint_; }
+
+ private:
+  LearnerProcess();
+  void learnLoop();
+  void statsLoop();
+  void writeStats();
+  void fail(const Status& s);
+  Status publishWeights();
+  Status checkpoint();
+
+  TrainConfig train_;
+  LearnerProcessConfig config_;
+  RobotModelPtr model_;
+  ReplayDims dims_;
+  uint64_t fingerprint_ = 0;
+  std::unique_ptr<Agent> agent_;  // learn thread only once started
+  PolicyMeta meta_;
+  std::string checkpoint_file_;
+
+  std::unique_ptr<dds::Participant> participant_;
+  std::unique_ptr<dds::Writer> request_writer_, weights_writer_, heartbeat_writer_;
+  std::unique_ptr<dds::Reader> reply_reader_;
+
+  std::thread learn_thread_, stats_thread_;
+  std::atomic<bool> stopping_{false}, failed_{false}, started_{false}, stopped_{false};
+  std::mutex wake_mutex_;
+  std::condition_variable wake_;  // the stats thread waits on it (guarded by wake_mutex_)
+
+  mutable std::mutex stats_mutex_;  // guards everything below
+  uint64_t updates_ = 0, weights_version_ = 0, weights_published_ = 0, requests_sent_ = 0, replies_ok_ = 0,
+           replies_empty_ = 0, request_timeouts_ = 0, checkpoints_written_ = 0, heartbeat_seq_ = 0;
+  double policy_lag_ = 0, critic_loss_ = 0, actor_loss_ = 0, mean_q_ = 0;
+  std::map<std::string, uint64_t> rejected_;
+  std::string checkpoint_path_, error_;
+  std::chrono::steady_clock::time_point started_at_;
+  uint64_t rate_updates_ = 0;
+  std::chrono::steady_clock::time_point rate_at_;
+  double updates_per_s_ = 0;
+};
+
+}  // namespace poise

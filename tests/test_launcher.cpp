@@ -1,0 +1,167 @@
+// `poise train` end to end: the launcher (POISE_BIN_DIR/poise) run as a real process with a small
+// step budget, then checked through its summary.json and /proc: both actors published and the
+// replay received their transitions, the learner updated and the actors ended on learned weights,
+// and no poise-replay / poise-learner / poise-actor with the run folder in its command line is
+// left. A second test stops the launcher with SIGINT and expects the same clean end.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/syscall.h>
+#include <sys/wait.h>
+#include <poll.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "test_support.h"
+
+extern char** environ;
+
+namespace poise {
+namespace {
+
+namespace fs = std::filesystem;
+using std::chrono::milliseconds;
+using std::chrono::seconds;
+
+// Spawns `poise train ...` (stdout+stderr to log); waitExit polls a pidfd with a timeout.
+struct Launcher {
+  pid_t pid = -1;
+  int status = 0;
+  bool exited = false;
+  Launcher(const std::vector<std::string>& args, const std::string& log) {
+    const std::string exe = std::string(POISE_BIN_DIR) + "/poise";
+    std::vector<char*> argv{const_cast<char*>(exe.c_str())};
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    if (posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ) != 0) pid = -1;
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  bool waitExit(milliseconds timeout) {
+    if (exited || pid <= 0) return exited;
+    const int fd = static_cast<int>(::syscall(SYS_pidfd_open, pid, 0));
+    if (fd >= 0) {
+      pollfd p{fd, POLLIN, 0};
+      ::poll(&p, 1, static_cast<int>(timeout.count()));
+      ::close(fd);
+    }
+    if (::waitpid(pid, &status, fd >= 0 ? WNOHANG : 0) == pid) exited = true;
+    return exited;
+  }
+  ~Launcher() {
+    if (pid > 0 && !exited) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Processes whose command line mentions `needle` and runs one of the service binaries.
+std::vector<std::string> leftovers(const std::string& needle) {
+  std::vector<std::string> found;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc", ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmd = slurp(e.path().string() + "/cmdline");
+    for (char& c : cmd)
+      if (c == '\0') c = ' ';
+    if (cmd.find(needle) == std::string::npos) continue;
+    for (const char* b : {"poise-replay", "poise-learner", "poise-actor"})
+      if (cmd.find(b) != std::string::npos) found.push_back(name + ": " + cmd);
+  }
+  return found;
+}
+
+class LauncherTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char tmpl[] = "/tmp/poise_launcher_test_XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+    run_ = dir_ + "/run";
+  }
+  void TearDown() override {
+    std::error_code ec;
+    if (!HasFailure()) fs::remove_all(dir_, ec);
+    else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
+  }
+  std::vector<std::string> args(const std::string& steps, const std::string& minutes, uint32_t domain) const {
+    return {"train", "--actors", "2", "--envs", "1", "--steps", steps, "--minutes", minutes, "--actor-rate", "500",
+            "--domain", std::to_string(domain), "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32",
+            "--set", "train.warmup_steps=256", "--out", run_};
+  }
+  // A domain of its own per test and process (the DDS integration test uses 40..219).
+  uint32_t domain(uint32_t offset) const { return 220 + static_cast<uint32_t>(::getpid() % 6) * 2 + offset; }
+  nlohmann::json summary() const {
+    std::ifstream in(run_ + "/summary.json");
+    if (!in) return nullptr;
+    try {
+      return nlohmann::json::parse(in);
+    } catch (...) {
+      return nullptr;
+    }
+  }
+  std::string dir_, run_;
+};
+
+TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
+  Launcher l(args("3000", "1", domain(0)), dir_ + "/launcher.log");
+  ASSERT_GT(l.pid, 0);
+  ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher.log");
+  ASSERT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+  EXPECT_EQ(s["stop_reason"], "steps");
+  ASSERT_EQ(s["actors"].size(), 2u);
+  for (const auto& a : s["actors"]) {
+    const uint64_t published = a["transitions_published"], received = a["transitions_received"], unmatched = a["transitions_unmatched"];
+    EXPECT_GT(published, 0u) << a.dump();
+    // Batches written before discovery matched the replay are counted as unmatched, not lost.
+    EXPECT_EQ(received + unmatched, published) << a.dump();
+    EXPECT_GT(a["final_policy_version"].get<uint64_t>(), 0u) << a.dump();
+    EXPECT_EQ(a["exit_code"], 0) << a.dump();
+    EXPECT_FALSE(a["killed"].get<bool>());
+  }
+  EXPECT_GT(s["learner"]["updates"].get<uint64_t>(), 0u);
+  EXPECT_GT(s["learner"]["weights_published"].get<uint64_t>(), 0u);
+  EXPECT_FALSE(s["learner"]["checkpoint_path"].get<std::string>().empty());
+  EXPECT_EQ(s["learner"]["exit_code"], 0);
+  EXPECT_EQ(s["replay"]["exit_code"], 0);
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
+  Launcher l(args("100000000", "10", domain(1)), dir_ + "/launcher.log");
+  ASSERT_GT(l.pid, 0);
+  std::this_thread::sleep_for(seconds(5));
+  ASSERT_FALSE(l.waitExit(milliseconds(1))) << slurp(dir_ + "/launcher.log");
+  ::kill(l.pid, SIGINT);
+  ASSERT_TRUE(l.waitExit(seconds(15))) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+  EXPECT_EQ(s["stop_reason"], "SIGINT");
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+}  // namespace
+}  // namespace poise
