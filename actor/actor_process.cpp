@@ -5,15 +5,13 @@
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
+#include "proto/heartbeat.h"
 
 namespace poise {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-int64_t unixTimeMs() {
-  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
 
 // Distinct, deterministic seeds per actor and environment (splitmix64 of the triple).
 uint64_t mixSeed(uint64_t seed, uint64_t actor, uint64_t index) {
@@ -333,19 +331,12 @@ void ActorProcess::writeStats() {
     if (!st.ok()) std::fprintf(stderr, "[poise-actor %u] stats: %s\n", config_.id, st.message().c_str());
   }
   if (heartbeat_writer_) {
-    wire::HeartbeatInfo info;
-    info.role = "actor";
-    info.id = config_.id;
-    info.fingerprint = fingerprint_;
+    uint64_t sequence_number;
     {
       std::lock_guard<std::mutex> lock(stats_mutex_);
-      info.sequence_number = heartbeat_seq_++;
+      sequence_number = heartbeat_seq_++;
     }
-    info.unix_time_ms = unixTimeMs();
-    info.stats_json = json;
-    poise_wire_Heartbeat msg;
-    wire::heartbeatToWire(info, &msg);
-    const Status st = heartbeat_writer_->write(&msg);
+    const Status st = publishHeartbeat(*heartbeat_writer_, "actor", config_.id, fingerprint_, sequence_number, json);
     if (!st.ok()) std::fprintf(stderr, "[poise-actor %u] heartbeat: %s\n", config_.id, st.message().c_str());
   }
 }

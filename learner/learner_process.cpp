@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
+#include "proto/heartbeat.h"
 #include "learner/agent.h"
 
 namespace poise {
@@ -16,9 +17,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-int64_t unixTimeMs() {
-  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
 
 }  // namespace
 
@@ -316,19 +314,12 @@ void LearnerProcess::writeStats() {
     if (!st.ok()) std::fprintf(stderr, "[poise-learner] stats: %s\n", st.message().c_str());
   }
   if (heartbeat_writer_) {
-    wire::HeartbeatInfo info;
-    info.role = "learner";
-    info.id = config_.id;
-    info.fingerprint = fingerprint_;
+    uint64_t sequence_number;
     {
       std::lock_guard<std::mutex> lock(stats_mutex_);
-      info.sequence_number = heartbeat_seq_++;
+      sequence_number = heartbeat_seq_++;
     }
-    info.unix_time_ms = unixTimeMs();
-    info.stats_json = json;
-    poise_wire_Heartbeat msg;
-    wire::heartbeatToWire(info, &msg);
-    const Status st = heartbeat_writer_->write(&msg);
+    const Status st = publishHeartbeat(*heartbeat_writer_, "learner", config_.id, fingerprint_, sequence_number, json);
     if (!st.ok()) std::fprintf(stderr, "[poise-learner] heartbeat: %s\n", st.message().c_str());
   }
 }

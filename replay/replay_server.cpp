@@ -7,15 +7,13 @@
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
+#include "proto/heartbeat.h"
 
 namespace poise {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-int64_t unixTimeMs() {
-  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
 
 }  // namespace
 
@@ -299,19 +297,12 @@ void ReplayServer::writeStats() {
     if (!st.ok()) std::fprintf(stderr, "[poise-replay] stats: %s\n", st.message().c_str());
   }
   if (heartbeat_writer_) {
-    wire::HeartbeatInfo info;
-    info.role = "replay";
-    info.id = 0;
-    info.fingerprint = shape_.fingerprint;
+    uint64_t sequence_number;
     {
       std::lock_guard<std::mutex> lock(counters_mutex_);
-      info.sequence_number = heartbeat_seq_++;
+      sequence_number = heartbeat_seq_++;
     }
-    info.unix_time_ms = unixTimeMs();
-    info.stats_json = json;
-    poise_wire_Heartbeat msg;
-    wire::heartbeatToWire(info, &msg);
-    const Status st = heartbeat_writer_->write(&msg);
+    const Status st = publishHeartbeat(*heartbeat_writer_, "replay", 0, shape_.fingerprint, sequence_number, json);
     if (!st.ok()) std::fprintf(stderr, "[poise-replay] heartbeat: %s\n", st.message().c_str());
   }
 }
