@@ -11,6 +11,7 @@ int episodeCommand(int argc, char** argv);
 int learnCommand(int argc, char** argv);
 int evalCommand(int argc, char** argv);
 int trainCommand(int argc, char** argv);
+int ikCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
@@ -25,7 +26,9 @@ void usage() {
                "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
                "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
                "           [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"
-               "                                                     distributed training: replay + learner + N actors\n");
+               "                                                     distributed training: replay + learner + N actors\n"
+               "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
+               "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n");
 }
 }  // namespace
 
@@ -40,6 +43,7 @@ int main(int argc, char** argv) {
   if (cmd == "learn") return poise::cli::learnCommand(argc, argv);
   if (cmd == "eval") return poise::cli::evalCommand(argc, argv);
   if (cmd == "train") return poise::cli::trainCommand(argc, argv);
+  if (cmd == "ik") return poise::cli::ikCommand(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
   usage();
   return poise::cli::kExitBadInput;

@@ -1,0 +1,55 @@
+// IkClient: a small client of poise.ik.v1.IkService (proto/ik_service.proto) for the `poise ik`
+// subcommand, the tests and the benchmarks: one channel (plaintext, or TLS with a CA file), the
+// bearer token attached to every call, and a deadline on every call.
+//
+// Contract:
+// - connect() validates the options and reads the CA file (a missing or empty file is an
+//   invalidArgument naming the flag); the channel itself connects lazily on the first call.
+// - Every call takes a timeout (the gRPC deadline) and returns the gRPC status as it came.
+// - Thread-safe: the stub and channel may be shared by any number of threads.
+// - No solver, no LibTorch: links only the generated messages and gRPC.
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <memory>
+#include <string>
+
+#include "common/status.h"
+#include "proto/ik_service.grpc.pb.h"
+
+namespace poise::ikrpc {
+
+struct IkClientOptions {
+  std::string target;           // HOST:PORT
+  std::string tls_ca_file;      // PEM of the CA (or the self-signed server cert); empty: plaintext
+  std::string tls_server_name;  // overrides the name checked against the certificate (empty: host)
+  std::string token;            // bearer token; empty: none sent
+};
+
+class IkClient {
+ public:
+  static Result<std::unique_ptr<IkClient>> connect(const IkClientOptions& options);
+
+  grpc::Status solve(const poise::ik::v1::SolveRequest& request, poise::ik::v1::SolveResponse* response,
+                     std::chrono::milliseconds timeout) const;
+  grpc::Status solveBatch(const poise::ik::v1::SolveBatchRequest& request, poise::ik::v1::SolveBatchResponse* response,
+                          std::chrono::milliseconds timeout) const;
+  grpc::Status modelInfo(poise::ik::v1::GetModelInfoResponse* response, std::chrono::milliseconds timeout) const;
+  // Blocks until the channel is ready or the timeout passes.
+  bool waitForReady(std::chrono::milliseconds timeout) const;
+  const std::shared_ptr<grpc::Channel>& channel() const { return channel_; }
+
+ private:
+  IkClient() = default;
+  void prepare(grpc::ClientContext* context, std::chrono::milliseconds timeout) const;
+  IkClientOptions options_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<poise::ik::v1::IkService::Stub> stub_;
+};
+
+// "INVALID_ARGUMENT", "UNAUTHENTICATED", ... for messages.
+const char* grpcCodeName(grpc::StatusCode code);
+
+}  // namespace poise::ikrpc

@@ -1,0 +1,418 @@
+#include "deploy/ik_server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <sys/inotify.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "common/atomic_file.h"
+#include "proto/dds_transport.h"
+#include "proto/ik_service.grpc.pb.h"
+#include "proto/wire_convert.h"
+
+namespace poise::ikrpc {
+
+namespace v1 = poise::ik::v1;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+void logLine(const std::string& s) { std::fprintf(stderr, "[poise-ik-server] %s\n", s.c_str()); }
+
+bool constantTimeEquals(const std::string& a, const std::string& b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  const size_t n = std::max(a.size(), b.size());
+  for (size_t i = 0; i < n; ++i) {
+    const unsigned char x = i < a.size() ? static_cast<unsigned char>(a[i]) : 0;
+    const unsigned char y = i < b.size() ? static_cast<unsigned char>(b[i]) : 0;
+    diff |= x ^ y;
+  }
+  return diff == 0;
+}
+
+uint64_t checksumOf(const std::vector<uint8_t>& bytes) { return fnv1a64(bytes.data(), bytes.size()); }
+
+std::string hex(uint64_t v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "0x%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+// DEADLINE_EXCEEDED / CANCELLED when the call should not go on; OK otherwise.
+grpc::Status callAlive(grpc::ServerContext* ctx, const std::string& where) {
+  if (std::chrono::system_clock::now() >= ctx->deadline())
+    return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "deadline passed " + where);
+  if (ctx->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "call cancelled " + where);
+  return grpc::Status::OK;
+}
+
+}  // namespace
+
+Status IkServerConfig::validate() const {
+  if (listen.empty()) return invalidArgument("--listen: empty address");
+  if (listen.rfind(':') == std::string::npos) return invalidArgument("--listen: expected HOST:PORT, got '" + listen + "'");
+  if (tls_cert_file.empty() != tls_key_file.empty()) return invalidArgument("--tls-cert and --tls-key: give both or neither");
+  if (threads < 0 || threads > 256) return invalidArgument("--threads: must be in [0, 256]");
+  if (max_batch < 1 || max_batch > 100000) return invalidArgument("--max-batch: must be in [1, 100000]");
+  if (domain_id > 232) return invalidArgument("--domain: must be in [0, 232]");
+  if (policy_watch && policy_path == "none") return invalidArgument("--policy-watch: needs a policy file (--policy)");
+  return Status::Ok();
+}
+
+class IkServer::Impl {
+ public:
+  Impl(IkServer* owner) : owner_(owner) {}
+
+  // ---- the gRPC service ----
+  class Service final : public v1::IkService::Service {
+   public:
+    explicit Service(Impl* impl) : impl_(impl) {}
+
+    grpc::Status Solve(grpc::ServerContext* ctx, const v1::SolveRequest* req, v1::SolveResponse* resp) override {
+      if (grpc::Status st = impl_->authorize(ctx); !st.ok()) return st;
+      if (grpc::Status st = callAlive(ctx, "before solving"); !st.ok()) return st;
+      const std::shared_ptr<const ServedSolver> served = impl_->current();
+      auto q = queryFromProto(*req, *served->solver);
+      if (!q.ok()) return toGrpcStatus(q.status());
+      const Status st = solveOne(*served, *q, "", resp);
+      if (!st.ok()) return toGrpcStatus(st);
+      return callAlive(ctx, "while solving");
+    }
+
+    grpc::Status SolveBatch(grpc::ServerContext* ctx, const v1::SolveBatchRequest* req, v1::SolveBatchResponse* resp) override {
+      if (grpc::Status st = impl_->authorize(ctx); !st.ok()) return st;
+      const auto t0 = Clock::now();
+      if (const Status st = checkBatchSize(*req, impl_->owner_->config_.max_batch); !st.ok()) return toGrpcStatus(st);
+      const std::shared_ptr<const ServedSolver> served = impl_->current();
+      std::vector<Result<IkQuery>> queries;
+      queries.reserve(req->queries_size());
+      for (int i = 0; i < req->queries_size(); ++i) {
+        queries.push_back(queryFromProto(req->queries(i), *served->solver, "queries[" + std::to_string(i) + "]."));
+        if (!queries.back().ok() && !req->continue_on_error()) return toGrpcStatus(queries.back().status());
+      }
+      for (int i = 0; i < req->queries_size(); ++i) {
+        if (grpc::Status st = callAlive(ctx, "after " + std::to_string(i) + " of " + std::to_string(req->queries_size()) + " queries");
+            !st.ok())
+          return st;
+        v1::SolveResponse* r = resp->add_results();
+        const std::string prefix = "queries[" + std::to_string(i) + "].";
+        Status st = queries[i].ok() ? solveOne(*served, *queries[i], prefix, r) : queries[i].status();
+        if (st.ok()) continue;
+        if (!req->continue_on_error() || st.code() != StatusCode::kInvalidArgument) return toGrpcStatus(st);
+        r->Clear();
+        r->set_status(v1::INVALID);
+        r->set_message(st.message());
+      }
+      resp->set_solve_time_ms(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      return grpc::Status::OK;
+    }
+
+    grpc::Status GetModelInfo(grpc::ServerContext* ctx, const v1::GetModelInfoRequest*, v1::GetModelInfoResponse* resp) override {
+      if (grpc::Status st = impl_->authorize(ctx); !st.ok()) return st;
+      const std::shared_ptr<const ServedSolver> served = impl_->current();
+      modelInfoToProto(*served->solver, impl_->env_, served->policy, impl_->owner_->config_.max_batch, impl_->reloads_.load(), resp);
+      return grpc::Status::OK;
+    }
+
+   private:
+    // Solves one validated query; a solver error (e.g. a start that is not statically stable)
+    // comes back with the batch prefix.
+    static Status solveOne(const ServedSolver& served, const IkQuery& q, const std::string& prefix, v1::SolveResponse* out) {
+      const auto t0 = Clock::now();
+      auto sol = served.solver->solve(q.hand, q.q_start, q.p_W_goal, q.options);
+      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      if (!sol.ok()) return Status(sol.status().code(), prefix + sol.status().message());
+      solutionToProto(*sol, *served.solver, q, ms, out);
+      return Status::Ok();
+    }
+    Impl* impl_;
+  };
+
+  grpc::Status authorize(grpc::ServerContext* ctx) const {
+    const std::string& token = owner_->config_.token;
+    if (token.empty()) return grpc::Status::OK;
+    const auto& md = ctx->client_metadata();
+    const auto it = md.find("authorization");
+    if (it == md.end())
+      return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing authorization metadata (expected 'Bearer <token>')");
+    const std::string got(it->second.data(), it->second.size());
+    if (!constantTimeEquals(got, "Bearer " + token)) return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token");
+    return grpc::Status::OK;
+  }
+
+  std::shared_ptr<const ServedSolver> current() const {
+    std::lock_guard<std::mutex> lock(served_mutex_);
+    return served_;
+  }
+
+  // Builds a solver with `policy` replacing the one for its hand and publishes it.
+  Status install(Policy policy, const std::string& source, uint64_t checksum, bool require_newer) {
+    std::lock_guard<std::mutex> lock(reload_mutex_);
+    const std::string hand = policy.meta().hand;
+    auto it = policies_.find(hand);
+    if (require_newer && it != policies_.end() && it->second.meta().version >= policy.meta().version)
+      return Status(StatusCode::kFailedPrecondition, source + ": version " + std::to_string(policy.meta().version) +
+                                                         " is not newer than the served " + std::to_string(it->second.meta().version));
+    std::map<std::string, Policy> next = policies_;
+    next.insert_or_assign(hand, policy);
+    std::vector<Policy> list;
+    for (const auto& [h, p] : next) list.push_back(p);
+    auto solver = IkSolver::create(model_, env_, std::move(list));
+    if (!solver.ok()) return solver.status().withContext(source);
+    auto served = std::make_shared<ServedSolver>();
+    served->solver = std::shared_ptr<const IkSolver>(std::move(solver).value());
+    served->policy.present = true;
+    served->policy.meta = policy.meta();
+    served->policy.wire_fingerprint = wire::wireFingerprintOf(policy.meta());
+    served->policy.checksum = checksum;
+    served->policy.source = source;
+    policies_ = std::move(next);
+    {
+      std::lock_guard<std::mutex> s(served_mutex_);
+      served_ = std::move(served);
+    }
+    return Status::Ok();
+  }
+
+  Status reloadFile() {
+    const std::string& path = policy_path_;
+    auto text = readWholeFile(path);
+    if (!text.ok()) return text.status();
+    const std::vector<uint8_t> bytes(text->begin(), text->end());
+    const uint64_t sum = checksumOf(bytes);
+    if (sum == current()->policy.checksum) return Status::Ok();  // same content (e.g. touched)
+    auto p = decodePolicy(bytes, path, model_->fingerprint);
+    if (!p.ok()) return p.status();
+    const uint64_t version = p->meta().version;
+    POISE_RETURN_IF_ERROR(install(std::move(p).value(), path, sum, /*require_newer=*/false));
+    ++reloads_;
+    logLine("policy reloaded from " + path + ": version " + std::to_string(version) + ", checksum " + hex(sum));
+    return Status::Ok();
+  }
+
+  void watchLoop() {
+    const std::filesystem::path file = std::filesystem::absolute(policy_path_);
+    const std::string dir = file.parent_path().string(), name = file.filename().string();
+    const int in = ::inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
+    if (in < 0 || ::inotify_add_watch(in, dir.c_str(), IN_CLOSE_WRITE | IN_MOVED_TO) < 0) {
+      logLine("--policy-watch: cannot watch " + dir + ": " + std::strerror(errno) + "; hot reload from the file is off");
+      if (in >= 0) ::close(in);
+      return;
+    }
+    alignas(inotify_event) char buf[8192];
+    while (!stopping_.load()) {
+      pollfd fds[2] = {{in, POLLIN, 0}, {stop_fd_, POLLIN, 0}};
+      if (::poll(fds, 2, 1000) <= 0 || (fds[1].revents & POLLIN)) continue;
+      bool ours = false;
+      for (;;) {
+        const ssize_t n = ::read(in, buf, sizeof(buf));
+        if (n <= 0) break;
+        for (ssize_t off = 0; off < n;) {
+          const auto* ev = reinterpret_cast<const inotify_event*>(buf + off);
+          if (ev->len > 0 && name == ev->name) ours = true;
+          off += static_cast<ssize_t>(sizeof(inotify_event) + ev->len);
+        }
+      }
+      if (!ours) continue;
+      const Status st = reloadFile();
+      if (!st.ok())
+        logLine("new policy file rejected, still serving version " + std::to_string(current()->policy.meta.version) + ": " + st.message());
+    }
+    ::close(in);
+  }
+
+  void ddsLoop() {
+    const int n = model_->numActuated();
+    std::map<std::string, uint64_t> rejected;
+    const std::function<void(const poise_wire_PolicyWeights&)> on_weights = [&](const poise_wire_PolicyWeights& msg) {
+      const std::shared_ptr<const ServedSolver> cur = current();
+      const std::string layout = cur->policy.present ? cur->policy.meta.state_layout : env_.state;
+      const int state_size = ReachEnv::stateSizeFor(layout, n);
+      const uint64_t fp = wire::wireFingerprint(model_->fingerprint, layout, state_size, n);
+      auto p = wire::policyFromWire(msg, fp, model_->fingerprint, state_size, n);
+      Status st = p.ok() ? Status::Ok() : p.status();
+      uint64_t version = 0;
+      if (p.ok()) {
+        version = p->meta().version;
+        const std::vector<uint8_t> bytes = encodePolicy(*p);
+        st = install(std::move(p).value(), "dds weights topic (domain " + std::to_string(owner_->config_.domain_id) + ")", checksumOf(bytes),
+                     /*require_newer=*/true);
+        if (st.code() == StatusCode::kFailedPrecondition) return;  // stale or repeated: not an error
+      }
+      if (st.ok()) {
+        ++reloads_;
+        logLine("policy weights version " + std::to_string(version) + " taken from the DDS weights topic");
+        return;
+      }
+      const uint64_t k = ++rejected[wire::rejectionReason(st)];
+      if (k <= 5 || k % 100 == 0)
+        logLine("rejected weights (" + std::to_string(k) + " so far for " + wire::rejectionReason(st) + "): " + st.message());
+    };
+    while (!stopping_.load()) {
+      auto got = reader_->takeEach<poise_wire_PolicyWeights>(std::chrono::milliseconds(200), 4, on_weights);
+      if (!got.ok()) {
+        logLine("weights reader failed, following training stops: " + got.status().message());
+        return;
+      }
+    }
+  }
+
+  IkServer* owner_;
+  RobotModelPtr model_;
+  EnvConfig env_;
+  std::string policy_path_;  // resolved; empty when none
+  mutable std::mutex served_mutex_;
+  std::shared_ptr<const ServedSolver> served_;  // guarded by served_mutex_
+  std::mutex reload_mutex_;
+  std::map<std::string, Policy> policies_;      // guarded by reload_mutex_
+  std::atomic<uint64_t> reloads_{0};
+
+  std::unique_ptr<Service> service_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  std::atomic<bool> stopping_{false};
+  bool started_ = false, stopped_ = false;
+  int stop_fd_ = -1;
+  std::thread watch_thread_, dds_thread_;
+  std::unique_ptr<dds::Participant> participant_;
+  std::unique_ptr<dds::Reader> reader_;
+};
+
+IkServer::IkServer(IkServerConfig config) : config_(std::move(config)), impl_(std::make_unique<Impl>(this)) {}
+
+IkServer::~IkServer() { shutdown(); }
+
+Result<std::unique_ptr<IkServer>> IkServer::create(IkServerConfig config) {
+  POISE_RETURN_IF_ERROR(config.validate());
+  std::unique_ptr<IkServer> s(new IkServer(config));
+  Impl& im = *s->impl_;
+  const std::string robot = config.robot_path.empty() ? defaultRobotConfigPath() : config.robot_path;
+  auto model = loadRobotModel(robot);
+  if (!model.ok()) return model.status().withContext("--robot");
+  im.model_ = *model;
+  im.policy_path_ = config.policy_path.empty() ? modelsDir() + "/poise_fast_policy.bin" : (config.policy_path == "none" ? "" : config.policy_path);
+  if (im.policy_path_.empty()) {
+    auto solver = IkSolver::create(im.model_, im.env_, {});
+    if (!solver.ok()) return solver.status();
+    auto served = std::make_shared<ServedSolver>();
+    served->solver = std::shared_ptr<const IkSolver>(std::move(solver).value());
+    im.served_ = std::move(served);
+  } else {
+    auto text = readWholeFile(im.policy_path_);
+    if (!text.ok()) return text.status().withContext("--policy");
+    const std::vector<uint8_t> bytes(text->begin(), text->end());
+    auto p = decodePolicy(bytes, im.policy_path_, im.model_->fingerprint);
+    if (!p.ok()) return p.status().withContext("--policy");
+    POISE_RETURN_IF_ERROR(im.install(std::move(p).value(), im.policy_path_, checksumOf(bytes), false).withContext("--policy"));
+  }
+  return s;
+}
+
+Status IkServer::start() {
+  Impl& im = *impl_;
+  if (im.started_) return Status(StatusCode::kFailedPrecondition, "IkServer: already started");
+  im.started_ = true;
+  std::shared_ptr<grpc::ServerCredentials> creds;
+  if (!config_.tls_cert_file.empty()) {
+    auto cert = readWholeFile(config_.tls_cert_file);
+    if (!cert.ok()) return cert.status().withContext("--tls-cert");
+    auto key = readWholeFile(config_.tls_key_file);
+    if (!key.ok()) return key.status().withContext("--tls-key");
+    if (cert->find("-----BEGIN CERTIFICATE-----") == std::string::npos)
+      return invalidArgument("--tls-cert: " + config_.tls_cert_file + " holds no PEM certificate");
+    if (key->find("PRIVATE KEY-----") == std::string::npos) return invalidArgument("--tls-key: " + config_.tls_key_file + " holds no PEM private key");
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    creds = grpc::SslServerCredentials(ssl);
+  } else {
+    creds = grpc::InsecureServerCredentials();
+  }
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  const int threads = config_.threads > 0 ? config_.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  im.service_ = std::make_unique<Impl::Service>(&im);
+  grpc::ServerBuilder b;
+  b.AddListeningPort(config_.listen, creds, &im.port_);
+  b.RegisterService(im.service_.get());
+  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, threads);
+  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
+  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 2);
+  grpc::ResourceQuota quota("poise-ik-server");
+  quota.SetMaxThreads(4 * threads + 8);
+  b.SetResourceQuota(quota);
+  im.server_ = b.BuildAndStart();
+  if (!im.server_ || im.port_ == 0) {
+    im.server_.reset();
+    return Status(StatusCode::kUnavailable, "--listen: cannot bind " + config_.listen);
+  }
+  if (auto* health = im.server_->GetHealthCheckService()) {
+    health->SetServingStatus(true);
+    health->SetServingStatus(v1::IkService::service_full_name(), true);
+  }
+  im.stop_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (config_.policy_watch) im.watch_thread_ = std::thread([&im] { im.watchLoop(); });
+  if (config_.follow_training) {
+    auto participant = dds::Participant::create(config_.domain_id);
+    if (!participant.ok()) return participant.status().withContext("--follow-training");
+    im.participant_ = std::move(participant).value();
+    auto reader = dds::Reader::create<poise_wire_PolicyWeights>(*im.participant_);
+    if (!reader.ok()) return reader.status().withContext("--follow-training");
+    im.reader_ = std::move(reader).value();
+    im.dds_thread_ = std::thread([&im] { im.ddsLoop(); });
+  }
+  return Status::Ok();
+}
+
+int IkServer::port() const { return impl_->port_; }
+
+void IkServer::shutdown(std::chrono::milliseconds grace) {
+  Impl& im = *impl_;
+  if (!im.started_ || im.stopped_) return;
+  im.stopped_ = true;
+  im.stopping_ = true;
+  if (im.server_) {
+    if (auto* health = im.server_->GetHealthCheckService()) health->Shutdown();
+    im.server_->Shutdown(std::chrono::system_clock::now() + grace);
+  }
+  if (im.stop_fd_ >= 0) {
+    const uint64_t one = 1;
+    if (::write(im.stop_fd_, &one, sizeof(one)) < 0) { /* the 1 s poll timeout still ends the loop */ }
+  }
+  if (im.reader_) im.reader_->cancel();
+  if (im.watch_thread_.joinable()) im.watch_thread_.join();
+  if (im.dds_thread_.joinable()) im.dds_thread_.join();
+  if (im.server_) im.server_->Wait();
+  im.reader_.reset();
+  im.participant_.reset();
+  if (im.stop_fd_ >= 0) ::close(im.stop_fd_);
+  im.stop_fd_ = -1;
+}
+
+std::shared_ptr<const ServedSolver> IkServer::current() const { return impl_->current(); }
+uint64_t IkServer::reloads() const { return impl_->reloads_.load(); }
+
+Status IkServer::reloadPolicyFile() {
+  if (impl_->policy_path_.empty()) return Status(StatusCode::kFailedPrecondition, "no policy file is being served");
+  return impl_->reloadFile();
+}
+
+Status IkServer::offerPolicy(Policy policy, const std::string& source) {
+  const uint64_t sum = checksumOf(encodePolicy(policy));
+  POISE_RETURN_IF_ERROR(impl_->install(std::move(policy), source, sum, /*require_newer=*/true));
+  ++impl_->reloads_;
+  return Status::Ok();
+}
+
+}  // namespace poise::ikrpc

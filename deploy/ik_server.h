@@ -1,0 +1,93 @@
+// IkServer: the gRPC IK service (poise.ik.v1.IkService, proto/ik_service.proto) over an IkSolver,
+// plus the standard grpc.health.v1.Health service and server reflection; the poise-ik-server
+// process (deploy/ik_server_main.cpp) only parses flags and wires this.
+//
+// Contract:
+// - create() loads the robot and the policy (the shipped models/poise_fast_policy.bin unless told
+//   otherwise; policy_path "none" serves refinement only) and builds the solver; errors name the
+//   file or flag. start() binds (listen "127.0.0.1:50051" by default; port 0 picks a free port,
+//   see port()) and serves on a thread pool sized to the cores (sync server); it returns once the
+//   server accepts calls.
+// - Queries: every call converts and validates through deploy/ik_convert.h; bad input is
+//   INVALID_ARGUMENT naming the field and never stops the server. A call whose deadline has passed
+//   or that was cancelled is answered DEADLINE_EXCEEDED / CANCELLED; SolveBatch checks between
+//   queries (one query is not interrupted: its step limits bound it, ~1-10 ms).
+// - Auth: with a token, IkService calls need metadata "authorization: Bearer <token>" (compared in
+//   constant time), else UNAUTHENTICATED. Health and reflection stay open (load balancers and
+//   tools probe them without credentials). With tls_cert_file and tls_key_file the port serves TLS
+//   only.
+// - Hot reload: the served solver is a std::shared_ptr<const IkSolver> swapped under a mutex; a call
+//   keeps the solver it started with. policy_watch: inotify on the policy file's folder; when the
+//   file's content changes (write + close, or an atomic rename over it) it is loaded and checked
+//   (checksum, robot fingerprint, shapes); a bad file is logged and the old policy keeps serving.
+//   follow_training: subscribes to the DDS weights topic (proto/dds_transport.h, transient-local,
+//   so the latest weights arrive at once) as poise-actor does; weights with a newer version than
+//   the served policy's replace it, foreign ones are counted and logged.
+// - shutdown(grace): health NOT_SERVING, stops accepting, lets calls in flight finish for up to
+//   `grace`, cancels the rest, stops the watcher threads and joins them. The destructor calls it.
+// - Thread-safe: start() and shutdown() from one owning thread; everything else from any thread.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "common/environment.h"
+#include "common/status.h"
+#include "deploy/ik_convert.h"
+#include "deploy/ik_solver.h"
+
+namespace poise::ikrpc {
+
+struct IkServerConfig {
+  std::string robot_path;              // empty: the default robot (models/poise_humanoid.yaml)
+  std::string policy_path;             // empty: models/poise_fast_policy.bin; "none": no policy
+  std::string listen = "127.0.0.1:50051";
+  std::string tls_cert_file, tls_key_file;  // PEM; both or neither
+  std::string token;                   // bearer token; empty: no auth
+  bool policy_watch = false;           // reload policy_path when its content changes
+  bool follow_training = false;        // take newer weights from the DDS weights topic
+  uint32_t domain_id = 0;              // DDS domain for follow_training
+  int threads = 0;                     // serving threads; 0: the number of cores
+  int max_batch = kDefaultMaxBatch;
+
+  Status validate() const;
+};
+
+// The solver being served and what is known about its policy; immutable once published.
+struct ServedSolver {
+  std::shared_ptr<const IkSolver> solver;
+  ServedPolicy policy;
+};
+
+class IkServer {
+ public:
+  static Result<std::unique_ptr<IkServer>> create(IkServerConfig config);
+  ~IkServer();
+  IkServer(const IkServer&) = delete;
+  IkServer& operator=(const IkServer&) = delete;
+
+  Status start();
+  // The bound port (after start()).
+  int port() const;
+  void shutdown(std::chrono::milliseconds grace = std::chrono::milliseconds(2000));
+
+  std::shared_ptr<const ServedSolver> current() const;
+  uint64_t reloads() const;
+  const IkServerConfig& config() const { return config_; }
+
+  // Hot reload entry points (the watchers call them; usable directly). Both keep the served solver
+  // when the new policy is rejected and return why.
+  Status reloadPolicyFile();
+  Status offerPolicy(Policy policy, const std::string& source);
+
+  class Impl;
+
+ private:
+  explicit IkServer(IkServerConfig config);
+  IkServerConfig config_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace poise::ikrpc

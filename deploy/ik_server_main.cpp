@@ -1,0 +1,92 @@
+// poise-ik-server: parses flags, builds an IkServer (deploy/ik_server.h), prints the bound address
+// on one stdout line ("listening on HOST:PORT"), serves until SIGINT / SIGTERM, shuts down.
+#include <cstdio>
+#include <string>
+
+#include "common/atomic_file.h"
+#include "deploy/cli_util.h"
+#include "deploy/ik_server.h"
+#include "proto/shutdown_signal.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: poise-ik-server [--robot CFG] [--policy FILE|none] [--listen HOST:PORT] [--port N]\n"
+    "                       [--tls-cert PEM --tls-key PEM] [--token T | --token-file FILE]\n"
+    "                       [--policy-watch] [--follow-training] [--domain D] [--threads N] [--max-batch N]\n"
+    "  defaults: the shipped robot and models/poise_fast_policy.bin, 127.0.0.1:50051 (--port 0: any free port)\n";
+
+int fail(const poise::Status& st) {
+  std::fprintf(stderr, "poise-ik-server: error: %s\n%s", st.message().c_str(), kUsage);
+  return st.code() == poise::StatusCode::kInvalidArgument || st.code() == poise::StatusCode::kNotFound ? poise::cli::kExitBadInput
+                                                                                                           : poise::cli::kExitFailure;
+}
+
+// Replaces the port of HOST:PORT (IPv6 "[::1]:50051" included).
+std::string withPort(const std::string& listen, int port) {
+  const size_t colon = listen.rfind(':');
+  return (colon == std::string::npos ? listen : listen.substr(0, colon)) + ":" + std::to_string(port);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using poise::cli::Flags;
+  Flags flags({"--robot", "--policy", "--listen", "--port", "--tls-cert", "--tls-key", "--token", "--token-file", "--domain", "--threads",
+               "--max-batch"},
+              {}, {"--policy-watch", "--follow-training", "--help"});
+  if (poise::Status st = flags.parse(argc, argv, 1); !st.ok()) return fail(st);
+  if (flags.has("--help")) {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  if (!flags.positional().empty()) return fail(poise::invalidArgument("unexpected argument '" + flags.positional()[0] + "'"));
+  poise::ikrpc::IkServerConfig cfg;
+  cfg.robot_path = flags.get("--robot");
+  cfg.policy_path = flags.get("--policy");
+  cfg.listen = flags.get("--listen", cfg.listen);
+  cfg.tls_cert_file = flags.get("--tls-cert");
+  cfg.tls_key_file = flags.get("--tls-key");
+  cfg.policy_watch = flags.has("--policy-watch");
+  cfg.follow_training = flags.has("--follow-training");
+  auto port = flags.getInt("--port", -1), domain = flags.getInt("--domain", 0), threads = flags.getInt("--threads", 0),
+       max_batch = flags.getInt("--max-batch", cfg.max_batch);
+  for (const auto* r : {&port, &domain, &threads, &max_batch})
+    if (!r->ok()) return fail(r->status());
+  if (flags.has("--port")) {
+    if (*port < 0 || *port > 65535) return fail(poise::invalidArgument("--port: must be in [0, 65535]"));
+    cfg.listen = withPort(cfg.listen, *port);
+  }
+  if (*domain < 0) return fail(poise::invalidArgument("--domain: must be in [0, 232]"));
+  cfg.domain_id = static_cast<uint32_t>(*domain);
+  cfg.threads = *threads;
+  cfg.max_batch = *max_batch;
+  if (flags.has("--token") && flags.has("--token-file")) return fail(poise::invalidArgument("--token and --token-file: give one"));
+  cfg.token = flags.get("--token");
+  if (flags.has("--token-file")) {
+    auto text = poise::readWholeFile(flags.get("--token-file"));
+    if (!text.ok()) return fail(text.status().withContext("--token-file"));
+    cfg.token = *text;
+    while (!cfg.token.empty() && (cfg.token.back() == '\n' || cfg.token.back() == '\r' || cfg.token.back() == ' ')) cfg.token.pop_back();
+    if (cfg.token.empty()) return fail(poise::invalidArgument("--token-file: " + flags.get("--token-file") + " is empty"));
+  }
+  if (flags.has("--token") && cfg.token.empty()) return fail(poise::invalidArgument("--token: empty"));
+
+  auto signal = poise::ShutdownSignal::create();
+  if (!signal.ok()) return fail(signal.status());
+  auto server = poise::ikrpc::IkServer::create(cfg);
+  if (!server.ok()) return fail(server.status());
+  if (poise::Status st = (*server)->start(); !st.ok()) return fail(st);
+  const auto served = (*server)->current();
+  std::fprintf(stderr, "[poise-ik-server] robot %s, policy %s (version %llu), %s%s\n", served->solver->model().name.c_str(),
+               served->policy.present ? served->policy.source.c_str() : "none (refinement only)",
+               static_cast<unsigned long long>(served->policy.meta.version), cfg.tls_cert_file.empty() ? "plaintext" : "TLS",
+               cfg.token.empty() ? "" : ", bearer token required");
+  std::printf("listening on %s\n", withPort(cfg.listen, (*server)->port()).c_str());
+  std::fflush(stdout);
+  while (!(*signal)->wait(std::chrono::milliseconds(1000))) {
+  }
+  std::fprintf(stderr, "[poise-ik-server] signal %d: shutting down\n", (*signal)->signalNumber());
+  (*server)->shutdown(std::chrono::milliseconds(2000));
+  return 0;
+}
