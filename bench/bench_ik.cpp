@@ -1,63 +1,294 @@
-// IK solver in-process: solve time per query on random reachable goals of the default robot
-// (right hand, 1 mm), refinement only and shipped policy + refinement. Success counters are
-// reported next to the times, since a fast wrong answer is no answer.
-#include <benchmark/benchmark.h>
+// IK baselines side by side (issue 5 item 7) on the same random reachable goals of the default robot
+// (EnvConfig seed 4242, right hand, tolerance 1 mm), one process, one thread:
+//   (b) IkSolver in-process (shipped policy + safe refinement), and its refinement alone
+//   (c) the shipped policy alone, no refinement
+//   (d) plain damped least squares, no balance awareness, retried from random starts until the
+//       answer is statically stable and collision-free ("the approach the paper calls slow")
+//   (e) KDL ChainIkSolverPos_LMA on the W -> hand chain, no stability (when KDL is installed)
+// Per row: success at 1 mm and 1 cm (error under the tolerance AND, except for KDL, the answer
+// safe), the fraction of answers that are stable and collision-free, within the joint limits, and
+// solve times. "Safe" for (b)/(c) is checked by replaying the returned trajectory through a fresh
+// environment (dynamic ZMP, every step and the stop); for (d)/(e), which return a posture only, it
+// is the static check (CoM projection inside the support polygon, capsules apart).
+//
+// Usage: bench_ik [--goals N] [--verbose] [--only INDEX]   (--verbose prints every goal the solver misses)
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <string>
+#include <vector>
 
-#include <filesystem>
+#include <Eigen/Cholesky>
 
+#include "common/kinematics.h"
+#include "common/self_collision.h"
 #include "deploy/ik_solver.h"
+#ifdef POISE_HAVE_KDL
+#include "bench/kdl_chain.h"
+#endif
 
 namespace {
 
+using poise::IkSolver;
+using poise::ReachEnv;
+using poise::RobotModel;
+using poise::RobotModelPtr;
+
 struct Query {
-  Eigen::VectorXd q0;
-  Eigen::Vector3d goal;
+  Eigen::VectorXd q_start, q_goal;  // q_goal: the stable configuration the goal was taken from
+  Eigen::Vector3d p_W_goal;
 };
 
-std::vector<Query> queries(const poise::RobotModelPtr& m) {
+// Exactly ReachEnv::reset()'s draws (goal configuration, then start), keeping the goal configuration.
+std::vector<Query> makeQueries(const RobotModelPtr& m, int count) {
   poise::EnvConfig c;
   c.seed = 4242;
-  poise::ReachEnv env(m, c);
+  ReachEnv env(m, c);
   std::vector<Query> out;
-  for (int i = 0; i < 200; ++i) {
-    if (!env.reset().ok()) break;
-    out.push_back({env.q(), env.goal()});
+  poise::KinematicsData data(*m);
+  const int hand = m->findEndEffector("right");
+  for (int i = 0; i < count; ++i) {
+    Query q;
+    if (!env.sampleRestingConfiguration(&q.q_goal).ok() || !env.sampleRestingConfiguration(&q.q_start).ok()) break;
+    poise::forwardKinematics(*m, data, m->fullConfiguration(q.q_goal));
+    q.p_W_goal = poise::endEffectorPosition(*m, data, hand);
+    out.push_back(std::move(q));
   }
   return out;
 }
 
-void runSolver(benchmark::State& state, bool with_policy) {
-  auto model = *poise::loadRobotModel(poise::defaultRobotConfigPath());
-  std::vector<poise::Policy> policies;
-  const std::string path = poise::modelsDir() + "/poise_fast_policy.bin";
-  if (with_policy) {
-    auto p = poise::loadPolicy(path, model->fingerprint);
-    if (!p.ok()) {
-      state.SkipWithError(p.status().message().c_str());
-      return;
-    }
-    policies.push_back(std::move(p).value());
+struct Outcome {
+  double time_us = 0.0;
+  double error = 1e9;          // m, final hand error
+  bool safe = false;           // stable and collision-free (see the header comment for which check)
+  bool within_limits = true;
+};
+
+struct Row {
+  std::string name;
+  std::vector<Outcome> outcomes;
+};
+
+// Static checks of a posture at rest: CoM projection inside the polygon, capsules apart, limits.
+struct StaticChecker {
+  RobotModelPtr model;
+  ReachEnv env;
+  explicit StaticChecker(RobotModelPtr m) : model(m), env(m, poise::EnvConfig{}) {}
+  bool withinLimits(const Eigen::VectorXd& q) const {
+    const Eigen::VectorXd lo = model->actuatedLower(), hi = model->actuatedUpper();
+    return (q.array() >= lo.array() - 1e-9).all() && (q.array() <= hi.array() + 1e-9).all();
   }
-  auto solver = std::move(poise::IkSolver::create(model, poise::EnvConfig{}, std::move(policies))).value();
-  const std::vector<Query> qs = queries(model);
-  poise::IkOptions opt;
-  opt.return_trajectory = false;
-  size_t i = 0;
-  double reached = 0, solved = 0;
-  for (auto _ : state) {
-    const Query& q = qs[i++ % qs.size()];
-    auto sol = solver->solve("right", q.q0, q.goal, opt);
-    solved += 1;
-    reached += sol.ok() && sol->status == poise::IkStatus::kReached;
+  bool stableAndFree(const Eigen::VectorXd& q) { return env.isRestingStable(q); }
+  // Static margin (CoM projection to the polygon edge), m.
+  double margin(const Eigen::VectorXd& q) {
+    poise::KinematicsData data(*model);
+    poise::forwardKinematics(*model, data, model->fullConfiguration(q));
+    return env.supportPolygon().signedDistance(poise::staticZmp(data));
   }
-  state.counters["reached_1mm"] = reached / solved;
+};
+
+// Replays an IkSolver trajectory in a fresh environment: every step within the bound and safe, the
+// stop safe, and the end where the solver says.
+bool replaySafe(const RobotModelPtr& m, const Query& q, const poise::IkSolution& sol) {
+  poise::EnvConfig cfg;
+  cfg.max_steps = 1000000;
+  ReachEnv env(m, cfg);
+  if (!env.resetTo(q.q_start, q.p_W_goal).ok() || sol.trajectory.empty()) return false;
+  for (size_t k = 1; k < sol.trajectory.size(); ++k) {
+    const Eigen::VectorXd step = sol.trajectory[k] - sol.trajectory[k - 1];
+    if (step.cwiseAbs().maxCoeff() > env.actionBound() + 1e-12) return false;
+    const poise::StepResult r = env.step(step);
+    if (!r.stable || !r.collision_free) return false;
+  }
+  if (!env.q().isApprox(sol.q_final, 1e-12)) return false;
+  const poise::StepResult stop = env.step(Eigen::VectorXd::Zero(env.actionSize()));
+  return stop.stable && stop.collision_free;
 }
 
-void BM_IkRefineOnly(benchmark::State& s) { runSolver(s, false); }
-void BM_IkPolicyThenRefine(benchmark::State& s) { runSolver(s, true); }
-BENCHMARK(BM_IkRefineOnly)->Unit(benchmark::kMicrosecond)->Iterations(200);
-BENCHMARK(BM_IkPolicyThenRefine)->Unit(benchmark::kMicrosecond)->Iterations(200);
+double nowUs() {
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+Row runSolver(const std::string& name, const IkSolver& solver, const RobotModelPtr& m, const std::vector<Query>& qs,
+              const poise::IkOptions& opt, bool verbose) {
+  Row row{name, {}};
+  StaticChecker check(m);
+  for (size_t i = 0; i < qs.size(); ++i) {
+    const Query& q = qs[i];
+    const double t0 = nowUs();
+    auto sol = solver.solve("right", q.q_start, q.p_W_goal, opt);
+    Outcome o;
+    o.time_us = nowUs() - t0;
+    if (sol.ok()) {
+      o.error = sol->final_error;
+      o.safe = replaySafe(m, q, *sol);
+      o.within_limits = check.withinLimits(sol->q_final);
+    }
+    if (verbose && (!sol.ok() || sol->status != poise::IkStatus::kReached)) {
+      std::printf("  %s miss #%zu: err %.2f mm, policy %d + refine %d steps, min margin %.1f mm, start / goal config margin %.1f / %.1f mm, %s\n",
+                  name.c_str(), i, 1e3 * o.error, sol.ok() ? sol->policy_steps : -1, sol.ok() ? sol->refine_steps : -1,
+                  sol.ok() ? 1e3 * sol->min_stability_margin : 0.0, 1e3 * check.margin(q.q_start), 1e3 * check.margin(q.q_goal),
+                  sol.ok() ? "" : sol.status().message().c_str());
+    }
+    row.outcomes.push_back(o);
+  }
+  return row;
+}
+
+// (d) Plain DLS on the hand position from the start, then from uniform random starts, until the
+// answer is within the tolerance and statically stable and collision-free, or `tries` are spent.
+// Returns the best safe answer if any, else the last one.
+Row runDlsRetry(const RobotModelPtr& m, const std::vector<Query>& qs, double tolerance, int tries, int iterations) {
+  Row row{"(d) DLS + random restarts until stable (" + std::to_string(tries) + " tries)", {}};
+  StaticChecker check(m);
+  poise::KinematicsData data(*m);
+  const int n = m->numActuated(), hand = m->findEndEffector("right");
+  const Eigen::VectorXd lo = m->actuatedLower(), hi = m->actuatedUpper();
+  Eigen::MatrixXd J_W_hand(3, n);
+  poise::Rng rng(99);
+  const double damping = 0.01;  // m
+  for (const Query& q : qs) {
+    const double t0 = nowUs();
+    Outcome best;
+    Eigen::VectorXd x = q.q_start;
+    for (int t = 0; t < tries; ++t) {
+      if (t > 0)
+        for (int a = 0; a < n; ++a) x[a] = rng.uniform(lo[a], hi[a]);
+      double err = 1e9;
+      for (int k = 0; k < iterations; ++k) {
+        poise::forwardKinematics(*m, data, m->fullConfiguration(x));
+        const Eigen::Vector3d e_W = q.p_W_goal - poise::endEffectorPosition(*m, data, hand);
+        err = e_W.norm();
+        if (err < 0.1 * tolerance) break;
+        poise::endEffectorJacobian(*m, data, hand, J_W_hand);
+        const Eigen::Matrix3d A = J_W_hand * J_W_hand.transpose() + damping * damping * Eigen::Matrix3d::Identity();
+        Eigen::VectorXd dq = J_W_hand.transpose() * A.llt().solve(e_W);
+        const double peak = dq.cwiseAbs().maxCoeff();
+        if (peak > 0.3) dq *= 0.3 / peak;  // a trust region keeps the linearisation honest
+        x = (x + dq).cwiseMax(lo).cwiseMin(hi);
+      }
+      if (err > tolerance) continue;
+      const bool safe = check.stableAndFree(x);
+      if (safe || t == tries - 1) best = Outcome{0.0, err, safe, true};
+      if (safe) break;
+    }
+    if (best.error > 1e8) {  // never within the tolerance: report the last try's answer
+      poise::forwardKinematics(*m, data, m->fullConfiguration(x));
+      best.error = (q.p_W_goal - poise::endEffectorPosition(*m, data, hand)).norm();
+      best.safe = check.stableAndFree(x);
+    }
+    best.time_us = nowUs() - t0;
+    row.outcomes.push_back(best);
+  }
+  return row;
+}
+
+#ifdef POISE_HAVE_KDL
+Row runKdl(const RobotModelPtr& m, const std::vector<Query>& qs) {
+  Row row{"(e) KDL ChainIkSolverPos_LMA, no stability", {}};
+  StaticChecker check(m);
+  const int hand = m->findEndEffector("right");
+  poise::bench::KdlArmChain kdl(*m, hand);
+  poise::KinematicsData data(*m);
+  // The chain must agree with our kinematics before its answers mean anything.
+  double fk_gap = 0.0;
+  for (const Query& q : qs) {
+    poise::forwardKinematics(*m, data, m->fullConfiguration(q.q_start));
+    fk_gap = std::max(fk_gap, (kdl.handPosition(q.q_start) - poise::endEffectorPosition(*m, data, hand)).norm());
+  }
+  std::printf("KDL chain: %u joints, %u segments, largest FK disagreement with ours %.2e m\n", kdl.chain().getNrOfJoints(),
+              kdl.chain().getNrOfSegments(), fk_gap);
+  Eigen::VectorXd x;
+  for (const Query& q : qs) {
+    const double t0 = nowUs();
+    kdl.solve(q.q_start, q.p_W_goal, &x);
+    Outcome o;
+    o.time_us = nowUs() - t0;
+    poise::forwardKinematics(*m, data, m->fullConfiguration(x));
+    o.error = (q.p_W_goal - poise::endEffectorPosition(*m, data, hand)).norm();
+    o.within_limits = check.withinLimits(x);
+    o.safe = check.stableAndFree(x);
+    row.outcomes.push_back(o);
+  }
+  return row;
+}
+#endif
+
+void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
+  std::printf("\n| method | reached 1 mm | reached 1 cm | stable + collision-free | within limits | mean us | p50 us | p99 us |\n");
+  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+  for (const Row& r : rows) {
+    const bool ignore_safety = kdl_ignores_safety && r.name.rfind("(e)", 0) == 0;
+    const double N = static_cast<double>(r.outcomes.size());
+    double mm = 0, cm = 0, safe = 0, lim = 0, sum = 0;
+    std::vector<double> t;
+    for (const Outcome& o : r.outcomes) {
+      const bool counts = ignore_safety || o.safe;
+      mm += counts && o.error <= 0.001;
+      cm += counts && o.error <= 0.01;
+      safe += o.safe && o.within_limits;
+      lim += o.within_limits;
+      sum += o.time_us;
+      t.push_back(o.time_us);
+    }
+    std::sort(t.begin(), t.end());
+    auto pct = [&](double p) { return t[std::min(t.size() - 1, static_cast<size_t>(p * (t.size() - 1) + 0.5))]; };
+    std::printf("| %s | %.1f%% | %.1f%% | %.1f%% | %.1f%% | %.0f | %.0f | %.0f |\n", r.name.c_str(), 100 * mm / N, 100 * cm / N,
+                100 * safe / N, 100 * lim / N, sum / N, pct(0.5), pct(0.99));
+  }
+}
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  int goals = 200;
+  bool verbose = false;
+  int only = -1;  // one goal's index, to study it
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--goals") && i + 1 < argc) goals = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = std::atoi(argv[++i]);
+    else {
+      std::fprintf(stderr, "usage: %s [--goals N] [--verbose] [--only INDEX]\n", argv[0]);
+      return 2;
+    }
+  }
+  auto model_or = poise::loadRobotModel(poise::defaultRobotConfigPath());
+  if (!model_or.ok()) {
+    std::fprintf(stderr, "%s\n", model_or.status().message().c_str());
+    return 1;
+  }
+  const RobotModelPtr model = *model_or;
+  auto policy = poise::loadPolicy(poise::modelsDir() + "/poise_fast_policy.bin", model->fingerprint);
+  if (!policy.ok()) {
+    std::fprintf(stderr, "%s\n", policy.status().message().c_str());
+    return 1;
+  }
+  std::vector<poise::Policy> policies;
+  policies.push_back(std::move(policy).value());
+  auto with_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, std::move(policies))).value();
+  auto without_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, {})).value();
+  std::vector<Query> qs = makeQueries(model, goals);
+  if (only >= 0 && only < static_cast<int>(qs.size())) qs = {qs[only]};
+  std::printf("%zu goals (EnvConfig seed 4242, right hand), tolerance 1 mm, one thread\n", qs.size());
+
+  poise::IkOptions opt;  // defaults: 1 mm, trajectories returned (as a service would)
+  std::vector<Row> rows;
+  rows.push_back(runSolver("(b) IkSolver: policy + refinement", *with_policy, model, qs, opt, verbose));
+  rows.push_back(runSolver("(b') IkSolver: refinement only", *without_policy, model, qs, opt, verbose));
+  poise::IkOptions policy_only = opt;
+  policy_only.refine = false;
+  rows.push_back(runSolver("(c) policy only, no refinement", *with_policy, model, qs, policy_only, false));
+  rows.push_back(runDlsRetry(model, qs, opt.tolerance, 50, 100));
+#ifdef POISE_HAVE_KDL
+  rows.push_back(runKdl(model, qs));
+#else
+  std::printf("(e) skipped: built without orocos-kdl\n");
+#endif
+  printTable(rows, true);
+  std::printf("\nsuccess: error <= tolerance and the answer safe ((e): error only); safe for (b)/(c): the trajectory replayed "
+              "(dynamic ZMP, every step and the stop); for (d)/(e): static (CoM projection, capsules) of the answer\n");
+  return 0;
+}

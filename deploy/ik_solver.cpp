@@ -1,13 +1,18 @@
 #include "deploy/ik_solver.h"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include "common/kinematics.h"
 #include "common/self_collision.h"
 
 namespace poise {
 namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Length of the kinematic chain from the root to the end effector's tip (joint offsets + tip).
 double chainLength(const RobotModel& m, int ee) {
@@ -16,23 +21,288 @@ double chainLength(const RobotModel& m, int ee) {
   return len;
 }
 
-struct Recorder {
-  const RobotModel& model;
-  bool keep_path;
-  KinematicsData data;
-  IkSolution* out;
+// Small dense QP by ADMM (the OSQP iteration): min 0.5 x'Hx + g'x  s.t.  lo <= A x <= hi.
+// Thirteen variables and a few dozen rows: one 13x13 Cholesky, then cheap iterations. Answers are
+// approximate (to ~1e-5 in the constraint rows); every step built from them is checked exactly by the
+// environment, so the QP only has to point the right way. Per-thread workspace.
+struct SmallQp {
+  Eigen::MatrixXd K;
+  Eigen::LLT<Eigen::MatrixXd> llt;
+  Eigen::VectorXd x, z, y, rho, xt, zt, rhs;
 
-  void add(const ReachEnv& env, const Eigen::Vector2d& zmp, double margin) {
-    forwardKinematics(model, data, model.fullConfiguration(env.q()));
-    const double d = minCollisionDistance(model, data, model.collision_pairs).distance;
-    out->min_collision_distance = std::min(out->min_collision_distance, d);
-    out->min_stability_margin = std::min(out->min_stability_margin, margin);
-    if (!keep_path) return;
-    out->trajectory.push_back(env.q());
-    out->hand_path.push_back(env.handPosition());
-    out->zmp_path.push_back(zmp);
+  const Eigen::VectorXd& solve(const Eigen::MatrixXd& H, const Eigen::VectorXd& g, const Eigen::MatrixXd& A,
+                               const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, int iterations) {
+    const int n = static_cast<int>(H.rows()), m = static_cast<int>(A.rows());
+    constexpr double kSigma = 1e-8, kAlpha = 1.6;
+    const double scale = std::max(1e-6, H.diagonal().mean());
+    rho = Eigen::VectorXd::Constant(m, 0.5 * scale);
+    K = H;
+    K.diagonal().array() += kSigma;
+    K.noalias() += A.transpose() * rho.asDiagonal() * A;
+    llt.compute(K);
+    // The unconstrained minimiser is exact and often feasible: take it when it is.
+    x = -(H + kSigma * Eigen::MatrixXd::Identity(n, n)).llt().solve(g);
+    zt.noalias() = A * x;
+    if (((zt - lo).array() >= 0.0).all() && ((hi - zt).array() >= 0.0).all()) return x;
+    z = zt.cwiseMax(lo).cwiseMin(hi);
+    y = Eigen::VectorXd::Zero(m);
+    for (int it = 0; it < iterations; ++it) {
+      rhs = kSigma * x - g;
+      rhs.noalias() += A.transpose() * (rho.cwiseProduct(z) - y);
+      xt = llt.solve(rhs);
+      zt.noalias() = A * xt;
+      x = kAlpha * xt + (1.0 - kAlpha) * x;
+      zt = kAlpha * zt + (1.0 - kAlpha) * z;
+      const Eigen::VectorXd z_new = (zt + y.cwiseQuotient(rho)).cwiseMax(lo).cwiseMin(hi);
+      y += rho.cwiseProduct(zt - z_new);
+      z = z_new;
+    }
+    return x;
   }
 };
+
+// Capsule closest points (segment-segment, Ericson 5.1.9), for the distance gradient.
+void closestPoints(const Eigen::Vector3d& p1, const Eigen::Vector3d& q1, const Eigen::Vector3d& p2, const Eigen::Vector3d& q2,
+                   Eigen::Vector3d* c1, Eigen::Vector3d* c2) {
+  const Eigen::Vector3d d1 = q1 - p1, d2 = q2 - p2, r = p1 - p2;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0.0, t = 0.0;
+  if (a <= 1e-12 && e <= 1e-12) {
+  } else if (a <= 1e-12) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= 1e-12) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2), denom = a * e - b * b;
+      s = denom > 1e-12 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) t = 0.0, s = std::clamp(-c / a, 0.0, 1.0);
+      else if (t > 1.0) t = 1.0, s = std::clamp((b - c) / a, 0.0, 1.0);
+    }
+  }
+  *c1 = p1 + d1 * s;
+  *c2 = p2 + d2 * t;
+}
+
+// One planned path point: an actuated configuration at rest and its static (CoM projection) margin.
+struct PathPoint {
+  Eigen::VectorXd q;
+  double margin = 0.0;
+  double com_speed = 0.0;  // |d com_xy / d s| along the segment that starts here (m per rad of inf-norm)
+};
+
+// Per-solve workspace and the pieces of the method. Never shared between threads.
+struct Planner {
+  const RobotModel& m;
+  const IkOptions& o;
+  const SupportPolygon& polygon;
+  int hand;
+  Eigen::Vector3d goal;
+  KinematicsData data;
+  SmallQp qp;
+  Eigen::MatrixXd J_W_hand, J_W_com, J_a, J_b, H, A;
+  Eigen::VectorXd lower, upper, g, lo, hi;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  std::vector<Eigen::Vector2d> edge_normal;  // inward unit normals
+  std::vector<double> edge_offset;           // n . p - offset = signed distance to the edge's line
+
+  Planner(const RobotModel& model, const IkOptions& options, const SupportPolygon& poly, int ee, const Eigen::Vector3d& p_W_goal)
+      : m(model), o(options), polygon(poly), hand(ee), goal(p_W_goal), data(model) {
+    const int n = m.numActuated();
+    J_W_hand.resize(3, n);
+    J_W_com.resize(3, n);
+    J_a.resize(3, n);
+    J_b.resize(3, n);
+    lower = m.actuatedLower();
+    upper = m.actuatedUpper();
+    const auto& v = polygon.vertices();
+    for (const auto& p : v) centre += p;
+    centre /= static_cast<double>(v.size());
+    for (size_t i = 0; i < v.size(); ++i) {
+      const Eigen::Vector2d d = (v[(i + 1) % v.size()] - v[i]).normalized();
+      const Eigen::Vector2d nrm(-d.y(), d.x());  // left of a CCW edge is inside
+      edge_normal.push_back(nrm);
+      edge_offset.push_back(nrm.dot(v[i]));
+    }
+  }
+
+  double staticMargin() const { return polygon.signedDistance(data.com_W.head<2>()); }
+
+  void load(const Eigen::VectorXd& q) { forwardKinematics(m, data, m.fullConfiguration(q)); }
+
+  // A static path from q0 (at rest) towards the goal: each point is a QP step on the linearised
+  // hand task, inside the joint limits, with the CoM projection kept `margin` inside every polygon
+  // edge (a point that starts closer must move out, a few millimetres per point) and near capsule
+  // pairs kept apart; each point is then checked exactly (CoM margin, capsules) and halved until
+  // it passes. Ends at the tolerance / 10, on a stall, or after max_path_iterations.
+  std::vector<PathPoint> plan(const Eigen::VectorXd& q0, double margin, double* final_error) {
+    const int n = m.numActuated();
+    std::vector<PathPoint> path;
+    load(q0);
+    path.push_back({q0, staticMargin(), 0.0});
+    Eigen::VectorXd q = q0, dq(n), q_try(n);
+    double err = (goal - endEffectorPosition(m, data, hand)).norm(), best = err;
+    int since_best = 0;
+    for (int it = 0; it < o.max_path_iterations && err > 0.1 * o.tolerance && since_best < o.patience; ++it) {
+      load(q);
+      const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
+      endEffectorJacobian(m, data, hand, J_W_hand);
+      comJacobian(m, data, J_W_com);
+      const double margin_now = staticMargin();
+      // Objective: hand task (a trust-region slice of the error), damping, and a weak pull of the
+      // CoM towards the polygon's centre (uses the redundancy to buy balance margin).
+      const Eigen::Vector3d e_step = o.gain * e_W * std::min(1.0, 0.05 / std::max(1e-12, e_W.norm()));
+      const Eigen::Vector2d c_W = data.com_W.head<2>();
+      const Eigen::Vector2d pull = 0.2 * (centre - c_W);
+      const auto Jc = J_W_com.topRows<2>();
+      // The pull fades with the hand error squared, so that it never outweighs the last millimetre.
+      const double w_pull = o.balance_gain * std::pow(std::min(1.0, e_W.norm() / 0.02), 2);
+      H.noalias() = J_W_hand.transpose() * J_W_hand;
+      H.noalias() += w_pull * (Jc.transpose() * Jc);
+      H.diagonal().array() += o.damping * o.damping;
+      g.noalias() = -(J_W_hand.transpose() * e_step);
+      g.noalias() -= w_pull * (Jc.transpose() * pull);
+      // Rows: joint box (limits, path step), the near polygon edges, the near capsule pairs.
+      std::vector<int> edges;
+      for (size_t j = 0; j < edge_normal.size(); ++j)
+        if (edge_normal[j].dot(c_W) - edge_offset[j] < margin + 0.03) edges.push_back(static_cast<int>(j));
+      std::vector<std::pair<int, int>> near_pairs;
+      collisionFree(m, data, m.dynamic_collision_pairs, 0.0);  // fills the capsule end points in W
+      for (const auto& pr : m.dynamic_collision_pairs)
+        if (capsulePairDistance(m, data, pr.first, pr.second) < o.collision_clearance + 0.02) near_pairs.push_back(pr);
+      const int rows = n + static_cast<int>(edges.size() + near_pairs.size());
+      A.setZero(rows, n);
+      lo.resize(rows);
+      hi.resize(rows);
+      A.topRows(n).setIdentity();
+      lo.head(n) = (lower - q).cwiseMax(-o.max_path_step);
+      hi.head(n) = (upper - q).cwiseMin(o.max_path_step);
+      int r = n;
+      for (int j : edges) {
+        const double d = edge_normal[j].dot(c_W) - edge_offset[j];
+        A.row(r) = edge_normal[j].transpose() * Jc;
+        // 2 mm above the exact check's margin (the CoM is not linear); inside the band: move out by up to 3 mm per point.
+        lo[r] = std::min(margin + 0.002, d + 0.003) - d;
+        hi[r++] = kInf;
+      }
+      for (const auto& pr : near_pairs) {
+        const Capsule &ca = m.capsules[pr.first], &cb = m.capsules[pr.second];
+        Eigen::Vector3d pa, pb;
+        closestPoints(data.capsule_a_W[pr.first], data.capsule_b_W[pr.first], data.capsule_a_W[pr.second], data.capsule_b_W[pr.second], &pa, &pb);
+        const double d = (pa - pb).norm() - ca.radius - cb.radius;
+        const Eigen::Vector3d u = (pa - pb).norm() > 1e-9 ? Eigen::Vector3d((pa - pb).normalized()) : Eigen::Vector3d::UnitZ();
+        pointJacobian(m, data, ca.link, pa, J_a);
+        pointJacobian(m, data, cb.link, pb, J_b);
+        A.row(r) = u.transpose() * (J_a - J_b);
+        lo[r] = std::min(o.collision_clearance, d) - d + 0.5 * std::max(0.0, o.collision_clearance - d);
+        hi[r++] = kInf;
+      }
+      dq = qp.solve(H, g, A, lo, hi, o.qp_iterations);
+#ifdef POISE_IK_DEBUG
+      std::fprintf(stderr, "it %d err %.4f margin %.4f edges %zu pairs %zu |dq| %.4f pred %.4f\n", it, err, margin_now, edges.size(), near_pairs.size(), dq.cwiseAbs().maxCoeff(), (J_W_hand * dq - e_W).norm());
+#endif
+      if (!dq.allFinite()) break;
+      // Exact checks at the new point; halve the step until they pass.
+      bool accepted = false;
+      for (int h = 0; h < 4 && !accepted; ++h, dq *= 0.5) {
+        q_try = (q + dq).cwiseMax(lower).cwiseMin(upper);
+        load(q_try);
+        const double mg = staticMargin();
+        if (mg < std::min(margin, margin_now) - 1e-4 || mg < 0.0) continue;
+        if (!collisionFree(m, data, m.dynamic_collision_pairs, o.collision_clearance)) continue;
+        const double e_try = (goal - endEffectorPosition(m, data, hand)).norm();
+        if (e_try > err + 1e-3) continue;  // the linearisation went wrong
+        accepted = true;
+        q = q_try;
+        err = e_try;
+        path.push_back({q, mg, 0.0});
+      }
+      if (!accepted) break;
+      if (err < best - 1e-6) best = err, since_best = 0;
+      else ++since_best;
+    }
+    // Drop the tail after the best point (later points did not help).
+    size_t best_k = 0;
+    double best_err = kInf;
+    for (size_t k = 0; k < path.size(); ++k) {
+      load(path[k].q);
+      const double e = (goal - endEffectorPosition(m, data, hand)).norm();
+      if (e < best_err - 1e-9) best_err = e, best_k = k;
+    }
+    path.resize(best_k + 1);
+    *final_error = best_err;
+    // CoM sensitivity along each segment, for the time scaling.
+    for (size_t k = 0; k + 1 < path.size(); ++k) {
+      const Eigen::VectorXd d = path[k + 1].q - path[k].q;
+      const double len = d.cwiseAbs().maxCoeff();
+      if (len <= 0.0) continue;
+      load(path[k].q);
+      comJacobian(m, data, J_W_com);
+      path[k].com_speed = (J_W_com.topRows<2>() * d).norm() / len;
+    }
+    return path;
+  }
+};
+
+// Time scaling of a static path: the arc length (inf-norm, so a step of length v moves no joint by
+// more than v) runs a trapezoid-like profile with per-segment acceleration limits chosen from the
+// static margin: the dynamic ZMP moves about (z_com / g) * CoM acceleration away from the CoM
+// projection, so where the margin is small the robot speeds up and slows down gently. A backward pass
+// makes braking to rest at the end always possible. Returns the configurations, one per control
+// period (the path's last point reached exactly, the last step slow enough to stop in one period).
+std::vector<Eigen::VectorXd> timeScale(const std::vector<PathPoint>& path, const IkOptions& o, double v_max, double z_com,
+                                       double dt, double scale, int max_steps) {
+  std::vector<Eigen::VectorXd> out;
+  const size_t K = path.size();
+  if (K < 2) return out;
+  std::vector<double> s(K, 0.0), a(K, 0.0), vb(K, 0.0);
+  for (size_t k = 0; k + 1 < K; ++k) {
+    s[k + 1] = s[k] + (path[k + 1].q - path[k].q).cwiseAbs().maxCoeff();
+    const double mg = std::max(0.0, std::min(path[k].margin, path[k + 1].margin));
+    // ZMP shift of accelerating by a (rad per period^2) along this segment: ~ z * com_speed * a / (g dt^2).
+    const double per_a = z_com * path[k].com_speed / (kGravity * dt * dt);
+    const double a_zmp = per_a > 1e-9 ? 0.5 * mg / per_a : kInf;
+    a[k] = scale * std::clamp(a_zmp, o.min_velocity_change, o.max_velocity_change);
+  }
+  const double S = s[K - 1];
+  if (S <= 0.0) return out;
+  v_max *= scale;
+  // Discrete braking with deceleration a covers v + (v - a) + ... ~ v^2 / (2a) + v / 2.
+  auto brake_v = [](double a_, double dist) { return -0.5 * a_ + std::sqrt(0.25 * a_ * a_ + 2.0 * a_ * std::max(0.0, dist)); };
+  vb[K - 1] = 0.0;
+  for (size_t k = K - 1; k-- > 0;) {
+    const double len = s[k + 1] - s[k];
+    const double from_next = brake_v(a[k], len + (vb[k + 1] * vb[k + 1]) / (2.0 * a[k]));
+    vb[k] = std::min(v_max, from_next);
+  }
+  double sigma = 0.0, v = 0.0;
+  size_t seg = 0;
+  auto at = [&](double sg) {
+    while (seg + 2 < K && s[seg + 1] <= sg) ++seg;
+    const double len = s[seg + 1] - s[seg];
+    const double t = len > 0 ? std::clamp((sg - s[seg]) / len, 0.0, 1.0) : 1.0;
+    return Eigen::VectorXd(path[seg].q + t * (path[seg + 1].q - path[seg].q));
+  };
+  out.push_back(path[0].q);
+  while (sigma < S - 1e-12) {
+    if (static_cast<int>(out.size()) > max_steps) return {};
+    size_t k = seg;
+    while (k + 2 < K && s[k + 1] <= sigma) ++k;
+    const double ak = a[k];
+    // Fastest speed from which braking to rest at the end stays possible (within this segment's limit and the next point's).
+    const double rem_seg = s[k + 1] - sigma;
+    const double v_allow = std::min(v_max, brake_v(ak, rem_seg + (vb[k + 1] * vb[k + 1]) / (2.0 * ak)));
+    double v_next = std::min(v + ak, v_allow);
+    v_next = std::max(v_next, std::max(0.0, v - ak));  // deceleration limit (the profile may ask to brake harder)
+    v_next = std::max(v_next, std::min(1e-5, S - sigma));  // never stall on rounding
+    sigma = std::min(S, sigma + v_next);
+    v = v_next;
+    out.push_back(sigma >= S ? path[K - 1].q : at(sigma));
+  }
+  return out;
+}
 
 }  // namespace
 
@@ -86,6 +356,17 @@ Status IkSolver::validate(const std::string& hand, const Eigen::VectorXd& q, con
   if (o.max_policy_steps < 0 || o.max_policy_steps > 10000) return invalidArgument("max_policy_steps: must be in [0, 10000]");
   if (o.max_refine_steps < 0 || o.max_refine_steps > 10000) return invalidArgument("max_refine_steps: must be in [0, 10000]");
   if (!(o.stability_margin >= 0.0 && o.stability_margin < 0.1)) return invalidArgument("stability_margin: must be in [0, 0.1) m");
+  if (!(o.max_velocity_change > 0.0 && o.max_velocity_change <= 1.0)) return invalidArgument("max_velocity_change: must be in (0, 1] rad");
+  if (!(o.min_velocity_change > 0.0 && o.min_velocity_change <= o.max_velocity_change))
+    return invalidArgument("min_velocity_change: must be in (0, max_velocity_change]");
+  if (!(o.max_path_step > 0.0 && o.max_path_step <= 1.0)) return invalidArgument("max_path_step: must be in (0, 1] rad");
+  if (!(o.damping >= 0.0 && o.damping < 1.0)) return invalidArgument("damping: must be in [0, 1) m");
+  if (!(o.gain > 0.0 && o.gain <= 1.0)) return invalidArgument("gain: must be in (0, 1]");
+  if (!(o.balance_gain >= 0.0 && o.balance_gain <= 100.0)) return invalidArgument("balance_gain: must be in [0, 100]");
+  if (!(o.collision_clearance >= 0.0 && o.collision_clearance < 0.05)) return invalidArgument("collision_clearance: must be in [0, 0.05) m");
+  if (o.max_path_iterations < 0 || o.max_path_iterations > 10000) return invalidArgument("max_path_iterations: must be in [0, 10000]");
+  if (o.qp_iterations < 1 || o.qp_iterations > 10000) return invalidArgument("qp_iterations: must be in [1, 10000]");
+  if (o.patience < 1) return invalidArgument("patience: must be >= 1");
   return Status::Ok();
 }
 
@@ -97,142 +378,159 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   const Policy* policy = o.use_policy ? policyFor(hand) : nullptr;
   EnvConfig cfg = env_;
   cfg.hand = hand;
-  cfg.max_steps = o.max_policy_steps + o.max_refine_steps + 2;
+  cfg.max_steps = std::numeric_limits<int>::max() / 2;  // the solver bounds its own steps
   cfg.reach_threshold = o.tolerance;
   cfg.stability_margin = 0.0;
   if (policy) cfg.state = policy->meta().state_layout;
-  ReachEnv env(model_, cfg), trial(model_, cfg);
+  ReachEnv env(model_, cfg);
   if (!env.isRestingStable(q_start)) return invalidArgument("start: the start configuration is not statically stable and collision-free");
   POISE_RETURN_IF_ERROR(env.resetTo(q_start, goal));
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
+
+  // The executed trajectory (one configuration per control period) and the ZMP of each step.
+  std::vector<Eigen::VectorXd> traj{env.q()};
+  std::vector<Eigen::Vector2d> zmps{env.zmp()};
+  double min_margin = env.margin();
+  auto safe = [](const StepResult& r) { return r.stable && r.collision_free; };
+  // Runs the steps q_k -> q_{k+1} of `qs` (qs[0] is the current configuration) on a copy of env and
+  // then one zero step (the stop); commits them only if every one is safe.
+  ReachEnv trial = env;
+  std::vector<Eigen::VectorXd> trial_q;
+  std::vector<Eigen::Vector2d> trial_zmp;
+  std::vector<double> trial_margin;
+  auto execute = [&](const std::vector<Eigen::VectorXd>& qs, bool add_stop) {
+    trial = env;
+    trial_zmp.clear();
+    trial_margin.clear();
+    trial_q.clear();
+    for (size_t k = 1; k < qs.size(); ++k) {
+      const StepResult r = trial.step(qs[k] - trial.q());
+      if (!safe(r) || (trial.q() - qs[k]).cwiseAbs().maxCoeff() > 1e-9) return false;
+      trial_q.push_back(trial.q());
+      trial_zmp.push_back(r.zmp_W);
+      trial_margin.push_back(r.margin);
+    }
+    ReachEnv stop = trial;
+    const StepResult r = stop.step(zero);
+    if (!safe(r)) return false;
+    if (add_stop) {
+      trial = stop;
+      trial_zmp.push_back(r.zmp_W);
+      trial_margin.push_back(r.margin);
+    }
+    std::swap(env, trial);
+    traj.insert(traj.end(), trial_q.begin(), trial_q.end());
+    if (add_stop) traj.push_back(env.q());
+    zmps.insert(zmps.end(), trial_zmp.begin(), trial_zmp.end());
+    for (double mg : trial_margin) min_margin = std::min(min_margin, mg);
+    return true;
+  };
 
   IkSolution sol;
   sol.policy_version = policy ? policy->meta().version : 0;
-  sol.min_collision_distance = 1e9;
-  sol.min_stability_margin = env.margin();
-  Recorder rec{m, o.return_trajectory, KinematicsData(m), &sol};
-  rec.add(env, env.zmp(), env.margin());
-  double err = (env.handPosition() - goal).norm();
-  Eigen::VectorXd prev_q = env.q();
-  auto safe = [&](const StepResult& r, double margin) { return r.stable && r.collision_free && r.margin >= margin; };
 
-  // Stage 1: the learned policy, while its steps stay safe and it makes progress.
-  if (policy) {
-    Eigen::VectorXd a(n);
+  // Stage 1: the learned policy, while its steps stay safe and it makes progress; then braking to
+  // rest (every later stage starts at rest). If braking from its last state is unsafe, an earlier
+  // state is tried; the policy's steps are replayed from the start (deterministic).
+  if (policy && o.max_policy_steps > 0) {
+    std::vector<Eigen::VectorXd> pq{env.q()};
+    Eigen::VectorXd act(n);
     Policy::Workspace ws;
-    double best = err;
+    ReachEnv run = env;
+    double err = (run.handPosition() - goal).norm(), best = err;
     int since_best = 0;
     for (int k = 0; k < o.max_policy_steps && err > o.tolerance && since_best < 20; ++k) {
-      policy->act(env.state(), a, ws);
-      trial = env;
-      const StepResult r = trial.step(a);
-      if (!safe(r, 0.0)) break;
-      prev_q = env.q();
-      std::swap(env, trial);
+      policy->act(run.state(), act, ws);
+      trial = run;
+      const StepResult r = trial.step(act);
+      if (!safe(r)) break;
+      std::swap(run, trial);
+      pq.push_back(run.q());
       err = r.distance;
-      ++sol.policy_steps;
-      rec.add(env, r.zmp_W, r.margin);
       if (err < best - 1e-4) best = err, since_best = 0;
       else ++since_best;
     }
-  }
-
-  // Stage 2: damped least squares on the hand position, the null space pulling the CoM towards
-  // the polygon's centre. The dynamic ZMP punishes jerks, not positions, so the step is shaped as a
-  // velocity change: at most max_velocity_change per joint from the previous step (an acceleration
-  // limit), shortened towards "keep the previous velocity" until the step is safe. Taking a
-  // fraction `gain` of the correction each step makes the robot decelerate as it converges.
-  if (o.refine) {
-    KinematicsData data(m);
-    Eigen::MatrixXd J(3, n), Jc(3, n);
-    Eigen::Vector2d centre = Eigen::Vector2d::Zero();
-    for (const auto& v : env.supportPolygon().vertices()) centre += v;
-    centre /= static_cast<double>(env.supportPolygon().vertices().size());
-    const Eigen::VectorXd lower = m.actuatedLower(), upper = m.actuatedUpper();
-    const double bound = env.actionBound();
-    Eigen::VectorXd velocity = sol.trajectory.size() >= 2 || sol.policy_steps > 0 ? Eigen::VectorXd(env.q() - prev_q) : Eigen::VectorXd::Zero(n);
-    ReachEnv best_env = env;
-    IkSolution best_sol = sol;
-    double best_err = err;
-    int since_best = 0;
-    for (int k = 0; k < o.max_refine_steps && best_err > o.tolerance && since_best < o.patience; ++k) {
-      forwardKinematics(m, data, m.fullConfiguration(env.q()));
-      const Eigen::Vector3d e = goal - endEffectorPosition(m, data, env.hand());
-      endEffectorJacobian(m, data, env.hand(), J);
-      comJacobian(m, data, Jc);
-      // Hand task and balance task stacked: the CoM row's weight grows as the ZMP nears the edge,
-      // so near the edge the redundancy goes to pulling the CoM back before reaching further.
-      const double w = o.balance_gain * (0.1 + std::max(0.0, (o.slow_margin - env.margin()) / o.slow_margin));
-      Eigen::Matrix<double, 5, Eigen::Dynamic> Js(5, n);
-      Eigen::Matrix<double, 5, 1> es;
-      Eigen::VectorXd desired(n);
-      for (int pass = 0; pass < 2; ++pass) {  // the second pass drops joints pinned at a limit
-        Js.topRows<3>() = J;
-        Js.bottomRows<2>() = w * Jc.topRows<2>();
-        es.head<3>() = o.gain * e;
-        es.tail<2>() = w * o.gain * (centre - data.com_W.head<2>());
-        const Eigen::Matrix<double, 5, 5> A = Js * Js.transpose() + o.damping * o.damping * Eigen::Matrix<double, 5, 5>::Identity();
-        desired = Js.transpose() * A.llt().solve(es);
-        bool pinned = false;
-        for (int a = 0; a < n; ++a)
-          if ((env.q()[a] >= upper[a] - 1e-9 && desired[a] > 0) || (env.q()[a] <= lower[a] + 1e-9 && desired[a] < 0)) {
-            J.col(a).setZero();
-            Jc.col(a).setZero();
-            pinned = true;
-          }
-        if (!pinned) break;
+    // Braking: the velocity shrinks by at most max_velocity_change per joint and period.
+    for (int K = static_cast<int>(pq.size()) - 1; K > 0; K -= std::max(1, K / 4)) {
+      std::vector<Eigen::VectorXd> qs(pq.begin(), pq.begin() + K + 1);
+      Eigen::VectorXd v = qs[K] - qs[K - 1];
+      while (v.cwiseAbs().maxCoeff() > 0.0) {
+        v -= v.cwiseMax(-o.max_velocity_change).cwiseMin(o.max_velocity_change);
+        if (v.cwiseAbs().maxCoeff() < 1e-12) break;
+        Eigen::VectorXd next = (qs.back() + v).cwiseMax(m.actuatedLower()).cwiseMin(m.actuatedUpper());
+        qs.push_back(next);
       }
-      // Slow down near the polygon's edge, so that braking stays possible (at speed, both going on
-      // and stopping can push the ZMP out).
-      const double speed_cap = bound * std::clamp(env.margin() / o.slow_margin, 0.2, 1.0);
-      const double peak = desired.cwiseAbs().maxCoeff();
-      if (!std::isfinite(peak)) break;
-      if (peak > speed_cap) desired *= speed_cap / peak;
-      const Eigen::VectorXd change = (desired - velocity).cwiseMax(-o.max_velocity_change).cwiseMin(o.max_velocity_change);
-      bool accepted = false;
-      // Candidates: towards the desired step, keeping the velocity, then braking.
-      const double margin_now = env.margin();
-      for (int c = 0; c < 6 && !accepted; ++c) {
-        static constexpr double kToward[] = {1.0, 0.5, 0.25, 0.0};
-        const Eigen::VectorXd step = c < 4 ? Eigen::VectorXd(velocity + kToward[c] * change)
-                                           : Eigen::VectorXd(velocity * (c == 4 ? 0.5 : 0.0));
-        trial = env;
-        const StepResult r = trial.step(step);
-        // Inside the margin band (e.g. a start near the edge) a step may not make the margin worse.
-        if (!safe(r, 0.0) || (r.margin < o.stability_margin && r.margin < margin_now)) continue;
-        prev_q = env.q();
-        std::swap(env, trial);
-        velocity = env.q() - prev_q;  // what the clamp to the limits actually allowed
-        err = r.distance;
-        ++sol.refine_steps;
-        rec.add(env, r.zmp_W, r.margin);
-        accepted = true;
-      }
-      if (!accepted) break;
-      if (err < best_err - 1e-6) {
-        best_err = err;
-        best_env = env;
-        best_sol = sol;
-        since_best = 0;
-      } else {
-        ++since_best;
+      if (static_cast<int>(qs.size()) - 1 > o.max_policy_steps + 50) continue;
+      if (execute(qs, true)) {
+        sol.policy_steps = static_cast<int>(qs.size());
+        break;
       }
     }
-    // End on the best configuration reached (later steps may have overshot).
-    env = best_env;
-    sol = std::move(best_sol);
-    err = best_err;
   }
 
-  // The stop: holding the final configuration for one period decelerates to rest; it must be safe
-  // too, or the answer does not count as reached.
-  trial = env;
-  const StepResult stop = trial.step(Eigen::VectorXd::Zero(n));
-  sol.min_stability_margin = std::min(sol.min_stability_margin, stop.margin);
-  const bool stop_safe = stop.stable && stop.collision_free;
+  // Stage 2: plan a static path (QP steps with the CoM kept inside the polygon), time-scale it for
+  // the dynamic ZMP, execute it on a copy; slower scalings, then smaller path margins, if a step
+  // fails. The first plan that reaches the tolerance is taken, else the best one that executed.
+  double err = (env.handPosition() - goal).norm();
+  if (o.refine && err > o.tolerance && o.max_refine_steps > 0) {
+    Planner planner(m, o, env.supportPolygon(), env.hand(), goal);
+    planner.load(env.q());
+    const double z_com = 1.3 * planner.data.com_W.z();  // links above the CoM swing the ZMP more
+    const Eigen::VectorXd q_rest = env.q();
+    const double margins[] = {o.stability_margin, o.stability_margin / 3.0, 0.0};
+    // Plans are static and cheap: make them all (until one reaches the tolerance), then execute
+    // the best first (reached with the largest margin, else the smallest error).
+    struct Plan {
+      std::vector<PathPoint> path;
+      double error;
+    };
+    std::vector<Plan> plans;
+    for (double margin : margins) {
+      double path_err = kInf;
+      std::vector<PathPoint> path = planner.plan(q_rest, margin, &path_err);
+      if (path.size() < 2 || path_err >= err - 1e-6) continue;
+      plans.push_back({std::move(path), path_err});
+      if (path_err <= o.tolerance) break;
+    }
+    std::stable_sort(plans.begin(), plans.end(), [&](const Plan& a, const Plan& b) {
+      const bool ra = a.error <= o.tolerance, rb = b.error <= o.tolerance;
+      return ra != rb ? ra : (!ra && a.error < b.error);
+    });
+    bool done = false;
+    for (const Plan& plan : plans) {
+      for (double scale = 1.0; scale >= 0.12 && !done; scale *= 0.5) {
+        const std::vector<Eigen::VectorXd> qs = timeScale(plan.path, o, env.actionBound(), z_com, env.config().control_period, scale, o.max_refine_steps);
+        if (qs.empty()) break;  // too slow for the step budget
+        if (execute(qs, false)) {
+          sol.refine_steps = static_cast<int>(qs.size()) - 1;
+          done = true;
+        }
+      }
+      if (done) break;
+    }
+  }
+
+  // The stop: one zero step from the final configuration (checked by every stage, and again here).
+  ReachEnv stop_env = env;
+  const StepResult stop = stop_env.step(zero);
+  min_margin = std::min(min_margin, stop.margin);
   sol.q_final = env.q();
-  sol.final_error = err;
-  sol.status = (err <= o.tolerance && stop_safe) ? IkStatus::kReached : IkStatus::kNotReached;
-  if (sol.min_collision_distance > 1e8) sol.min_collision_distance = 0.0;
+  sol.final_error = (env.handPosition() - goal).norm();
+  sol.status = (sol.final_error <= o.tolerance && safe(stop)) ? IkStatus::kReached : IkStatus::kNotReached;
+  sol.min_stability_margin = min_margin;
+  // Collision distances over the whole trajectory (static pairs once, dynamic pairs per configuration).
+  KinematicsData data(m);
+  double min_dist = kInf;
+  for (size_t k = 0; k < traj.size(); ++k) {
+    forwardKinematics(m, data, m.fullConfiguration(traj[k]));
+    min_dist = std::min(min_dist, minCollisionDistance(m, data, k == 0 ? m.collision_pairs : m.dynamic_collision_pairs).distance);
+    if (o.return_trajectory) sol.hand_path.push_back(endEffectorPosition(m, data, env.hand()));
+  }
+  sol.min_collision_distance = min_dist < 1e8 ? min_dist : 0.0;
+  if (o.return_trajectory) {
+    sol.zmp_path = std::move(zmps);
+    sol.trajectory = std::move(traj);
+  }
   return sol;
 }
 

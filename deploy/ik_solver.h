@@ -1,17 +1,22 @@
-// IkSolver: stable, precise inverse kinematics for one hand: the learned policy's rollout, then a
-// damped-least-squares refinement that keeps every configuration stable (dynamic ZMP inside the
-// support polygon with a margin) and collision-free, stopping at the requested tolerance.
+// IkSolver: stable, precise inverse kinematics for one hand. Method (docs/ik_solver.md):
+//   1. optional: the learned policy's rollout while its steps are safe, then braking to rest;
+//   2. refinement: a static path of small QP steps (hand task, joint limits, the CoM projection
+//      kept inside the support polygon with a margin via the CoM Jacobian, near capsule pairs kept
+//      apart via their distance gradients), each point checked exactly; the path is then
+//      time-scaled with accelerations chosen from the static margin (the dynamic ZMP moves about
+//      z_com / g times the CoM acceleration) and ending at rest, and executed through the
+//      environment; slower scalings, then smaller path margins, if a step fails.
 //
 // Contract:
 // - Every configuration in a returned trajectory was checked by the environment's physics
 //   (common/environment.h: clip to the per-step bound, joint limits, dynamic ZMP over the control
-//   period, capsules), including the final stop (one zero step). A step that would be unsafe is
-//   never taken: the policy stage ends before it, the refinement shortens or drops it.
+//   period, capsules), and so was the stop (one zero step after the last configuration), whatever
+//   the status: a step that would be unsafe is never returned.
 // - Joint limits always hold (the environment clamps). Status: kReached (final error under the
 //   tolerance), kNotReached (best safe configuration and its error), or an input error from
 //   validate() naming the field.
-// - Immutable after construction and thread-safe: solve() builds its own environment copy and
-//   workspaces, so any number of threads may call it concurrently.
+// - Immutable after construction and thread-safe: solve() builds its own environment copies and
+//   workspaces, so any number of threads may call it concurrently. It does not block.
 #pragma once
 
 #include <Eigen/Core>
@@ -27,17 +32,22 @@ namespace poise {
 struct IkOptions {
   double tolerance = 0.001;        // m
   int max_policy_steps = 150;
-  int max_refine_steps = 300;
+  int max_refine_steps = 1000;     // control periods the refinement may take (its time-scaled trajectory)
   bool use_policy = true;
   bool refine = true;
   bool return_trajectory = true;
-  double stability_margin = 0.005; // m the ZMP keeps from the polygon edge during refinement
-  double damping = 0.02;           // m, DLS damping (lambda)
-  double gain = 0.5;               // fraction of the DLS correction taken per step (geometric convergence, so the robot decelerates)
-  double max_velocity_change = 0.01;  // rad per step per joint: the acceleration limit (0.01 / 0.1 s^2 = 1 rad/s^2)
-  double balance_gain = 0.5;       // weight of the CoM-to-polygon-centre task next to the hand task (grows near the edge)
-  double slow_margin = 0.05;       // m: below this ZMP margin the speed cap shrinks in proportion (to 20% at 0)
-  int patience = 30;               // refinement steps without a new best error before giving up
+  double stability_margin = 0.015; // m the planned path keeps the CoM projection inside the polygon (a third, then 0, if the goal needs the edge)
+  double damping = 0.02;           // m, damping of the QP's hand task
+  double gain = 1.0;               // fraction of the hand error (at most 5 cm) one path point aims to remove
+  double max_velocity_change = 0.01;  // rad per period per joint: the acceleration limit (0.01 / 0.1 s^2 = 1 rad/s^2)
+  double min_velocity_change = 0.0005;  // rad per period: the floor the time scaling's acceleration never goes under
+  double balance_gain = 0.5;       // weight of the CoM-to-polygon-centre pull in the path objective
+  double slow_margin = 0.05;       // m: kept for source compatibility; unused since the time scaling derives accelerations from the margin
+  int patience = 10;               // path points without a new best error before the path ends
+  double max_path_step = 0.1;      // rad per joint between path points
+  double collision_clearance = 0.002;  // m the path keeps between near capsules (the executed steps need > 0)
+  int max_path_iterations = 150;   // path points at most
+  int qp_iterations = 40;          // ADMM iterations per path point
 };
 
 enum class IkStatus { kReached, kNotReached };
