@@ -349,6 +349,8 @@ Status IkServer::start() {
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, threads);
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 2);
+  // The pollers wake this often to notice a shutdown (the default, 1 s, delays every exit by ~1 s).
+  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::CQ_TIMEOUT_MSEC, 100);
   grpc::ResourceQuota quota("poise-ik-server");
   quota.SetMaxThreads(4 * threads + 8);
   b.SetResourceQuota(quota);

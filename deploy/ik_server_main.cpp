@@ -88,5 +88,6 @@ int main(int argc, char** argv) {
   }
   std::fprintf(stderr, "[poise-ik-server] signal %d: shutting down\n", (*signal)->signalNumber());
   (*server)->shutdown(std::chrono::milliseconds(2000));
+  std::fprintf(stderr, "[poise-ik-server] stopped\n");
   return 0;
 }
