@@ -137,15 +137,21 @@ struct Planner {
   // edge (a point that starts closer must move out, a few millimetres per point) and near capsule
   // pairs kept apart; each point is then checked exactly (CoM margin, capsules) and halved until
   // it passes. Ends at the tolerance / 10, on a stall, or after max_path_iterations.
-  std::vector<PathPoint> plan(const Eigen::VectorXd& q0, double margin, double* final_error) {
+  // With `posture` set, the task is that joint configuration instead of the hand goal (a detour
+  // for restarts); the error is then the joint distance, and the path ends 0.02 rad from it.
+  std::vector<PathPoint> plan(const Eigen::VectorXd& q0, double margin, double* final_error, const Eigen::VectorXd* posture = nullptr) {
     const int n = m.numActuated();
     std::vector<PathPoint> path;
     load(q0);
     path.push_back({q0, staticMargin(), 0.0});
     Eigen::VectorXd q = q0, dq(n), q_try(n);
-    double err = (goal - endEffectorPosition(m, data, hand)).norm(), best = err;
+    auto taskError = [&](const Eigen::VectorXd& qq) {
+      return posture ? (*posture - qq).norm() : (goal - endEffectorPosition(m, data, hand)).norm();
+    };
+    const double done_below = posture ? 0.02 : 0.1 * o.tolerance;
+    double err = taskError(q), best = err;
     int since_best = 0;
-    for (int it = 0; it < o.max_path_iterations && err > 0.1 * o.tolerance && since_best < o.patience; ++it) {
+    for (int it = 0; it < o.max_path_iterations && err > done_below && since_best < o.patience; ++it) {
       load(q);
       const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
       endEffectorJacobian(m, data, hand, J_W_hand);
@@ -164,6 +170,12 @@ struct Planner {
       H.diagonal().array() += o.damping * o.damping;
       g.noalias() = -(J_W_hand.transpose() * e_step);
       g.noalias() -= w_pull * (Jc.transpose() * pull);
+      if (posture) {  // joint-space task, scaled like the hand task (J entries are ~0.1-0.3 m/rad)
+        H.setIdentity();
+        H *= 0.04;
+        H.noalias() += w_pull * (Jc.transpose() * Jc);
+        g = -0.04 * (*posture - q) - w_pull * (Jc.transpose() * pull);
+      }
       // Rows: joint box (limits, path step), the near polygon edges, the near capsule pairs.
       std::vector<int> edges;
       for (size_t j = 0; j < edge_normal.size(); ++j)
@@ -196,7 +208,8 @@ struct Planner {
         pointJacobian(m, data, ca.link, pa, J_a);
         pointJacobian(m, data, cb.link, pb, J_b);
         A.row(r) = u.transpose() * (J_a - J_b);
-        lo[r] = std::min(o.collision_clearance, d) - d + 0.5 * std::max(0.0, o.collision_clearance - d);
+        // A velocity damper: close at most half the gap above the clearance per point, move out below it.
+        lo[r] = d >= o.collision_clearance ? -0.5 * (d - o.collision_clearance) : 0.5 * (o.collision_clearance - d);
         hi[r++] = kInf;
       }
       dq = qp.solve(H, g, A, lo, hi, o.qp_iterations);
@@ -210,10 +223,16 @@ struct Planner {
         q_try = (q + dq).cwiseMax(lower).cwiseMin(upper);
         load(q_try);
         const double mg = staticMargin();
+#ifdef POISE_IK_DEBUG
+        std::fprintf(stderr, "  try h%d mg %.4f need %.4f\n", h, mg, std::min(margin, margin_now) - 1e-4);
+#endif
         if (mg < std::min(margin, margin_now) - 1e-4 || mg < 0.0) continue;
         if (!collisionFree(m, data, m.dynamic_collision_pairs, o.collision_clearance)) continue;
-        const double e_try = (goal - endEffectorPosition(m, data, hand)).norm();
-        if (e_try > err + 1e-3) continue;  // the linearisation went wrong
+        const double e_try = taskError(q_try);
+#ifdef POISE_IK_DEBUG
+        std::fprintf(stderr, "  try h%d mg %.4f coll %d e_try %.4f\n", h, mg, collisionFree(m, data, m.dynamic_collision_pairs, o.collision_clearance), e_try);
+#endif
+        if (e_try > err + (posture ? 1e-2 : 1e-3)) continue;  // the linearisation went wrong
         accepted = true;
         q = q_try;
         err = e_try;
@@ -228,7 +247,7 @@ struct Planner {
     double best_err = kInf;
     for (size_t k = 0; k < path.size(); ++k) {
       load(path[k].q);
-      const double e = (goal - endEffectorPosition(m, data, hand)).norm();
+      const double e = taskError(path[k].q);
       if (e < best_err - 1e-9) best_err = e, best_k = k;
     }
     path.resize(best_k + 1);
@@ -367,14 +386,103 @@ Status IkSolver::validate(const std::string& hand, const Eigen::VectorXd& q, con
   if (o.max_path_iterations < 0 || o.max_path_iterations > 10000) return invalidArgument("max_path_iterations: must be in [0, 10000]");
   if (o.qp_iterations < 1 || o.qp_iterations > 10000) return invalidArgument("qp_iterations: must be in [1, 10000]");
   if (o.patience < 1) return invalidArgument("patience: must be >= 1");
+  if (o.restarts < 0 || o.restarts > 100) return invalidArgument("restarts: must be in [0, 100]");
+  if (!(o.policy_handover >= 0.0 && o.policy_handover < 1.0)) return invalidArgument("policy_handover: must be in [0, 1) m");
   return Status::Ok();
 }
+
+namespace {
+
+// One attempt at a query, from the start at rest: what it executed and where it ended.
+struct Attempt {
+  ReachEnv env;
+  std::vector<Eigen::VectorXd> traj;  // one configuration per control period, the start first
+  std::vector<Eigen::Vector2d> zmps;  // the ZMP of each entry
+  double min_margin = 0.0;
+  int policy_steps = 0, refine_steps = 0;
+
+  explicit Attempt(const ReachEnv& start) : env(start), traj{start.q()}, zmps{start.zmp()}, min_margin(start.margin()) {}
+  double error() const { return (env.handPosition() - env.goal()).norm(); }
+};
+
+bool safeStep(const StepResult& r) { return r.stable && r.collision_free; }
+
+// Runs the steps qs[k-1] -> qs[k] (qs[0] is the current configuration) on a copy of the attempt's
+// environment, then one zero step (the stop); commits them (and the stop, if add_stop) only if
+// every one is safe.
+bool execute(Attempt& at, const std::vector<Eigen::VectorXd>& qs, bool add_stop) {
+  ReachEnv trial = at.env;
+  std::vector<Eigen::VectorXd> new_q;
+  std::vector<Eigen::Vector2d> new_zmp;
+  double mg = at.min_margin;
+  for (size_t k = 1; k < qs.size(); ++k) {
+    const StepResult r = trial.step(qs[k] - trial.q());
+    if (!safeStep(r) || (trial.q() - qs[k]).cwiseAbs().maxCoeff() > 1e-9) return false;
+    new_q.push_back(trial.q());
+    new_zmp.push_back(r.zmp_W);
+    mg = std::min(mg, r.margin);
+  }
+  ReachEnv stop = trial;
+  const StepResult r = stop.step(Eigen::VectorXd::Zero(trial.actionSize()));
+  if (!safeStep(r)) return false;
+  if (add_stop) {
+    trial = std::move(stop);
+    new_q.push_back(trial.q());
+    new_zmp.push_back(r.zmp_W);
+    mg = std::min(mg, r.margin);
+  }
+  at.env = std::move(trial);
+  at.traj.insert(at.traj.end(), new_q.begin(), new_q.end());
+  at.zmps.insert(at.zmps.end(), new_zmp.begin(), new_zmp.end());
+  at.min_margin = mg;
+  return true;
+}
+
+// Stage 1: the learned policy, while its steps stay safe and it makes progress; then braking to
+// rest (every later stage starts at rest). If braking from its last state is unsafe, an earlier
+// state is tried (the policy's configurations are kept, so nothing is re-run).
+void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const RobotModel& m) {
+  const int n = m.numActuated();
+  std::vector<Eigen::VectorXd> pq{at.env.q()};
+  Eigen::VectorXd act(n);
+  Policy::Workspace ws;
+  ReachEnv run = at.env, trial = at.env;
+  double err = at.error(), best = err;
+  int since_best = 0;
+  for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < 20; ++k) {
+    policy.act(run.state(), act, ws);
+    trial = run;
+    const StepResult r = trial.step(act);
+    if (!safeStep(r)) break;
+    std::swap(run, trial);
+    pq.push_back(run.q());
+    err = r.distance;
+    if (err < best - 1e-4) best = err, since_best = 0;
+    else ++since_best;
+  }
+  // Braking: the velocity shrinks by at most max_velocity_change per joint and period.
+  const Eigen::VectorXd lower = m.actuatedLower(), upper = m.actuatedUpper();
+  for (int K = static_cast<int>(pq.size()) - 1; K > 0; K -= std::max(1, K / 4)) {
+    std::vector<Eigen::VectorXd> qs(pq.begin(), pq.begin() + K + 1);
+    Eigen::VectorXd v = qs[K] - qs[K - 1];
+    for (;;) {
+      v -= v.cwiseMax(-o.max_velocity_change).cwiseMin(o.max_velocity_change);
+      if (v.cwiseAbs().maxCoeff() < 1e-12) break;
+      qs.push_back((qs.back() + v).cwiseMax(lower).cwiseMin(upper));
+    }
+    if (execute(at, qs, true)) {
+      at.policy_steps = static_cast<int>(qs.size());
+      return;
+    }
+  }
+}
+
+}  // namespace
 
 Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorXd& q_start, const Eigen::Vector3d& goal,
                                    const IkOptions& o) const {
   POISE_RETURN_IF_ERROR(validate(hand, q_start, goal, o));
   const RobotModel& m = *model_;
-  const int n = m.numActuated();
   const Policy* policy = o.use_policy ? policyFor(hand) : nullptr;
   EnvConfig cfg = env_;
   cfg.hand = hand;
@@ -382,154 +490,112 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   cfg.reach_threshold = o.tolerance;
   cfg.stability_margin = 0.0;
   if (policy) cfg.state = policy->meta().state_layout;
-  ReachEnv env(model_, cfg);
-  if (!env.isRestingStable(q_start)) return invalidArgument("start: the start configuration is not statically stable and collision-free");
-  POISE_RETURN_IF_ERROR(env.resetTo(q_start, goal));
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
+  ReachEnv start(model_, cfg);
+  if (!start.isRestingStable(q_start)) return invalidArgument("start: the start configuration is not statically stable and collision-free");
+  POISE_RETURN_IF_ERROR(start.resetTo(q_start, goal));
 
-  // The executed trajectory (one configuration per control period) and the ZMP of each step.
-  std::vector<Eigen::VectorXd> traj{env.q()};
-  std::vector<Eigen::Vector2d> zmps{env.zmp()};
-  double min_margin = env.margin();
-  auto safe = [](const StepResult& r) { return r.stable && r.collision_free; };
-  // Runs the steps q_k -> q_{k+1} of `qs` (qs[0] is the current configuration) on a copy of env and
-  // then one zero step (the stop); commits them only if every one is safe.
-  ReachEnv trial = env;
-  std::vector<Eigen::VectorXd> trial_q;
-  std::vector<Eigen::Vector2d> trial_zmp;
-  std::vector<double> trial_margin;
-  auto execute = [&](const std::vector<Eigen::VectorXd>& qs, bool add_stop) {
-    trial = env;
-    trial_zmp.clear();
-    trial_margin.clear();
-    trial_q.clear();
-    for (size_t k = 1; k < qs.size(); ++k) {
-      const StepResult r = trial.step(qs[k] - trial.q());
-      if (!safe(r) || (trial.q() - qs[k]).cwiseAbs().maxCoeff() > 1e-9) return false;
-      trial_q.push_back(trial.q());
-      trial_zmp.push_back(r.zmp_W);
-      trial_margin.push_back(r.margin);
-    }
-    ReachEnv stop = trial;
-    const StepResult r = stop.step(zero);
-    if (!safe(r)) return false;
-    if (add_stop) {
-      trial = stop;
-      trial_zmp.push_back(r.zmp_W);
-      trial_margin.push_back(r.margin);
-    }
-    std::swap(env, trial);
-    traj.insert(traj.end(), trial_q.begin(), trial_q.end());
-    if (add_stop) traj.push_back(env.q());
-    zmps.insert(zmps.end(), trial_zmp.begin(), trial_zmp.end());
-    for (double mg : trial_margin) min_margin = std::min(min_margin, mg);
-    return true;
-  };
+  Planner planner(m, o, start.supportPolygon(), start.hand(), goal);
+  planner.load(q_start);
+  const double z_com = 1.3 * planner.data.com_W.z();  // links above the CoM swing the ZMP more
+  const double dt = start.config().control_period;
 
-  IkSolution sol;
-  sol.policy_version = policy ? policy->meta().version : 0;
-
-  // Stage 1: the learned policy, while its steps stay safe and it makes progress; then braking to
-  // rest (every later stage starts at rest). If braking from its last state is unsafe, an earlier
-  // state is tried; the policy's steps are replayed from the start (deterministic).
-  if (policy && o.max_policy_steps > 0) {
-    std::vector<Eigen::VectorXd> pq{env.q()};
-    Eigen::VectorXd act(n);
-    Policy::Workspace ws;
-    ReachEnv run = env;
-    double err = (run.handPosition() - goal).norm(), best = err;
-    int since_best = 0;
-    for (int k = 0; k < o.max_policy_steps && err > o.tolerance && since_best < 20; ++k) {
-      policy->act(run.state(), act, ws);
-      trial = run;
-      const StepResult r = trial.step(act);
-      if (!safe(r)) break;
-      std::swap(run, trial);
-      pq.push_back(run.q());
-      err = r.distance;
-      if (err < best - 1e-4) best = err, since_best = 0;
-      else ++since_best;
-    }
-    // Braking: the velocity shrinks by at most max_velocity_change per joint and period.
-    for (int K = static_cast<int>(pq.size()) - 1; K > 0; K -= std::max(1, K / 4)) {
-      std::vector<Eigen::VectorXd> qs(pq.begin(), pq.begin() + K + 1);
-      Eigen::VectorXd v = qs[K] - qs[K - 1];
-      while (v.cwiseAbs().maxCoeff() > 0.0) {
-        v -= v.cwiseMax(-o.max_velocity_change).cwiseMin(o.max_velocity_change);
-        if (v.cwiseAbs().maxCoeff() < 1e-12) break;
-        Eigen::VectorXd next = (qs.back() + v).cwiseMax(m.actuatedLower()).cwiseMin(m.actuatedUpper());
-        qs.push_back(next);
-      }
-      if (static_cast<int>(qs.size()) - 1 > o.max_policy_steps + 50) continue;
-      if (execute(qs, true)) {
-        sol.policy_steps = static_cast<int>(qs.size());
-        break;
-      }
-    }
-  }
-
-  // Stage 2: plan a static path (QP steps with the CoM kept inside the polygon), time-scale it for
-  // the dynamic ZMP, execute it on a copy; slower scalings, then smaller path margins, if a step
-  // fails. The first plan that reaches the tolerance is taken, else the best one that executed.
-  double err = (env.handPosition() - goal).norm();
-  if (o.refine && err > o.tolerance && o.max_refine_steps > 0) {
-    Planner planner(m, o, env.supportPolygon(), env.hand(), goal);
-    planner.load(env.q());
-    const double z_com = 1.3 * planner.data.com_W.z();  // links above the CoM swing the ZMP more
-    const Eigen::VectorXd q_rest = env.q();
-    const double margins[] = {o.stability_margin, o.stability_margin / 3.0, 0.0};
-    // Plans are static and cheap: make them all (until one reaches the tolerance), then execute
-    // the best first (reached with the largest margin, else the smallest error).
+  // Stage 2: plan static paths (QP steps with the CoM kept inside the polygon), time-scale them for
+  // the dynamic ZMP, execute on a copy; slower scalings, then other plans, if a step fails. Plans
+  // are static and cheap: they are made first (path margins 3x, 1x, 0 the option's third), and when
+  // none reaches the tolerance, restarts go through detours (a posture path to the nominal pose,
+  // then to random stable configurations) before the hand path.
+  auto refine = [&](Attempt& at) {
+    if (!o.refine || at.error() <= o.tolerance || o.max_refine_steps <= 0) return;
     struct Plan {
-      std::vector<PathPoint> path;
+      std::vector<std::vector<PathPoint>> legs;
       double error;
     };
     std::vector<Plan> plans;
-    for (double margin : margins) {
-      double path_err = kInf;
-      std::vector<PathPoint> path = planner.plan(q_rest, margin, &path_err);
-      if (path.size() < 2 || path_err >= err - 1e-6) continue;
-      plans.push_back({std::move(path), path_err});
-      if (path_err <= o.tolerance) break;
+    const double margins[] = {o.stability_margin, o.stability_margin / 3.0, 0.0};
+    const double err0 = at.error();
+    auto addHandPlans = [&](const Eigen::VectorXd& from, const std::vector<PathPoint>* detour) {
+      for (double margin : margins) {
+        double e = kInf;
+        std::vector<PathPoint> path = planner.plan(from, margin, &e);
+        if (e >= err0 - 1e-6 || (path.size() < 2 && !detour)) continue;
+        Plan p{{}, e};
+        if (detour) p.legs.push_back(*detour);
+        if (path.size() >= 2) p.legs.push_back(std::move(path));
+        plans.push_back(std::move(p));
+        if (e <= o.tolerance) return true;
+      }
+      return false;
+    };
+    bool reached = addHandPlans(at.env.q(), nullptr);
+    if (!reached && o.restarts > 0) {
+      ReachEnv sampler = start;  // its own generator (seeded by the env config): deterministic per query
+      Eigen::VectorXd via = m.actuatedConfiguration(m.q_nominal);
+      for (int r = 0; r < o.restarts && !reached; ++r) {
+        if (r > 0 && !sampler.sampleRestingConfiguration(&via).ok()) break;
+        double e = kInf;
+        const std::vector<PathPoint> detour = planner.plan(at.env.q(), o.stability_margin / 3.0, &e, &via);
+        if (detour.size() < 2) continue;
+        reached = addHandPlans(detour.back().q, &detour);
+      }
     }
     std::stable_sort(plans.begin(), plans.end(), [&](const Plan& a, const Plan& b) {
       const bool ra = a.error <= o.tolerance, rb = b.error <= o.tolerance;
       return ra != rb ? ra : (!ra && a.error < b.error);
     });
-    bool done = false;
     for (const Plan& plan : plans) {
-      for (double scale = 1.0; scale >= 0.12 && !done; scale *= 0.5) {
-        const std::vector<Eigen::VectorXd> qs = timeScale(plan.path, o, env.actionBound(), z_com, env.config().control_period, scale, o.max_refine_steps);
-        if (qs.empty()) break;  // too slow for the step budget
-        if (execute(qs, false)) {
-          sol.refine_steps = static_cast<int>(qs.size()) - 1;
-          done = true;
+      Attempt saved = at;
+      bool ok = true;
+      int steps = 0;
+      for (size_t l = 0; l < plan.legs.size() && ok; ++l) {
+        ok = false;
+        for (double scale = 1.0; scale >= 0.12 && !ok; scale *= 0.5) {
+          const std::vector<Eigen::VectorXd> qs = timeScale(plan.legs[l], o, at.env.actionBound(), z_com, dt, scale, o.max_refine_steps - steps);
+          if (qs.empty()) break;  // too slow for the step budget
+          ok = execute(at, qs, l + 1 < plan.legs.size());  // a detour ends with the stop, so the next leg starts at rest
+          if (ok) steps += static_cast<int>(qs.size()) - (l + 1 < plan.legs.size() ? 0 : 1);
         }
       }
-      if (done) break;
+      if (ok) {
+        at.refine_steps = steps;
+        return;
+      }
+      at = std::move(saved);
     }
+  };
+
+  Attempt best(start);
+  if (policy && o.max_policy_steps > 0) runPolicy(best, *policy, o, m);
+  refine(best);
+  if (policy && best.error() > o.tolerance && o.refine) {
+    // Restart without the policy: its rollout may have led into a corner the refinement cannot leave.
+    Attempt plain(start);
+    refine(plain);
+    if (plain.error() < best.error()) best = std::move(plain);
   }
 
   // The stop: one zero step from the final configuration (checked by every stage, and again here).
-  ReachEnv stop_env = env;
-  const StepResult stop = stop_env.step(zero);
-  min_margin = std::min(min_margin, stop.margin);
-  sol.q_final = env.q();
-  sol.final_error = (env.handPosition() - goal).norm();
-  sol.status = (sol.final_error <= o.tolerance && safe(stop)) ? IkStatus::kReached : IkStatus::kNotReached;
-  sol.min_stability_margin = min_margin;
+  IkSolution sol;
+  sol.policy_version = policy ? policy->meta().version : 0;
+  sol.policy_steps = best.policy_steps;
+  sol.refine_steps = best.refine_steps;
+  ReachEnv stop_env = best.env;
+  const StepResult stop = stop_env.step(Eigen::VectorXd::Zero(m.numActuated()));
+  sol.q_final = best.env.q();
+  sol.final_error = best.error();
+  sol.status = (sol.final_error <= o.tolerance && safeStep(stop)) ? IkStatus::kReached : IkStatus::kNotReached;
+  sol.min_stability_margin = std::min(best.min_margin, stop.margin);
   // Collision distances over the whole trajectory (static pairs once, dynamic pairs per configuration).
   KinematicsData data(m);
   double min_dist = kInf;
-  for (size_t k = 0; k < traj.size(); ++k) {
-    forwardKinematics(m, data, m.fullConfiguration(traj[k]));
+  for (size_t k = 0; k < best.traj.size(); ++k) {
+    forwardKinematics(m, data, m.fullConfiguration(best.traj[k]));
     min_dist = std::min(min_dist, minCollisionDistance(m, data, k == 0 ? m.collision_pairs : m.dynamic_collision_pairs).distance);
-    if (o.return_trajectory) sol.hand_path.push_back(endEffectorPosition(m, data, env.hand()));
+    if (o.return_trajectory) sol.hand_path.push_back(endEffectorPosition(m, data, best.env.hand()));
   }
   sol.min_collision_distance = min_dist < 1e8 ? min_dist : 0.0;
   if (o.return_trajectory) {
-    sol.zmp_path = std::move(zmps);
-    sol.trajectory = std::move(traj);
+    sol.zmp_path = std::move(best.zmps);
+    sol.trajectory = std::move(best.traj);
   }
   return sol;
 }
