@@ -16,7 +16,8 @@ const char* kUsage =
     "usage: poise-actor [--id N] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
     "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
     "                   [--env-state extended|paper] [--config YAML] [--set key=value]...\n"
-    "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps)\n";
+    "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps), actor.*\n"
+    "--config takes a training preset (configs/*.yaml): its env.*, noise.* and actor.* keys apply, the rest is skipped\n";
 
 int usage(const std::string& error) {
   std::fprintf(stderr, "poise-actor: %s\n%s", error.c_str(), kUsage);
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
     else return usage("unknown flag " + flag);
   }
   if (!config_path.empty()) {
-    const Status st = binder.loadYamlFile(config_path);
+    const Status st = binder.loadYamlFile(config_path, {"env", "noise", "actor"});
     if (!st.ok()) return usage(st.message());
   }
   for (const std::string& o : overrides) {

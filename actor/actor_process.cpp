@@ -82,6 +82,9 @@ Status ActorProcess::start() {
   auto wr = dds::Reader::create<poise_wire_PolicyWeights>(*participant_);
   if (!wr.ok()) return wr.status();
   weights_reader_ = std::move(wr).value();
+  auto fr = dds::Reader::create<poise_wire_FlowControl>(*participant_);
+  if (!fr.ok()) return fr.status();
+  flow_reader_ = std::move(fr).value();
   for (size_t i = 0; i < envs_.size(); ++i) {
     POISE_RETURN_IF_ERROR(envs_[i].reset().withContext("env " + std::to_string(i) + " reset"));
     env_episode_[i] = episodes_started_++;
@@ -101,6 +104,7 @@ void ActorProcess::stop() {
   }
   wake_.notify_all();
   if (weights_reader_) weights_reader_->cancel();
+  if (flow_reader_) flow_reader_->cancel();
   for (std::thread* t : {&act_thread_, &weights_thread_, &stats_thread_})
     if (t->joinable()) t->join();
   if (transitions_writer_) {
@@ -113,6 +117,7 @@ void ActorProcess::stop() {
   }
   writeStats();
   weights_reader_.reset();
+  flow_reader_.reset();
   heartbeat_writer_.reset();
   transitions_writer_.reset();
   participant_.reset();
@@ -121,6 +126,29 @@ void ActorProcess::stop() {
 std::shared_ptr<const Policy> ActorProcess::currentPolicy() const {
   std::lock_guard<std::mutex> lock(policy_mutex_);
   return policy_;
+}
+
+void ActorProcess::awaitAdmission() {
+  const std::function<void(const poise_wire_FlowControl&)> on_flow = [this](const poise_wire_FlowControl& m) {
+    auto f = wire::flowFromWire(m, fingerprint_);
+    if (!f.ok()) return;  // another robot's replay: not ours to obey
+    admitted_ = f->admit;
+    last_flow_at_ = Clock::now();
+  };
+  (void)flow_reader_->takeEach<poise_wire_FlowControl>(std::chrono::milliseconds(0), 8, on_flow);
+  if (admitted_ || stopping_.load()) return;
+  const auto t0 = Clock::now();
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++flow_waits_;
+    holding_ = true;
+    held_since_ = t0;
+  }
+  while (!admitted_ && !stopping_.load() && Clock::now() - last_flow_at_ < std::chrono::seconds(2))
+    (void)flow_reader_->takeEach<poise_wire_FlowControl>(std::chrono::milliseconds(50), 8, on_flow);
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  holding_ = false;
+  flow_wait_s_ += std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
 Status ActorProcess::publishBatch() {
@@ -197,6 +225,7 @@ void ActorProcess::actLoop() {
         env_episode_[i] = episodes_started_++;
       }
       if (rows_.count >= config_.batch) {
+        awaitAdmission();
         const Status st = publishBatch();
         if (!st.ok() && st.code() == StatusCode::kDeadlineExceeded && stopping_.load()) return;
         if (!st.ok()) {
@@ -300,6 +329,9 @@ std::string ActorProcess::statsJson() const {
   j["unmatched_batches"] = unmatched_batches_;
   j["unmatched_transitions"] = unmatched_transitions_;
   j["write_timeouts"] = write_timeouts_;
+  j["flow_waits"] = flow_waits_;
+  j["flow_wait_s"] = flow_wait_s_ + (holding_ ? std::chrono::duration<double>(Clock::now() - held_since_).count() : 0.0);
+  j["holding"] = holding_;
   j["policy_version"] = policy_version_;
   j["weights_received"] = weights_received_;
   j["weights_rejected"] = nlohmann::json::object();

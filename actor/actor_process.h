@@ -11,6 +11,10 @@
 //   Rejected weights are counted under their reason and logged.
 // - Every transition is tagged with the policy version that produced it (0 = random actions) and
 //   with its episode (numbered per actor across its environments) and step.
+// - Flow control: before each batch the acting thread reads the replay's FlowControl topic and,
+//   while it says admit = 0 (the replay's rate limiter: the learner is behind), holds the batch
+//   and stops acting (waits in 50 ms slices, counted in flow_waits / flow_wait_s). It assumes
+//   admit when it has heard nothing from a replay for 2 s, and never holds while stopping.
 // - Backpressure: a write blocks up to dds::kTransitionsMaxBlocking; on timeout the same batch is
 //   retried (counted in write_timeouts) until it goes through or stop() is called. Nothing is
 //   dropped silently: batches written while no replay was matched are counted (unmatched_batches,
@@ -20,7 +24,7 @@
 // - Stats JSON (every second, atomically, to stats_path): {"id", "steps", "steps_per_s",
 //   "episodes", "published_batches", "published_transitions", "unmatched_batches", "unmatched_transitions",
 //   "write_timeouts", "policy_version", "weights_received", "weights_rejected": {reason: n},
-//   "sigma", "envs"}.
+//   "sigma", "envs", "flow_waits", "flow_wait_s"}.
 #pragma once
 
 #include <atomic>
@@ -77,6 +81,7 @@ class ActorProcess {
   void weightsLoop();
   void onWeights(const poise_wire_PolicyWeights& msg);
   Status publishBatch();
+  void awaitAdmission();
   void statsLoop();
   void writeStats();
   std::shared_ptr<const Policy> currentPolicy() const;
@@ -92,7 +97,9 @@ class ActorProcess {
 
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Writer> transitions_writer_, heartbeat_writer_;
-  std::unique_ptr<dds::Reader> weights_reader_;
+  std::unique_ptr<dds::Reader> weights_reader_, flow_reader_;
+  bool admitted_ = true;                                  // acting thread only
+  std::chrono::steady_clock::time_point last_flow_at_{};  // acting thread only
   std::thread act_thread_, weights_thread_, stats_thread_;
   std::mutex wake_mutex_;
   std::condition_variable wake_;  // the stats thread waits on it (guarded by wake_mutex_)
@@ -109,7 +116,10 @@ class ActorProcess {
   mutable std::mutex stats_mutex_;             // guards everything below
   std::atomic<uint64_t> steps_{0};              // written by the acting thread only
   uint64_t episodes_ = 0, published_batches_ = 0, published_transitions_ = 0, unmatched_batches_ = 0, unmatched_transitions_ = 0,
-           write_timeouts_ = 0;
+           write_timeouts_ = 0, flow_waits_ = 0;
+  double flow_wait_s_ = 0;                     // finished waits; a wait in progress counts from held_since_
+  bool holding_ = false;
+  std::chrono::steady_clock::time_point held_since_;
   uint64_t weights_received_ = 0, policy_version_ = 0, heartbeat_seq_ = 0;
   std::map<std::string, uint64_t> weights_rejected_;
   double steps_per_s_ = 0, sigma_ = 0;

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -111,7 +112,9 @@ Status ConfigBinder::setAssignment(const std::string& a) {
   return set(a.substr(0, eq), a.substr(eq + 1));
 }
 
-Status ConfigBinder::loadYamlFile(const std::string& path) {
+Status ConfigBinder::loadYamlFile(const std::string& path) { return loadYamlFile(path, {}); }
+
+Status ConfigBinder::loadYamlFile(const std::string& path, const std::vector<std::string>& sections) {
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
@@ -125,6 +128,12 @@ Status ConfigBinder::loadYamlFile(const std::string& path) {
   std::vector<std::pair<std::string, YAML::Node>> items;
   flatten(root, "", &items);
   for (const auto& [key, node] : items) {
+    if (!sections.empty()) {
+      const std::string section = key.substr(0, key.find('.'));
+      if (std::find(sections.begin(), sections.end(), section) == sections.end() &&
+          std::find(sections.begin(), sections.end(), key) == sections.end())
+        continue;
+    }
     if (!node.IsScalar()) return invalidArgument(path + ": " + key + ": expected a scalar value");
     POISE_RETURN_IF_ERROR(set(key, node.Scalar()).withContext(path));
   }

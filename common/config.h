@@ -31,6 +31,10 @@ class ConfigBinder {
   Status setAssignment(const std::string& assignment);
   // Applies every scalar under the YAML file's top-level mapping (nested maps become dotted keys).
   Status loadYamlFile(const std::string& path);
+  // The same, applying only keys under the given sections ("env", "replay", ...) or equal to a
+  // listed dotted key ("learner.batch_size"): every process reads the one preset file and takes
+  // what it uses; other keys are skipped, keys of a listed section must still be bound.
+  Status loadYamlFile(const std::string& path, const std::vector<std::string>& sections);
   std::vector<std::string> keys() const;
   // "key: value" lines of the current values, sorted; for logs and run folders.
   std::string dump() const;

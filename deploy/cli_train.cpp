@@ -12,7 +12,7 @@
 namespace poise::cli {
 
 int trainCommand(int argc, char** argv) {
-  Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every"}, {"--set"}, {});
+  Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every"}, {"--set"}, {"--resume"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("train", st);
   LaunchConfig cfg;
   auto actors = flags.getInt("--actors", 2);
@@ -42,7 +42,9 @@ int trainCommand(int argc, char** argv) {
   cfg.robot = flags.get("--robot");
   cfg.learner_sets = flags.all("--set");
   cfg.progress = true;
+  cfg.resume = flags.has("--resume");
   std::string out = flags.get("--out");
+  if (cfg.resume && out.empty()) return fail("train", invalidArgument("--resume: needs --out RUN_DIR (the run to continue)"));
   if (out.empty()) {
     char b[64];
     const std::time_t t = std::time(nullptr);

@@ -176,19 +176,6 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   const std::string dom = std::to_string(cfg.domain);
   auto file = [&](const std::string& n) { return (run / n).string(); };
 
-  Child replay;
-  replay.name = "replay";
-  replay.exe = (fs::path(cfg.bin_dir) / "poise-replay").string();
-  replay.stats_path = file("replay.json");
-  replay.log_path = file("replay.log");
-  replay.args = {"--domain", dom, "--stats", replay.stats_path, "--snapshot", file("replay.snap")};
-  if (!cfg.robot.empty()) replay.args.insert(replay.args.end(), {"--robot", cfg.robot});
-
-  Child learner;
-  learner.name = "learner";
-  learner.exe = (fs::path(cfg.bin_dir) / "poise-learner").string();
-  learner.stats_path = file("learner.json");
-  learner.log_path = file("learner.log");
   // A preset name is configs/NAME.yaml: from the working directory, else the source tree the
   // binaries were built in (bin_dir/../../configs); passed on as a file path.
   std::string preset = cfg.preset;
@@ -199,10 +186,45 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
         break;
       }
   }
+  // Every process reads the same preset and the same --set overrides, each taking the keys of
+  // the sections it uses, so the reward, the state layout, the noise and the ratio agree.
+  auto forwarded = [&](std::initializer_list<const char*> sections) {
+    std::vector<std::string> out;
+    for (const std::string& kv : cfg.learner_sets)
+      for (const char* sec : sections)
+        if (kv.rfind(std::string(sec) + ".", 0) == 0 || kv.rfind(std::string(sec) + "=", 0) == 0) {
+          out.insert(out.end(), {"--set", kv});
+          break;
+        }
+    return out;
+  };
+  if (!fs::exists(preset)) return invalidArgument("--preset: no such preset file or configs/NAME.yaml: " + cfg.preset);
+  Child replay;
+  replay.name = "replay";
+  replay.exe = (fs::path(cfg.bin_dir) / "poise-replay").string();
+  replay.stats_path = file("replay.json");
+  replay.log_path = file("replay.log");
+  replay.args = {"--domain", dom, "--stats", replay.stats_path, "--snapshot", file("replay.snap")};
+  if (!cfg.robot.empty()) replay.args.insert(replay.args.end(), {"--robot", cfg.robot});
+  replay.args.insert(replay.args.end(), {"--config", preset});
+  for (const std::string& a : forwarded({"env", "replay", "server", "rate", "learner.batch_size", "train.updates_per_step",
+                                          "train.warmup_steps"}))
+    replay.args.push_back(a);
+
+  Child learner;
+  learner.name = "learner";
+  learner.exe = (fs::path(cfg.bin_dir) / "poise-learner").string();
+  learner.stats_path = file("learner.json");
+  learner.log_path = file("learner.log");
   learner.args = {"--domain", dom, "--preset", preset, "--out", file("learner"), "--stats", learner.stats_path};
   if (!cfg.robot.empty()) learner.args.insert(learner.args.end(), {"--robot", cfg.robot});
   if (cfg.publish_every > 0) learner.args.insert(learner.args.end(), {"--publish-every", std::to_string(cfg.publish_every)});
   for (const auto& s : cfg.learner_sets) learner.args.insert(learner.args.end(), {"--set", s});
+  if (cfg.resume) {
+    const std::string ckpt = (run / "learner" / "checkpoint.bin").string();
+    if (!fs::exists(ckpt)) return invalidArgument("--resume: no checkpoint at " + ckpt);
+    learner.args.insert(learner.args.end(), {"--resume", ckpt});
+  }
 
   std::vector<Child> actors(static_cast<size_t>(cfg.actors));
   for (int i = 0; i < cfg.actors; ++i) {
@@ -215,6 +237,8 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     a.args = {"--id", id, "--envs", std::to_string(cfg.envs), "--domain", dom, "--stats", a.stats_path};
     if (!cfg.robot.empty()) a.args.insert(a.args.end(), {"--robot", cfg.robot});
     if (cfg.actor_rate > 0) a.args.insert(a.args.end(), {"--max-steps-per-s", std::to_string(cfg.actor_rate)});
+    a.args.insert(a.args.end(), {"--config", preset});
+    for (const std::string& f : forwarded({"env", "noise", "actor"})) a.args.push_back(f);
   }
   std::vector<Child*> all{&replay, &learner};
   for (auto& a : actors) all.push_back(&a);
@@ -288,8 +312,9 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
 
     // Progress from the stats files.
     const nlohmann::json rj = readJson(replay.stats_path), lj = readJson(learner.stats_path);
-    uint64_t steps = 0;
-    for (auto& a : actors) steps += actorTotal(a, readJson(a.stats_path), "steps");
+    // Progress = transitions the replay received (what the learner can train on); actors may be
+    // a DDS queue ahead of it.
+    const uint64_t steps = u64(rj, "inserted_since_start");
     const auto now = Clock::now();
     const double dt = std::chrono::duration<double>(now - last_t).count();
     if (dt > 0) steps_per_s = static_cast<double>(steps - std::min(steps, last_steps)) / dt;
@@ -302,10 +327,15 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     if (cfg.progress) {
       int restarts = 0;
       for (auto& a : actors) restarts += a.restarts;
-      std::fprintf(stderr, "\r[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  lag %.1f  weights v%llu  restarts %d  ETA %s   ",
+      char accuracy[48] = "acc -";
+      if (lj.contains("eval") && lj["eval"].is_object())
+        std::snprintf(accuracy, sizeof accuracy, "acc@1cm %.0f%% @5cm %.0f%%", 100.0 * f64(lj["eval"], "success_0.01"),
+                      100.0 * f64(lj["eval"], "success_0.05"));
+      std::fprintf(stderr, "\r[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  %s  lag %.0f  weights v%llu  restarts %d  ETA %s   ",
                    fmtCount(static_cast<double>(steps)).c_str(), fmtCount(steps_per_s).c_str(), f64(lj, "updates_per_s"),
                    fmtCount(static_cast<double>(u64(lj, "updates"))).c_str(), fmtCount(static_cast<double>(u64(rj, "size"))).c_str(),
-                   f64(lj, "policy_lag"), static_cast<unsigned long long>(u64(lj, "weights_version")), restarts, fmtDuration(eta).c_str());
+                   accuracy, f64(lj, "policy_lag_median"), static_cast<unsigned long long>(u64(lj, "weights_version")), restarts,
+                   fmtDuration(eta).c_str());
       std::fflush(stderr);
       printed = true;
     }
@@ -323,6 +353,9 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
 
   // Actors first (they flush their last batch and wait for acks), then let the replay take the
   // last in-flight batches (bounded), then learner and replay (final checkpoint, final snapshot).
+  // The replay admits everything from here on, so the actors' last batches are not held back by
+  // its rate limiter while they flush.
+  if (replay.running()) ::kill(replay.pid, SIGUSR1);
   stopAll(actor_ptrs);
   {
     const auto deadline = Clock::now() + std::chrono::seconds(3);
@@ -372,10 +405,14 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     s["actors"].push_back(o);
   }
   s["env_steps"] = total_steps;
+  s["env_steps_received"] = u64(rj, "inserted_since_start");
   s["learner"] = {{"updates", u64(lj, "updates")},
                   {"weights_published", u64(lj, "weights_published")},
                   {"weights_version", u64(lj, "weights_version")},
                   {"policy_lag", f64(lj, "policy_lag")},
+                  {"policy_lag_median", f64(lj, "policy_lag_median")},
+                  {"updates_per_s", f64(lj, "updates_per_s")},
+                  {"resumed_from", lj.contains("resumed_from") ? lj["resumed_from"] : nlohmann::json("")},
                   {"critic_loss", f64(lj, "critic_loss")},
                   {"actor_loss", f64(lj, "actor_loss")},
                   {"checkpoint_path", lj.contains("checkpoint_path") ? lj["checkpoint_path"] : nlohmann::json("")},
@@ -387,10 +424,18 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                  {"rejected", rj.contains("rejected") ? rj["rejected"] : nlohmann::json::object()},
                  {"missing_batches", rj.contains("missing_batches") ? rj["missing_batches"] : nlohmann::json::object()},
                  {"samples_served", u64(rj, "samples_served")},
+                 {"rate_limiter", rj.contains("rate_limiter") ? rj["rate_limiter"] : nlohmann::json::object()},
                  {"exit_code", replay.exit_code},
                  {"killed", replay.killed}};
-  s["evaluation"] = {{"available", false},
-                     {"reason", "the learner writes only its checkpoint (checkpoint.bin), no policy file; evaluate an exported policy with `poise eval`"}};
+  // The learner's last evaluation (train.eval_trials trials, Table I measure) of its final policy.
+  if (lj.contains("eval") && lj["eval"].is_object()) {
+    s["evaluation"] = lj["eval"];
+    s["evaluation"]["available"] = true;
+  } else {
+    s["evaluation"] = {{"available", false}, {"reason", "the learner made no evaluation (no updates, or it did not stop cleanly)"}};
+  }
+  const fs::path final_policy = run / "learner" / "policy.bin";
+  s["policy_path"] = fs::exists(final_policy) ? final_policy.string() : "";
   const std::string summary = file("summary.json");
   const Status ws = writeFileAtomically(summary, s.dump(2) + "\n");
   if (!ws.ok()) return ws.withContext("summary");

@@ -7,9 +7,13 @@
 // every path (no orphans). Children are forked into the launcher's process group and carry
 // PR_SET_PDEATHSIG(SIGTERM), so they also stop when the launcher is killed. Each child's stats file
 // (<run>/<name>.json) and log (<run>/<name>.log) live in the run folder, the learner's checkpoints
-// in <run>/learner/. At the end <run>/summary.json is written atomically. The replay or learner
+// in <run>/learner/ (with its evals.csv and policy_<env_steps>.bin files; policy.bin is the final
+// policy). At the end <run>/summary.json is written atomically. The replay or learner
 // dying unexpectedly stops the run with a non-ok Status (the summary is still written). Start
 // order: replay, then learner, then actors once the learner reports (its stats file exists).
+// --steps counts the transitions the replay received in this launch (actors may be a DDS queue
+// ahead). On stop the replay is told to drain (SIGUSR1: admit every batch whatever its rate
+// limiter says) before the actors get SIGTERM, so their last batches arrive.
 // Step and time limits are checked once a second from the stats files, so a run overshoots
 // --steps by up to one second of acting.
 // Not thread-safe: one launch per process (it installs SIGINT/SIGTERM handlers for its duration).
@@ -37,6 +41,8 @@ struct LaunchConfig {
   double actor_rate = 0;     // max env steps/s per actor (poise-actor --max-steps-per-s); 0: unlimited
   int publish_every = 0;     // learner --publish-every K; 0: the learner's default
   bool progress = true;     // print the progress line on stderr
+  bool resume = false;      // continue run_dir: the learner loads <run>/learner/checkpoint.bin (the
+                            // replay restores <run>/replay.snap whenever it exists)
 };
 
 // The folder of the running executable (/proc/self/exe), or a non-ok Status.

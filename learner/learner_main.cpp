@@ -15,7 +15,7 @@ namespace {
 const char* kUsage =
     "usage: poise-learner [--domain N] [--id N] [--robot CFG] [--preset NAME|FILE] [--set key=value]...\n"
     "                     [--out DIR] [--publish-every K] [--checkpoint-every N] [--prefetch D]\n"
-    "                     [--minutes M] [--stats PATH]\n"
+    "                     [--minutes M] [--stats PATH] [--resume CHECKPOINT]\n"
     "presets: configs/NAME.yaml (paper, fast) or a YAML file; keys: learner.*, train.*, env.*, replay.*\n";
 
 int usage(const std::string& error) {
@@ -67,6 +67,7 @@ int main(int argc, char** argv) {
     else if (flag == "--set") overrides.push_back(value);
     else if (flag == "--out") config.out_dir = value;
     else if (flag == "--stats") config.stats_path = value;
+    else if (flag == "--resume") config.resume = value;
     else if (flag == "--domain") rc = intFlag(0, 232, &config.domain_id);
     else if (flag == "--id") rc = intFlag(0, 1u << 30, &config.id);
     else if (flag == "--publish-every") rc = intFlag(1, 1 << 30, &config.publish_every);

@@ -6,7 +6,10 @@
 #include <cstdio>
 #include <deque>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
+
+#include "actor/evaluation.h"
 
 #include "common/atomic_file.h"
 #include "proto/heartbeat.h"
@@ -50,8 +53,17 @@ Result<std::unique_ptr<LearnerProcess>> LearnerProcess::create(TrainConfig train
   p->model_ = *model;
   p->dims_ = ReplayDims{S, A, 3};
   p->fingerprint_ = wire::wireFingerprint((*model)->fingerprint, train.env.state, S, A);
+  tuneMallocForTraining();
   torch::set_num_threads(train.threads);
+  if (loadedBlas() == "reference")
+    std::fprintf(stderr, "[poise-learner] warning: LibTorch runs on the reference BLAS (13-19x slower); install libopenblas0-openmp\n");
   p->agent_ = std::make_unique<Agent>(S, A, env->actionBound(), train.learner);
+  if (!config.resume.empty()) {
+    auto extra = p->agent_->loadCheckpoint(config.resume);
+    if (!extra.ok()) return extra.status().withContext("--resume");
+    p->resumed_from_ = config.resume;
+    p->updates_ = p->weights_version_ = p->agent_->updates();
+  }
   p->meta_.robot_fingerprint = (*model)->fingerprint;
   p->meta_.state_layout = train.env.state;
   p->meta_.hand = train.env.hand;
@@ -83,6 +95,16 @@ Status LearnerProcess::start() {
   auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
   if (!hb.ok()) return hb.status();
   heartbeat_writer_ = std::move(hb).value();
+  auto hr = dds::Reader::create<poise_wire_Heartbeat>(*participant_);
+  if (!hr.ok()) return hr.status();
+  heartbeat_reader_ = std::move(hr).value();
+  const std::string evals = (std::filesystem::path(config_.out_dir) / "evals.csv").string();
+  if (config_.resume.empty() || !std::filesystem::exists(evals)) {
+    std::ofstream csv(evals, std::ios::trunc);
+    csv << "env_steps,episodes,updates,success_0.01,success_0.02,success_0.05,mean_final_error,stable_fraction,"
+           "successful_stable_fraction,minutes\n";
+    if (!csv) return invalidArgument("--out: cannot write " + evals);
+  }
   learn_thread_ = std::thread([this] { learnLoop(); });
   stats_thread_ = std::thread([this] { statsLoop(); });
   return Status::Ok();
@@ -96,6 +118,7 @@ void LearnerProcess::stop() {
   }
   wake_.notify_all();
   if (reply_reader_) reply_reader_->cancel();
+  if (heartbeat_reader_) heartbeat_reader_->cancel();
   for (std::thread* t : {&learn_thread_, &stats_thread_})
     if (t->joinable()) t->join();
   if (weights_writer_) (void)weights_writer_->waitForAcks(std::chrono::milliseconds(1000));
@@ -103,6 +126,7 @@ void LearnerProcess::stop() {
   heartbeat_writer_.reset();
   weights_writer_.reset();
   reply_reader_.reset();
+  heartbeat_reader_.reset();
   request_writer_.reset();
   participant_.reset();
 }
@@ -149,10 +173,57 @@ Status LearnerProcess::checkpoint() {
   return Status::Ok();
 }
 
+Status LearnerProcess::evaluate(uint64_t env_steps) {
+  meta_.version = agent_->updates();
+  meta_.notes = "distributed learner " + std::to_string(config_.id) + " env_steps=" + std::to_string(env_steps) +
+                " updates=" + std::to_string(agent_->updates());
+  const Policy policy = agent_->exportPolicy(meta_);
+  EvalOptions eo;
+  eo.trials = train_.eval_trials;
+  eo.seed = train_.eval_seed;
+  auto rep = evaluatePolicy(policy, model_, train_.env, eo);
+  if (!rep.ok()) return rep.status();
+  const double minutes = std::chrono::duration<double>(Clock::now() - started_at_).count() / 60.0;
+  {
+    std::ofstream csv((std::filesystem::path(config_.out_dir) / "evals.csv").string(), std::ios::app);
+    csv << env_steps << ",-1," << agent_->updates() << ',' << rep->success_rate[0] << ',' << rep->success_rate[1] << ','
+        << rep->success_rate[2] << ',' << rep->mean_final_error << ',' << rep->stable_fraction << ','
+        << rep->successful_stable_fraction << ',' << minutes << std::endl;
+    if (!csv) return Status(StatusCode::kInternal, "evals.csv: write failed");
+  }
+  std::fprintf(stderr, "[poise-learner] eval at %llu env steps, %llu updates: success 1cm %.2f 2cm %.2f 5cm %.2f, mean error %.4f m\n",
+               static_cast<unsigned long long>(env_steps), static_cast<unsigned long long>(agent_->updates()), rep->success_rate[0],
+               rep->success_rate[1], rep->success_rate[2], rep->mean_final_error);
+  nlohmann::json e = {{"env_steps", env_steps},
+                      {"updates", agent_->updates()},
+                      {"success_0.01", rep->success_rate[0]},
+                      {"success_0.02", rep->success_rate[1]},
+                      {"success_0.05", rep->success_rate[2]},
+                      {"mean_final_error", rep->mean_final_error},
+                      {"stable_fraction", rep->stable_fraction}};
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    eval_json_ = e.dump();
+  }
+  return savePolicy(policy, (std::filesystem::path(config_.out_dir) / ("policy_" + std::to_string(env_steps) + ".bin")).string());
+}
+
+void LearnerProcess::followReplay() {
+  const std::function<void(const poise_wire_Heartbeat&)> on_heartbeat = [this](const poise_wire_Heartbeat& m) {
+    if (m.role == nullptr || std::string(m.role) != "replay" || m.fingerprint != fingerprint_ || m.stats_json == nullptr) return;
+    const nlohmann::json j = nlohmann::json::parse(m.stats_json, nullptr, /*allow_exceptions=*/false);
+    if (j.is_object() && j.contains("inserted") && j["inserted"].is_number_unsigned())
+      env_steps_.store(j["inserted"].get<uint64_t>());
+  };
+  auto n = heartbeat_reader_->takeEach<poise_wire_Heartbeat>(std::chrono::milliseconds(0), 16, on_heartbeat);
+  if (!n.ok()) std::fprintf(stderr, "[poise-learner] heartbeats: %s\n", n.status().message().c_str());
+}
+
 void LearnerProcess::learnLoop() {
   const uint32_t batch_size = static_cast<uint32_t>(train_.learner.batch_size);
   const uint32_t min_size = static_cast<uint32_t>(std::max(train_.warmup_steps, train_.learner.batch_size));
-  const auto request_timeout = std::chrono::milliseconds(config_.request_timeout_ms);
+  // The replay answers a request within its timeout_ms; one more second covers the transport.
+  const auto request_timeout = std::chrono::milliseconds(config_.request_timeout_ms) + std::chrono::seconds(1);
   std::map<uint64_t, Clock::time_point> in_flight;  // request_id -> sent at
   uint64_t next_request = 1;
   Clock::time_point backoff_until = Clock::now();
@@ -197,7 +268,16 @@ void LearnerProcess::learnLoop() {
   };
 
   uint64_t since_publish = 0, since_checkpoint = 0;
+  const uint64_t eval_every = static_cast<uint64_t>(train_.eval_every);
+  uint64_t next_eval = (env_steps_.load() / eval_every + 1) * eval_every, last_eval_steps = 0;
   while (!stopping_.load()) {
+    const uint64_t env_steps = env_steps_.load();
+    if (env_steps >= next_eval) {
+      const Status st = evaluate(env_steps);
+      if (!st.ok()) std::fprintf(stderr, "[poise-learner] eval: %s\n", st.message().c_str());
+      last_eval_steps = env_steps;
+      next_eval = (env_steps / eval_every + 1) * eval_every;
+    }
     // Expire unanswered requests, then top up to the prefetch depth.
     const auto now = Clock::now();
     for (auto it = in_flight.begin(); it != in_flight.end();) {
@@ -231,6 +311,9 @@ void LearnerProcess::learnLoop() {
       std::lock_guard<std::mutex> lock(stats_mutex_);
       updates_ = agent_->updates();
       policy_lag_ = static_cast<double>(weights_version_) - mean_version;
+      if (lags_.size() < kLagWindow) lags_.push_back(policy_lag_);
+      else lags_[lag_next_] = policy_lag_;
+      lag_next_ = (lag_next_ + 1) % kLagWindow;
       critic_loss_ = metrics.critic_loss;
       if (metrics.actor_updated) actor_loss_ = metrics.actor_loss;
       mean_q_ = metrics.mean_q;
@@ -246,8 +329,26 @@ void LearnerProcess::learnLoop() {
       if (!st.ok()) std::fprintf(stderr, "[poise-learner] checkpoint: %s\n", st.message().c_str());
     }
   }
-  // Final weights and checkpoint (the learn thread owns the Agent).
+  // Drop what the replay still holds for us, then final weights, evaluation and checkpoint (the
+  // learn thread owns the Agent).
+  if (!in_flight.empty()) {
+    wire::SampleRequestInfo cancel;
+    cancel.learner_id = config_.id;
+    cancel.request_id = next_request - 1;
+    cancel.cancel = true;
+    poise_wire_SampleRequest msg;
+    wire::sampleRequestToWire(cancel, fingerprint_, &msg);
+    (void)request_writer_->write(&msg);
+  }
+  const uint64_t final_steps = env_steps_.load();
+  if (agent_->updates() > 0 && final_steps > last_eval_steps) {
+    const Status ev = evaluate(final_steps);
+    if (!ev.ok()) std::fprintf(stderr, "[poise-learner] final eval: %s\n", ev.message().c_str());
+  }
   if (agent_->updates() > 0) {
+    meta_.version = agent_->updates();
+    const Status sp = savePolicy(agent_->exportPolicy(meta_), (std::filesystem::path(config_.out_dir) / "policy.bin").string());
+    if (!sp.ok()) std::fprintf(stderr, "[poise-learner] final policy: %s\n", sp.message().c_str());
     const Status pub = publishWeights();
     if (!pub.ok()) std::fprintf(stderr, "[poise-learner] final publish: %s\n", pub.message().c_str());
   }
@@ -262,6 +363,7 @@ void LearnerProcess::statsLoop() {
   while (!stopping_.load()) {
     if (wake_.wait_until(lock, next, [this] { return stopping_.load(); })) break;
     lock.unlock();
+    followReplay();
     writeStats();
     next += period;
     if (next < Clock::now()) next = Clock::now() + period;
@@ -294,6 +396,16 @@ std::string LearnerProcess::statsJson() const {
   j["mean_q"] = mean_q_;
   j["error"] = error_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  j["env_steps"] = env_steps_.load();
+  j["resumed_from"] = resumed_from_;
+  if (!lags_.empty()) {
+    std::vector<double> sorted = lags_;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+    j["policy_lag_median"] = sorted[sorted.size() / 2];
+  } else {
+    j["policy_lag_median"] = 0.0;
+  }
+  if (!eval_json_.empty()) j["eval"] = nlohmann::json::parse(eval_json_);
   return j.dump();
 }
 

@@ -12,9 +12,19 @@
 //   on a WaitSet with a 100 ms timeout. A reply for another learner_id or an unknown request_id is
 //   ignored; a malformed one is counted under rejected (by rejectionReason) and its request is
 //   re-sent; an empty reply (replay has too few rows) is counted and its request is re-sent after
-//   a 200 ms backoff; a request unanswered for request_timeout_ms is counted and re-sent. Each
+//   a 200 ms backoff (the replay holds a request up to its timeout_ms while its rate limiter or
+//   warm-up says wait); a request unanswered for request_timeout_ms + 1 s is counted and re-sent.
+//   At stop the learner cancels its pending requests (a SampleRequest with batch_size 0). Each
 //   valid batch gets one Agent::update. Prioritized replay: TD errors are NOT sent back (there is
 //   no wire message for priorities), so priorities stay at their insertion value.
+// - Env steps: the learner follows the replay's heartbeats (role "replay", its "inserted" count),
+//   so evaluations happen at the same env-step marks as in the in-process trainer: every
+//   train.eval_every env steps (and at stop) the exported actor runs train.eval_trials trials
+//   (actor/evaluation.h, seed train.eval_seed) in the learn thread; a row goes to
+//   out_dir/evals.csv (the trainer's columns; episodes is -1: the learner does not see episodes)
+//   and the policy to out_dir/policy_<env_steps>.bin, so `poise eval --table1` reads service runs.
+// - resume: a checkpoint path (--resume) restores networks, optimizers, counters and RNG before
+//   start; weights versions continue from its update count; evals.csv is appended to.
 // - Every publish_every updates (and once at stop): exportPolicy with version = update count and
 //   publishes encodePolicy bytes on the weights topic (transient-local keep-last 1).
 // - Every checkpoint_every updates and at stop: Agent::saveCheckpoint to out_dir/checkpoint.bin
@@ -27,7 +37,11 @@
 //   {"id", "updates", "updates_per_s", "weights_version", "weights_published", "policy_lag" (weights
 //   version minus the mean policy_version of the last batch), "requests_sent", "replies_ok",
 //   "replies_empty", "request_timeouts", "rejected": {reason: n}, "checkpoint_path",
-//   "checkpoints_written", "critic_loss", "actor_loss", "mean_q", "error", "uptime_s"}.
+//   "checkpoints_written", "critic_loss", "actor_loss", "mean_q", "error", "uptime_s",
+//   "policy_lag_median" (over the last 2048 batches), "env_steps" (replay's inserted count),
+//   "eval": {"env_steps", "updates", "success_0.01", "success_0.02", "success_0.05",
+//   "mean_final_error", "stable_fraction"} (the latest evaluation; absent before the first),
+//   "resumed_from"}.
 #pragma once
 
 #include <atomic>
@@ -39,6 +53,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "common/robot_model.h"
 #include "common/status.h"
@@ -61,6 +76,7 @@ struct LearnerProcessConfig {
   double max_minutes = 0;           // 0 = until stopped
   std::string stats_path;           // empty: no stats file
   double stats_every_s = 1.0;
+  std::string resume;               // checkpoint to continue from (empty: fresh networks)
 
   Status validate() const;
 };
@@ -88,6 +104,8 @@ class LearnerProcess {
   void fail(const Status& s);
   Status publishWeights();
   Status checkpoint();
+  Status evaluate(uint64_t env_steps);
+  void followReplay();
 
   TrainConfig train_;
   LearnerProcessConfig config_;
@@ -100,7 +118,8 @@ class LearnerProcess {
 
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Writer> request_writer_, weights_writer_, heartbeat_writer_;
-  std::unique_ptr<dds::Reader> reply_reader_;
+  std::unique_ptr<dds::Reader> reply_reader_, heartbeat_reader_;
+  std::atomic<uint64_t> env_steps_{0};  // the replay's inserted count, from its heartbeats
 
   std::thread learn_thread_, stats_thread_;
   std::atomic<bool> stopping_{false}, failed_{false}, started_{false}, stopped_{false};
@@ -112,7 +131,11 @@ class LearnerProcess {
            replies_empty_ = 0, request_timeouts_ = 0, checkpoints_written_ = 0, heartbeat_seq_ = 0;
   double policy_lag_ = 0, critic_loss_ = 0, actor_loss_ = 0, mean_q_ = 0;
   std::map<std::string, uint64_t> rejected_;
-  std::string checkpoint_path_, error_;
+  std::string checkpoint_path_, error_, resumed_from_;
+  std::vector<double> lags_;  // ring of the last kLagWindow batches' policy lag
+  size_t lag_next_ = 0;
+  std::string eval_json_;     // latest evaluation, JSON object text
+  static constexpr size_t kLagWindow = 2048;
   std::chrono::steady_clock::time_point started_at_;
   uint64_t rate_updates_ = 0;
   std::chrono::steady_clock::time_point rate_at_;

@@ -11,7 +11,8 @@
 //     kTransitions    reliable, keep-all, resource limits kTransitionQueueDepth samples on both
 //                     sides: a slow reader pushes back; write() blocks up to max_blocking_time
 //                     (kTransitionsMaxBlocking) and then returns kDeadlineExceeded (never drops).
-//     kPolicyWeights  reliable, transient-local, keep-last 1 (late joiners get the latest).
+//     kPolicyWeights  reliable, transient-local, keep-last 1 (late joiners get the latest); also
+//                     the replay's FlowControl state.
 //     kStats          best-effort, volatile, keep-last 1 (per instance: per role and id).
 //     kRequestReply   reliable, volatile, keep-all with resource limits (sample request/reply).
 // - Every blocking call takes a timeout: write() (the QoS max_blocking_time), Reader::takeEach(),
@@ -38,7 +39,7 @@ namespace poise::dds {
 
 enum class TopicQos { kTransitions, kPolicyWeights, kStats, kRequestReply };
 
-inline constexpr int kTransitionQueueDepth = 256;  // TransitionBatch messages held per side
+inline constexpr int kTransitionQueueDepth = 16;  // TransitionBatch messages held per side (small: rows waiting in DDS age, and the rate limiter's backpressure should reach the actors soon)
 inline constexpr std::chrono::milliseconds kTransitionsMaxBlocking{1000};
 
 // The topic of each wire type: its name, generated descriptor and QoS.
@@ -55,6 +56,12 @@ struct TopicOf<poise_wire_PolicyWeights> {
   static constexpr const char* kName = "poise_policy_weights";
   static const dds_topic_descriptor_t* descriptor() { return &poise_wire_PolicyWeights_desc; }
   static constexpr TopicQos kQos = TopicQos::kPolicyWeights;
+};
+template <>
+struct TopicOf<poise_wire_FlowControl> {
+  static constexpr const char* kName = "poise_flow";
+  static const dds_topic_descriptor_t* descriptor() { return &poise_wire_FlowControl_desc; }
+  static constexpr TopicQos kQos = TopicQos::kPolicyWeights;  // latest state, late joiners get it
 };
 template <>
 struct TopicOf<poise_wire_Heartbeat> {

@@ -223,7 +223,7 @@ void sampleRequestToWire(const SampleRequestInfo& info, uint64_t fingerprint, po
   out->fingerprint = fingerprint;
   out->learner_id = info.learner_id;
   out->request_id = info.request_id;
-  out->batch_size = info.batch_size;
+  out->batch_size = info.cancel ? 0 : info.batch_size;
   out->min_size = info.min_size;
   out->timeout_ms = info.timeout_ms;
 }
@@ -235,8 +235,8 @@ Result<SampleRequestInfo> sampleRequestFromWire(const poise_wire_SampleRequest& 
   if (m.fingerprint != expected_fingerprint)
     return invalidArgument("SampleRequest.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint) +
                            " (another robot, state layout or action size)");
-  if (m.batch_size == 0 || m.batch_size > kMaxSampleRows)
-    return invalidArgument("SampleRequest.batch_size: expected 1.." + std::to_string(kMaxSampleRows) + ", got " +
+  if (m.batch_size > kMaxSampleRows)
+    return invalidArgument("SampleRequest.batch_size: expected 0 (cancel) or 1.." + std::to_string(kMaxSampleRows) + ", got " +
                            std::to_string(m.batch_size));
   SampleRequestInfo info;
   info.learner_id = m.learner_id;
@@ -244,6 +244,7 @@ Result<SampleRequestInfo> sampleRequestFromWire(const poise_wire_SampleRequest& 
   info.batch_size = m.batch_size;
   info.min_size = m.min_size;
   info.timeout_ms = m.timeout_ms;
+  info.cancel = m.batch_size == 0;
   return info;
 }
 
@@ -365,6 +366,29 @@ Result<HeartbeatInfo> heartbeatFromWire(const poise_wire_Heartbeat& m) {
   h.unix_time_ms = m.unix_time_ms;
   h.stats_json = m.stats_json ? m.stats_json : "";
   return h;
+}
+
+void flowToWire(const FlowInfo& info, uint64_t fingerprint, poise_wire_FlowControl* out) {
+  *out = poise_wire_FlowControl{};
+  out->format_version = kFormatVersion;
+  out->fingerprint = fingerprint;
+  out->sequence_number = info.sequence_number;
+  out->admit = info.admit ? 1 : 0;
+  out->inserted = info.inserted;
+}
+
+Result<FlowInfo> flowFromWire(const poise_wire_FlowControl& m, uint64_t expected_fingerprint) {
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("FlowControl.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  if (m.fingerprint != expected_fingerprint)
+    return invalidArgument("FlowControl.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint));
+  if (m.admit > 1) return invalidArgument("FlowControl.admit: expected 0 or 1, got " + std::to_string(m.admit));
+  FlowInfo f;
+  f.sequence_number = m.sequence_number;
+  f.admit = m.admit == 1;
+  f.inserted = m.inserted;
+  return f;
 }
 
 std::string rejectionReason(const Status& status) {

@@ -80,10 +80,11 @@ struct SampleRequestInfo {
   uint32_t batch_size = 0;
   uint32_t min_size = 1;
   uint32_t timeout_ms = 0;
+  bool cancel = false;  // batch_size 0 on the wire: drop this learner's pending requests with id <= request_id
 };
 inline constexpr uint32_t kMaxSampleRows = 1u << 16;  // larger batch_size / count values are rejected
 void sampleRequestToWire(const SampleRequestInfo& info, uint64_t fingerprint, poise_wire_SampleRequest* out);
-// Checks format_version, fingerprint and batch_size in 1..kMaxSampleRows.
+// Checks format_version, fingerprint and batch_size in 0..kMaxSampleRows (0 = cancel).
 Result<SampleRequestInfo> sampleRequestFromWire(const poise_wire_SampleRequest& msg, uint64_t expected_fingerprint);
 
 // A decoded reply: `served` is the replay's answer (ok, or the status it sent with count 0);
@@ -115,6 +116,16 @@ struct HeartbeatInfo {
 // Points into `info` (its strings must outlive the write).
 void heartbeatToWire(const HeartbeatInfo& info, poise_wire_Heartbeat* out);
 Result<HeartbeatInfo> heartbeatFromWire(const poise_wire_Heartbeat& msg);
+
+// The replay's flow control (rate limiter state) for the actors.
+struct FlowInfo {
+  uint64_t sequence_number = 0;
+  bool admit = true;
+  uint64_t inserted = 0;
+};
+void flowToWire(const FlowInfo& info, uint64_t fingerprint, poise_wire_FlowControl* out);
+// Checks format_version and fingerprint.
+Result<FlowInfo> flowFromWire(const poise_wire_FlowControl& msg, uint64_t expected_fingerprint);
 
 // "TransitionBatch.states" for "TransitionBatch.states: expected ..."; "unknown" when there is none.
 std::string rejectionReason(const Status& status);

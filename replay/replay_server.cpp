@@ -23,12 +23,15 @@ void ReplayServerConfig::bind(ConfigBinder& b, const std::string& p) {
   b.bind(p + "stats_path", &stats_path);
   b.bind(p + "stats_every_s", &stats_every_s);
   b.bind(p + "take_max", &take_max);
+  rate.bind(b);
 }
 
 Status ReplayServerConfig::validate() const {
   if (domain_id > 232) return invalidArgument("server.domain: must be in [0, 232]");
   if (!(stats_every_s > 0)) return invalidArgument("server.stats_every_s: must be > 0");
   if (take_max <= 0) return invalidArgument("server.take_max: must be > 0");
+  POISE_RETURN_IF_ERROR(rate.validate());
+  if (rate.samples_per_insert < 0) return invalidArgument("rate.samples_per_insert: must be >= 0 (0 = off)");
   return Status::Ok();
 }
 
@@ -55,6 +58,8 @@ Result<std::unique_ptr<ReplayServer>> ReplayServer::create(RobotModelPtr model, 
   auto buffer = ReplayBuffer::create(s->shape_.dims, replay, relabel);
   if (!buffer.ok()) return buffer.status();
   s->buffer_ = std::move(buffer).value();
+  s->limiter_ = std::make_unique<RateLimiter>(server.rate);
+  if (server.rate.samples_per_insert > 0) s->config_.take_max = std::min(server.take_max, 4);
   return s;
 }
 
@@ -68,6 +73,7 @@ Status ReplayServer::start() {
     std::lock_guard<std::mutex> lock(counters_mutex_);
     if (st.ok()) {
       restored_rows_ = buffer_->size();
+      limiter_->restore(buffer_->inserted(), buffer_->sampled());
       std::fprintf(stderr, "[poise-replay] restored %zu transitions from %s\n", buffer_->size(), config_.snapshot_path.c_str());
     } else {
       restore_error_ = st.message();
@@ -89,11 +95,15 @@ Status ReplayServer::start() {
   auto replies = dds::Writer::create<poise_wire_SampleReply>(*participant_);
   if (!replies.ok()) return replies.status();
   reply_writer_ = std::move(replies).value();
+  auto flow = dds::Writer::create<poise_wire_FlowControl>(*participant_);
+  if (!flow.ok()) return flow.status();
+  flow_writer_ = std::move(flow).value();
 
   receive_thread_ = std::thread([this] { receiveLoop(); });
   sample_thread_ = std::thread([this] { sampleLoop(); });
   snapshot_thread_ = std::thread([this] { snapshotLoop(); });
   stats_thread_ = std::thread([this] { statsLoop(); });
+  flow_thread_ = std::thread([this] { flowLoop(); });
   return Status::Ok();
 }
 
@@ -104,9 +114,10 @@ void ReplayServer::stop() {
     stopping_ = true;
   }
   wake_.notify_all();
+  limiter_->cancel();
   if (reader_) reader_->cancel();
   if (request_reader_) request_reader_->cancel();
-  for (std::thread* t : {&receive_thread_, &sample_thread_, &snapshot_thread_, &stats_thread_})
+  for (std::thread* t : {&receive_thread_, &sample_thread_, &snapshot_thread_, &stats_thread_, &flow_thread_})
     if (t->joinable()) t->join();
   if (!config_.snapshot_path.empty()) {
     const Status st = writeSnapshot();
@@ -114,6 +125,7 @@ void ReplayServer::stop() {
   }
   writeStats();
   heartbeat_writer_.reset();
+  flow_writer_.reset();
   reply_writer_.reset();
   request_reader_.reset();
   reader_.reset();
@@ -132,11 +144,65 @@ void ReplayServer::fail(const Status& s) {
 void ReplayServer::receiveLoop() {
   const std::function<void(const poise_wire_TransitionBatch&)> handle = [this](const poise_wire_TransitionBatch& m) { onBatch(m); };
   while (!stopping_.load()) {
-    auto n = reader_->takeEach<poise_wire_TransitionBatch>(std::chrono::milliseconds(100), config_.take_max, handle);
+    insertStaged();
+    if (staged_.size() >= kMaxStagedBatches) {
+      // Actors are ignoring flow control: stop taking, so DDS blocks their writes.
+      const Status admit = limiter_->awaitInsert(std::chrono::milliseconds(100));
+      if (admit.code() == StatusCode::kCancelled) break;
+      continue;
+    }
+    // Poll while rows wait for the limiter (so they go in as soon as it admits them).
+    const auto wait = staged_.empty() ? std::chrono::milliseconds(100) : std::chrono::milliseconds(5);
+    auto n = reader_->takeEach<poise_wire_TransitionBatch>(wait, config_.take_max, handle);
     if (!n.ok()) {
       fail(n.status());
       return;
     }
+    if (!staged_.empty() && n.value() == 0) (void)limiter_->awaitInsert(std::chrono::milliseconds(5));
+  }
+  // Stopping: whatever was received is kept (the final snapshot holds it).
+  limiter_->openInserts();
+  insertStaged();
+}
+
+void ReplayServer::insertStaged() {
+  while (!staged_.empty() && limiter_->canInsert()) {
+    const StagedBatch& b = staged_.front();
+    for (int i = 0; i < b.rows.count; ++i) buffer_->insert(b.rows.view(i, b.actor_id));
+    limiter_->inserted(b.rows.count);
+    {
+      std::lock_guard<std::mutex> lock(counters_mutex_);
+      staged_rows_ -= static_cast<uint64_t>(b.rows.count);
+    }
+    staged_.pop_front();
+  }
+}
+
+void ReplayServer::flowLoop() {
+  uint64_t seen = limiter_->changes(), sequence_number = 0;
+  int last_admit = -1;
+  auto last_sent = Clock::now();
+  while (!stopping_.load()) {
+    seen = limiter_->awaitChange(seen, std::chrono::milliseconds(50));
+    if (stopping_.load()) break;
+    const int admit = limiter_->canInsert() ? 1 : 0;
+    const auto now = Clock::now();
+    if (admit == last_admit && now - last_sent < std::chrono::milliseconds(200)) continue;
+    wire::FlowInfo info;
+    info.sequence_number = sequence_number++;
+    info.admit = admit == 1;
+    info.inserted = limiter_->stats().inserted;
+    poise_wire_FlowControl msg;
+    wire::flowToWire(info, shape_.fingerprint, &msg);
+    const Status st = flow_writer_->write(&msg);
+    if (!st.ok()) {
+      std::fprintf(stderr, "[poise-replay] flow control: %s\n", st.message().c_str());
+      continue;
+    }
+    last_admit = admit;
+    last_sent = now;
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    ++flow_messages_;
   }
 }
 
@@ -145,11 +211,16 @@ void ReplayServer::sampleLoop() {
     onSampleRequest(m);
   };
   while (!stopping_.load()) {
-    auto n = request_reader_->takeEach<poise_wire_SampleRequest>(std::chrono::milliseconds(100), 8, handle);
+    // Block on new requests only when none is waiting; otherwise poll and keep serving the head.
+    const auto wait = pending_.empty() ? std::chrono::milliseconds(100) : std::chrono::milliseconds(0);
+    auto n = request_reader_->takeEach<poise_wire_SampleRequest>(wait, 8, handle);
     if (!n.ok()) {
       fail(n.status());
       return;
     }
+    serveHead();
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    sample_requests_pending_ = pending_.size();
   }
 }
 
@@ -167,17 +238,51 @@ void ReplayServer::onSampleRequest(const poise_wire_SampleRequest& msg) {
                    static_cast<unsigned long long>(count), reason.c_str(), req.status().message().c_str());
     return;
   }
-  const size_t min_size = std::max<size_t>(req->min_size, 1);
-  Status served = Status::Ok();
-  if (!buffer_->sample(static_cast<int>(req->batch_size), &sample_scratch_, min_size))
-    served = Status(StatusCode::kUnavailable, "replay holds " + std::to_string(buffer_->size()) + " transitions, fewer than min_size " +
-                                                  std::to_string(min_size));
-  const std::string message = served.message();
-  poise_wire_SampleReply reply;
-  wire::sampleReplyToWire(sample_scratch_, shape_.dims, req->learner_id, req->request_id, shape_.fingerprint, served, message, &reply);
-  const Status st = reply_writer_->write(&reply);
+  if (req->cancel) {
+    const size_t before = pending_.size();
+    std::erase_if(pending_, [&](const PendingRequest& p) {
+      return p.info.learner_id == req->learner_id && p.info.request_id <= req->request_id;
+    });
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    sample_requests_cancelled_ += before - pending_.size();
+    return;
+  }
+  pending_.push_back({*req, Clock::now() + std::chrono::milliseconds(req->timeout_ms)});
   std::lock_guard<std::mutex> lock(counters_mutex_);
   ++sample_requests_;
+}
+
+void ReplayServer::serveHead() {
+  if (pending_.empty()) return;
+  const PendingRequest& head = pending_.front();
+  const size_t min_size = std::max<size_t>(head.info.min_size, 1);
+  const auto now = Clock::now();
+  // Wait in short slices so new requests (and cancels) are read while the head waits.
+  const auto slice = std::min<Clock::duration>(std::chrono::milliseconds(5), std::max<Clock::duration>(head.deadline - now, Clock::duration::zero()));
+  const Status gate = limiter_->awaitSample(head.info.batch_size, std::chrono::duration_cast<std::chrono::milliseconds>(slice));
+  if (gate.code() == StatusCode::kCancelled) return;
+  if (gate.ok() && buffer_->sample(static_cast<int>(head.info.batch_size), &sample_scratch_, min_size)) {
+    limiter_->sampled(sample_scratch_.size);
+    reply(head, Status::Ok());
+    pending_.pop_front();
+    return;
+  }
+  if (Clock::now() < head.deadline) return;
+  const std::string why = gate.ok() ? "replay holds " + std::to_string(buffer_->size()) + " transitions, fewer than min_size " +
+                                          std::to_string(min_size)
+                                    : gate.message();
+  sample_scratch_.size = 0;
+  reply(head, Status(StatusCode::kDeadlineExceeded, why + " (waited " + std::to_string(head.info.timeout_ms) + " ms)"));
+  pending_.pop_front();
+}
+
+void ReplayServer::reply(const PendingRequest& request, const Status& served) {
+  const std::string message = served.message();
+  poise_wire_SampleReply msg;
+  wire::sampleReplyToWire(sample_scratch_, shape_.dims, request.info.learner_id, request.info.request_id, shape_.fingerprint, served,
+                          message, &msg);
+  const Status st = reply_writer_->write(&msg);
+  std::lock_guard<std::mutex> lock(counters_mutex_);
   if (!st.ok()) {
     if (++sample_write_errors_ <= 5) std::fprintf(stderr, "[poise-replay] sample reply: %s\n", st.message().c_str());
   } else if (served.ok()) {
@@ -201,8 +306,11 @@ void ReplayServer::onBatch(const poise_wire_TransitionBatch& msg) {
                    static_cast<unsigned long long>(count), reason.c_str(), views.status().message().c_str());
     return;
   }
-  for (const TransitionView& v : *views) buffer_->insert(v);
+  StagedBatch staged{msg.actor_id, wire::TransitionRows(shape_.dims)};
+  for (const TransitionView& v : *views) staged.rows.append(v);
+  staged_.push_back(std::move(staged));
   std::lock_guard<std::mutex> lock(counters_mutex_);
+  staged_rows_ += views->size();
   inserted_since_start_ += views->size();
   per_actor_[msg.actor_id] += views->size();
   batches_per_actor_[msg.actor_id] += 1;
@@ -281,6 +389,20 @@ std::string ReplayServer::statsJson() const {
   j["samples_served"] = samples_served_;
   j["sample_replies_empty"] = sample_replies_empty_;
   j["sample_write_errors"] = sample_write_errors_;
+  j["sample_requests_cancelled"] = sample_requests_cancelled_;
+  j["sample_requests_pending"] = sample_requests_pending_;
+  j["staged_rows"] = staged_rows_;
+  j["flow_messages"] = flow_messages_;
+  {
+    const RateLimiterStats r = limiter_->stats();
+    const RateLimiterConfig& rc = limiter_->config();
+    const double after_warmup = static_cast<double>(r.inserted) - static_cast<double>(rc.min_size);
+    j["rate_limiter"] = {{"samples_per_insert", rc.samples_per_insert}, {"tolerance_inserts", rc.tolerance_inserts},
+                         {"min_size", rc.min_size}, {"inserted", r.inserted}, {"sampled", r.sampled},
+                         {"observed_samples_per_insert", after_warmup > 0 ? static_cast<double>(r.sampled) / after_warmup : 0.0},
+                         {"insert_waits", r.insert_waits}, {"insert_wait_s", r.insert_wait_s},
+                         {"sample_waits", r.sample_waits}, {"sample_wait_s", r.sample_wait_s}};
+  }
   j["snapshots_written"] = snapshots_written_;
   j["last_snapshot_ms"] = last_snapshot_ms_;
   j["restored_rows"] = restored_rows_;

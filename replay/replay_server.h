@@ -10,11 +10,22 @@
 //   and starts four threads: receive (WaitSet with a 100 ms timeout), sample (answers SampleRequest
 //   messages, WaitSet with a 100 ms timeout), snapshot (every snapshot_every_s, on a condition
 //   variable) and stats (every stats_every_s).
-// - Sampling: each valid SampleRequest gets one SampleReply (keyed by its learner_id, same
-//   request_id) built from ReplayBuffer::sample(batch_size, min_size); when the buffer holds fewer
-//   than max(min_size, 1) rows the reply has count 0, status_code kUnavailable and a message. A
-//   malformed or foreign request is counted under rejected ("SampleRequest.fingerprint") and not
-//   answered. A reply write that fails (kDeadlineExceeded) is counted in sample_write_errors.
+// - Rate limiting (replay/rate_limiter.h, config rate.*), as flow control: a flow thread publishes
+//   FlowControl{admit} on "poise_flow" whenever the limiter's insert gate flips (and every 200 ms);
+//   actors hold their next batch while admit is 0, so they slow down to the learner's pace. The
+//   receive thread always takes batches from DDS (a full reader history would stall Cyclone's
+//   delivery of every other topic in this process, the sample requests included) and stages
+//   them; staged rows enter the buffer only while the limiter admits inserts. Only past
+//   kMaxStagedBatches staged batches (actors ignoring flow control) does it stop taking, so DDS's
+//   own backpressure blocks their writes. Sample requests wait for the limiter.
+// - Sampling: valid SampleRequests queue in arrival order; the head is answered with one
+//   SampleReply (keyed by its learner_id, same request_id) built from ReplayBuffer::sample once
+//   the rate limiter allows batch_size rows and the buffer holds max(min_size, 1) rows. A request
+//   still waiting after its timeout_ms gets an empty reply (count 0, status_code
+//   kDeadlineExceeded, a message saying which gate held it). A cancel (batch_size 0) drops the
+//   learner's pending requests with id <= request_id without replies. A malformed or foreign
+//   request is counted under rejected ("SampleRequest.fingerprint") and not answered. A reply
+//   write that fails (kDeadlineExceeded) is counted in sample_write_errors.
 // - stop() is idempotent: cancels the reader, wakes and joins every thread, then writes a final
 //   snapshot (when a path is set) and a final stats file. The destructor calls stop().
 // - A rejected message is counted under rejectionReason() of its Status ("TransitionBatch.fingerprint")
@@ -24,7 +35,10 @@
 //   "missing_batches": {"<id>": gaps in the actor's sequence numbers}, "rejected": {reason: count},
 //   "snapshots_written", "snapshot_path", "last_snapshot_ms", "restored_rows", "restore_error",
 //   "fingerprint", "uptime_s", "sample_requests" (valid requests), "samples_served" (rows sent),
-//   "sample_replies_empty", "sample_write_errors"}.
+//   "sample_replies_empty", "sample_write_errors", "sample_requests_cancelled", "sample_requests_pending",
+//   "staged_rows" (taken from DDS, waiting for the limiter), "flow_messages",
+//   "rate_limiter": {"samples_per_insert", "tolerance_inserts", "min_size", "inserted", "sampled",
+//   "observed_samples_per_insert", "insert_waits", "insert_wait_s", "sample_waits", "sample_wait_s"}}.
 // - Thread-safe: statsJson() and counters may be read from any thread while it runs.
 #pragma once
 
@@ -32,6 +46,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -43,6 +58,7 @@
 #include "common/status.h"
 #include "proto/dds_transport.h"
 #include "proto/wire_convert.h"
+#include "replay/rate_limiter.h"
 #include "replay/replay_buffer.h"
 
 namespace poise {
@@ -53,7 +69,8 @@ struct ReplayServerConfig {
   double snapshot_every_s = 60;   // <= 0: only the final snapshot at stop()
   std::string stats_path;         // empty: no stats file
   double stats_every_s = 1.0;
-  int take_max = 32;              // batches taken per wakeup
+  int take_max = 32;              // batches taken per wakeup (4 while the rate limiter is on, to bound its overshoot)
+  RateLimiterConfig rate;         // "rate.*"; library default: off (samples_per_insert 0)
 
   void bind(ConfigBinder& b, const std::string& prefix = "server.");
   Status validate() const;
@@ -69,6 +86,9 @@ class ReplayServer {
 
   Status start();
   void stop();
+  // Shutdown drain: from now on every transition batch is taken whatever the rate limiter says,
+  // so the actors' last batches arrive before they exit (poise-replay: on SIGUSR1).
+  void drain() { limiter_->openInserts(); }
 
   // A thread hit an unrecoverable DDS error (its Status is in stats as "error"); main should stop.
   bool failed() const { return failed_.load(); }
@@ -80,10 +100,19 @@ class ReplayServer {
   ReplayServer() = default;
   void receiveLoop();
   void sampleLoop();
+  struct PendingRequest {
+    wire::SampleRequestInfo info;
+    std::chrono::steady_clock::time_point deadline;
+  };
   void onSampleRequest(const poise_wire_SampleRequest& msg);
+  void serveHead();
+  void reply(const PendingRequest& request, const Status& served);
   void snapshotLoop();
   void statsLoop();
   void onBatch(const poise_wire_TransitionBatch& msg);
+  void insertStaged();
+  void flowLoop();
+  static constexpr size_t kMaxStagedBatches = 64;
   Status writeSnapshot();
   void writeStats();
   void fail(const Status& s);
@@ -98,10 +127,17 @@ class ReplayServer {
   std::unique_ptr<dds::Reader> reader_;
   std::unique_ptr<dds::Writer> heartbeat_writer_;
   std::unique_ptr<dds::Reader> request_reader_;
-  std::unique_ptr<dds::Writer> reply_writer_;
+  std::unique_ptr<dds::Writer> reply_writer_, flow_writer_;
+  struct StagedBatch {
+    uint32_t actor_id;
+    wire::TransitionRows rows;
+  };
+  std::deque<StagedBatch> staged_;  // receive thread only
   SampleBatch sample_scratch_;  // sample thread only
+  std::deque<PendingRequest> pending_;  // sample thread only
+  std::unique_ptr<RateLimiter> limiter_;
 
-  std::thread receive_thread_, sample_thread_, snapshot_thread_, stats_thread_;
+  std::thread receive_thread_, sample_thread_, snapshot_thread_, stats_thread_, flow_thread_;
   std::atomic<bool> stopping_{false}, failed_{false}, started_{false}, stopped_{false};
   std::mutex wake_mutex_;
   std::condition_variable wake_;  // snapshot and stats threads wait on it (guarded by wake_mutex_)
@@ -109,7 +145,8 @@ class ReplayServer {
   mutable std::mutex counters_mutex_;  // guards everything below
   std::map<uint32_t, uint64_t> per_actor_, batches_per_actor_, missing_batches_, next_sequence_;
   std::map<std::string, uint64_t> rejected_;
-  uint64_t sample_requests_ = 0, samples_served_ = 0, sample_replies_empty_ = 0, sample_write_errors_ = 0;
+  uint64_t sample_requests_ = 0, samples_served_ = 0, sample_replies_empty_ = 0, sample_write_errors_ = 0,
+           sample_requests_cancelled_ = 0, sample_requests_pending_ = 0, flow_messages_ = 0, staged_rows_ = 0;
   uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
   double last_snapshot_ms_ = 0;
   std::string restore_error_, error_;

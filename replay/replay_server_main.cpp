@@ -1,6 +1,8 @@
 // poise-replay: the replay server process (replay/replay_server.h). Parses flags, loads the robot
 // and config, wires the server and runs it until SIGINT/SIGTERM; exit 0 on a clean stop, 1 on a
 // runtime failure, 2 on bad input.
+#include <algorithm>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -16,7 +18,14 @@ namespace {
 const char* kUsage =
     "usage: poise-replay [--robot CFG] [--domain N] [--config YAML] [--set key=value]...\n"
     "                    [--env-state extended|paper] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
-    "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*\n";
+    "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*, rate.*\n"
+    "--config takes a training preset (configs/*.yaml); its env.* and replay.* sections apply, and the rate\n"
+    "limiter defaults to the preset's ratio: rate.samples_per_insert = learner.batch_size * train.updates_per_step,\n"
+    "rate.min_size = train.warmup_steps (set rate.samples_per_insert=0 to turn it off).\n";
+
+// SIGUSR1: the launcher is about to stop the actors; take their last batches (ReplayServer::drain).
+volatile std::sig_atomic_t g_drain = 0;
+void onDrain(int) { g_drain = 1; }
 
 int usage(const std::string& error) {
   std::fprintf(stderr, "poise-replay: %s\n%s", error.c_str(), kUsage);
@@ -59,13 +68,21 @@ int main(int argc, char** argv) {
   EnvConfig env;
   ReplayConfig replay;
   int domain = 0;
+  // The preset's ratio, read from the same file as the learner's (defaults as in TrainConfig).
+  int batch_size = 64, updates_per_step = 1, warmup_steps = 5000;
+  server.rate.samples_per_insert = -1;  // -1 / 0: derived from the preset below unless set
+  server.rate.min_size = 0;
   ConfigBinder binder;
   env.bind(binder);
   replay.bind(binder);
   server.bind(binder);
   binder.bind("server.domain", &domain);
+  binder.bind("learner.batch_size", &batch_size);
+  binder.bind("train.updates_per_step", &updates_per_step);
+  binder.bind("train.warmup_steps", &warmup_steps);
   if (!config_path.empty()) {
-    const Status st = binder.loadYamlFile(config_path);
+    const Status st = binder.loadYamlFile(
+        config_path, {"env", "replay", "server", "rate", "learner.batch_size", "train.updates_per_step", "train.warmup_steps"});
     if (!st.ok()) return usage(st.message());
   }
   if (!env_state.empty()) overrides.push_back("env.state=" + env_state);
@@ -74,6 +91,8 @@ int main(int argc, char** argv) {
     if (!st.ok()) return usage(st.message());
   }
   if (domain < 0 || domain > 232) return usage("--domain: must be in [0, 232]");
+  if (server.rate.samples_per_insert < 0) server.rate.samples_per_insert = static_cast<double>(batch_size) * updates_per_step;
+  if (server.rate.min_size <= 0) server.rate.min_size = std::max(warmup_steps, batch_size);
   server.domain_id = static_cast<uint32_t>(domain);
 
   auto model = loadRobotModel(robot_path.empty() ? defaultRobotConfigPath() : robot_path);
@@ -89,10 +108,24 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "poise-replay: %s\n", st.message().c_str());
     return 1;
   }
-  std::fprintf(stderr, "[poise-replay] domain %d, capacity %d, state %s, fingerprint 0x%016llx\n", domain, replay.capacity,
-               env.state.c_str(), static_cast<unsigned long long>(s.fingerprint()));
-  while (!(*signals)->wait(std::chrono::milliseconds(500)))
+  std::fprintf(stderr,
+               "[poise-replay] domain %d, capacity %d, state %s, fingerprint 0x%016llx, rate limiter %.0f samples per insert "
+               "(tolerance %.0f inserts, min size %lld)\n",
+               domain, replay.capacity, env.state.c_str(), static_cast<unsigned long long>(s.fingerprint()),
+               server.rate.samples_per_insert, server.rate.tolerance_inserts, static_cast<long long>(server.rate.min_size));
+  struct sigaction drain_action {};
+  drain_action.sa_handler = onDrain;
+  sigemptyset(&drain_action.sa_mask);
+  ::sigaction(SIGUSR1, &drain_action, nullptr);
+  bool drained = false;
+  while (!(*signals)->wait(std::chrono::milliseconds(100))) {
     if (s.failed()) break;
+    if (g_drain && !drained) {
+      drained = true;
+      s.drain();
+      std::fprintf(stderr, "[poise-replay] draining: admitting every batch until stop\n");
+    }
+  }
   const bool failed = s.failed();
   s.stop();
   std::fprintf(stderr, "[poise-replay] stopped (%s)\n", failed ? "failure" : "signal");

@@ -156,7 +156,7 @@ class DdsIntegration : public ::testing::Test {
     else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
   }
   // Each test its own domain: a per-process base from the pid plus a per-test offset.
-  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 60) * 3 + offset; }
+  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 45) * 4 + offset; }
   std::string path(const std::string& name) const { return dir_ + "/" + name; }
 
   std::string dir_;
@@ -170,7 +170,7 @@ TEST_F(DdsIntegration, ReplayReceivesFromTwoActorsRejectsForeignAndSnapshots) {
   const std::string d = std::to_string(dom);
   Child replay("poise-replay",
                {"--domain", d, "--stats", path("replay.json"), "--snapshot", path("replay.snap"), "--snapshot-every-s", "2", "--set",
-                "replay.capacity=50000"},
+                "replay.capacity=50000", "--set", "rate.samples_per_insert=0"},  // no learner here: no ratio to keep
                path("replay.log"));
   auto rj = waitForJson(path("replay.json"), seconds(10), [](const nlohmann::json&) { return true; });
   ASSERT_FALSE(rj.is_null()) << replay.log();
@@ -348,11 +348,15 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
 TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
   const uint32_t dom = domain(2);
   const std::string d = std::to_string(dom);
-  Child replay("poise-replay", {"--domain", d, "--stats", path("replay.json"), "--set", "replay.capacity=50000"}, path("replay.log"));
+  // The replay keeps the learner's ratio: 32 sampled rows per inserted row after 256 rows.
+  Child replay("poise-replay",
+               {"--domain", d, "--stats", path("replay.json"), "--set", "replay.capacity=50000", "--set", "learner.batch_size=32",
+                "--set", "train.warmup_steps=256"},
+               path("replay.log"));
   Child learner("poise-learner",
                 {"--domain", d, "--out", path("learner"), "--stats", path("learner.json"), "--publish-every", "20", "--checkpoint-every",
                  "200", "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32", "--set", "train.warmup_steps=256",
-                 "--set", "train.threads=1"},
+                 "--set", "train.threads=1", "--set", "train.eval_every=1000", "--set", "train.eval_trials=5"},
                 path("learner.log"));
   Child actor1("poise-actor", {"--id", "1", "--domain", d, "--stats", path("actor1.json"), "--max-steps-per-s", "2000", "--seed", "11"},
                path("actor1.log"));
@@ -363,11 +367,13 @@ TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
   };
   auto a1 = waitForJson(path("actor1.json"), seconds(25), [&](const nlohmann::json& j) { return version(j) > 0; });
   auto a2 = waitForJson(path("actor2.json"), seconds(10), [&](const nlohmann::json& j) { return version(j) > 0; });
-  auto lj = waitForJson(path("learner.json"), seconds(10), [](const nlohmann::json& j) {
-    return j["updates"].get<uint64_t>() > 0 && !j["checkpoint_path"].get<std::string>().empty();
+  auto lj = waitForJson(path("learner.json"), seconds(20), [](const nlohmann::json& j) {
+    return j["updates"].get<uint64_t>() > 0 && !j["checkpoint_path"].get<std::string>().empty() && j.contains("eval");
   });
   EXPECT_GT(version(a1), 0u) << a1.dump() << "\n" << learner.log() << actor1.log();
   EXPECT_GT(version(a2), 0u) << a2.dump() << "\n" << learner.log() << actor2.log();
+  const auto running_rj = readJson(path("replay.json"));
+  ASSERT_FALSE(running_rj.is_null());
 
   EXPECT_EQ(learner.stop(), 0) << learner.log();
   EXPECT_EQ(actor1.stop(), 0) << actor1.log();
@@ -395,6 +401,60 @@ TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
   EXPECT_GT(fs::file_size(ckpt, ec), 0u) << ckpt;
   // The actors' transitions carry the learner's versions once they swapped its weights in.
   EXPECT_LE(version(readJson(path("actor1.json"))), lj["weights_version"].get<uint64_t>());
+
+  // Periodic evaluation at the replay's env-step marks: rows in evals.csv, a policy per row, and a
+  // final policy that loads.
+  ASSERT_TRUE(lj.contains("eval")) << lj.dump();
+  EXPECT_GE(lj["eval"]["env_steps"].get<uint64_t>(), 1000u) << lj.dump();
+  std::ifstream evals(path("learner") + "/evals.csv");
+  std::string line;
+  int rows = 0;
+  while (std::getline(evals, line)) ++rows;
+  EXPECT_GE(rows, 2) << "header + at least one evaluation";
+  EXPECT_TRUE(loadPolicy(path("learner") + "/policy.bin", model_->fingerprint).ok());
+  EXPECT_GT(lj["policy_lag_median"].get<double>(), -1.0) << lj.dump();
+
+  // The rate limiter held the ratio while the learner ran (the stats before the stop; at stop the
+  // replay admits the actors' last batches): samples ~ (inserted - warm-up) * 32 within its
+  // tolerance (2000 inserts' worth) plus one batch.
+  const auto& rl = running_rj["rate_limiter"];
+  EXPECT_EQ(rl["samples_per_insert"].get<double>(), 32.0) << running_rj.dump();
+  const double inserted = rl["inserted"].get<double>(), sampled = rl["sampled"].get<double>();
+  EXPECT_LE(std::abs((inserted - 256.0) * 32.0 - sampled), (2000.0 + 64) * 32.0) << running_rj.dump();
+}
+
+// Without a learner the rate limiter stops admitting transitions at min_size + tolerance: the
+// replay's flow control holds the actor (it stops acting) instead of the replay filling with
+// experience nobody samples; what is already on the way waits staged, and nothing is lost.
+TEST_F(DdsIntegration, RateLimiterHoldsActorsBackWhenNoOneSamples) {
+  const uint32_t dom = domain(3);
+  const std::string d = std::to_string(dom);
+  Child replay("poise-replay",
+               {"--domain", d, "--stats", path("replay.json"), "--set", "replay.capacity=50000", "--set", "rate.samples_per_insert=1",
+                "--set", "rate.min_size=1000", "--set", "rate.tolerance_inserts=500"},
+               path("replay.log"));
+  Child actor("poise-actor", {"--id", "1", "--domain", d, "--stats", path("actor.json"), "--seed", "3"}, path("actor.log"));
+  auto aj = waitForJson(path("actor.json"), seconds(20), [](const nlohmann::json& j) { return j["flow_wait_s"].get<double>() > 2.0; });
+  ASSERT_FALSE(aj.is_null()) << actor.log();
+  EXPECT_GT(aj["flow_wait_s"].get<double>(), 2.0) << aj.dump() << actor.log();
+  // Held, not acting: the actor's steps stay near the bound (what it published before it heard
+  // admit = 0 waits staged in the replay).
+  EXPECT_LT(aj["steps"].get<uint64_t>(), 1500u + 64 * 64) << aj.dump();
+  const auto held = readJson(path("replay.json"));
+  ASSERT_FALSE(held.is_null());
+  const uint64_t inserted = held["rate_limiter"]["inserted"].get<uint64_t>();
+  EXPECT_GE(inserted, 1500u) << held.dump();
+  EXPECT_LE(inserted, 1500u + 64) << held.dump();  // the batch that crossed the bound
+  EXPECT_EQ(held["per_actor"]["1"].get<uint64_t>(), inserted + held["staged_rows"].get<uint64_t>()) << held.dump();
+  EXPECT_EQ(actor.stop(), 0) << actor.log();
+  EXPECT_EQ(replay.stop(), 0) << replay.log();
+  const auto rj = readJson(path("replay.json"));
+  ASSERT_FALSE(rj.is_null()) << replay.log();
+  // Every published row was received (inserted or staged): flow control loses nothing.
+  const auto af = readJson(path("actor.json"));
+  EXPECT_EQ(count(rj, "per_actor", "1"), af["published_transitions"].get<uint64_t>() - af["unmatched_transitions"].get<uint64_t>())
+      << rj.dump() << af.dump();
+  EXPECT_GT(rj["flow_messages"].get<uint64_t>(), 0u) << rj.dump();
 }
 
 TEST(WireConvert, SampleRequestAndReplyRoundTripAndFieldNamedErrors) {
@@ -411,8 +471,11 @@ TEST(WireConvert, SampleRequestAndReplyRoundTripAndFieldNamedErrors) {
   EXPECT_EQ(back->request_id, 42u);
   EXPECT_EQ(back->min_size, 10u);
   EXPECT_EQ(wire::rejectionReason(wire::sampleRequestFromWire(req, 0xabd).status()), "SampleRequest.fingerprint");
-  req.batch_size = 0;
+  req.batch_size = wire::kMaxSampleRows + 1;
   EXPECT_EQ(wire::rejectionReason(wire::sampleRequestFromWire(req, 0xabc).status()), "SampleRequest.batch_size");
+  req.batch_size = 0;  // a cancel
+  ASSERT_TRUE(wire::sampleRequestFromWire(req, 0xabc).ok());
+  EXPECT_TRUE(wire::sampleRequestFromWire(req, 0xabc)->cancel);
 
   SampleBatch b;
   b.size = 2;

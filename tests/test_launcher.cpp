@@ -105,7 +105,9 @@ class LauncherTest : public ::testing::Test {
     else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
   }
   std::vector<std::string> args(const std::string& steps, const std::string& minutes, uint32_t domain) const {
-    return {"train", "--actors", "2", "--envs", "1", "--steps", steps, "--minutes", minutes, "--actor-rate", "500",
+    // No actor throttle: the replay's rate limiter paces the actors to the learner (32 sampled
+    // rows per inserted row, the preset's batch_size * updates_per_step).
+    return {"train", "--actors", "2", "--envs", "1", "--steps", steps, "--minutes", minutes,
             "--domain", std::to_string(domain), "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32",
             "--set", "train.warmup_steps=256", "--out", run_};
   }
@@ -147,6 +149,46 @@ TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
   EXPECT_EQ(s["learner"]["exit_code"], 0);
   EXPECT_EQ(s["replay"]["exit_code"], 0);
   EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+  // The learner's final evaluation and policy are in the summary.
+  ASSERT_TRUE(s["evaluation"]["available"].get<bool>()) << s.dump();
+  EXPECT_GE(s["evaluation"]["success_0.05"].get<double>(), 0.0);
+  EXPECT_TRUE(fs::exists(s["policy_path"].get<std::string>())) << s.dump();
+  EXPECT_GT(s["replay"]["rate_limiter"]["samples_per_insert"].get<double>(), 0.0) << s.dump();
+}
+
+TEST_F(LauncherTest, ResumeContinuesTheRun) {
+  {
+    Launcher first(args("2000", "1", domain(0)), dir_ + "/launcher1.log");
+    ASSERT_TRUE(first.waitExit(seconds(90))) << slurp(dir_ + "/launcher1.log");
+    ASSERT_TRUE(WIFEXITED(first.status) && WEXITSTATUS(first.status) == 0) << slurp(dir_ + "/launcher1.log");
+  }
+  const auto s1 = summary();
+  ASSERT_FALSE(s1.is_null());
+  std::vector<std::string> again = args("2000", "1", domain(0));
+  again.push_back("--resume");
+  Launcher second(again, dir_ + "/launcher2.log");
+  ASSERT_TRUE(second.waitExit(seconds(90))) << slurp(dir_ + "/launcher2.log");
+  ASSERT_TRUE(WIFEXITED(second.status) && WEXITSTATUS(second.status) == 0) << slurp(dir_ + "/launcher2.log");
+  const auto s2 = summary();
+  ASSERT_FALSE(s2.is_null());
+  EXPECT_EQ(s2["learner"]["resumed_from"].get<std::string>(), run_ + "/learner/checkpoint.bin") << s2.dump();
+  // Counters continue: more updates and newer weights than the first run ended with.
+  EXPECT_GT(s2["learner"]["updates"].get<uint64_t>(), s1["learner"]["updates"].get<uint64_t>()) << s2.dump();
+  EXPECT_GT(s2["learner"]["weights_version"].get<uint64_t>(), s1["learner"]["weights_version"].get<uint64_t>()) << s2.dump();
+  // The replay came back with the first run's experience.
+  std::ifstream in(run_ + "/replay.json");
+  const auto rj = nlohmann::json::parse(in, nullptr, false);
+  EXPECT_GT(rj["restored_rows"].get<uint64_t>(), 1000u) << rj.dump();
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
+  std::vector<std::string> a = args("100", "1", domain(1));
+  a.push_back("--resume");
+  Launcher l(a, dir_ + "/launcher.log");
+  ASSERT_TRUE(l.waitExit(seconds(30)));
+  EXPECT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 2) << slurp(dir_ + "/launcher.log");
+  EXPECT_NE(slurp(dir_ + "/launcher.log").find("--resume"), std::string::npos) << slurp(dir_ + "/launcher.log");
 }
 
 TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
