@@ -11,7 +11,7 @@
 // environment (dynamic ZMP, every step and the stop); for (d)/(e), which return a posture only, it
 // is the static check (CoM projection inside the support polygon, capsules apart).
 //
-// Usage: bench_ik [--goals N] [--verbose] [--only INDEX]   (--verbose prints every goal the solver misses)
+// Usage: bench_ik [--goals N] [--seed S] [--verbose] [--only INDEX]   (--verbose prints every goal the solver misses)
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -42,9 +42,9 @@ struct Query {
 };
 
 // Exactly ReachEnv::reset()'s draws (goal configuration, then start), keeping the goal configuration.
-std::vector<Query> makeQueries(const RobotModelPtr& m, int count) {
+std::vector<Query> makeQueries(const RobotModelPtr& m, int count, uint64_t seed) {
   poise::EnvConfig c;
-  c.seed = 4242;
+  c.seed = seed;
   ReachEnv env(m, c);
   std::vector<Query> out;
   poise::KinematicsData data(*m);
@@ -64,6 +64,7 @@ struct Outcome {
   double error = 1e9;          // m, final hand error
   bool safe = false;           // stable and collision-free (see the header comment for which check)
   bool within_limits = true;
+  int periods = 0;             // control periods of the returned motion ((b)/(c) only)
 };
 
 struct Row {
@@ -125,6 +126,7 @@ Row runSolver(const std::string& name, const IkSolver& solver, const RobotModelP
       o.error = sol->final_error;
       o.safe = replaySafe(m, q, *sol);
       o.within_limits = check.withinLimits(sol->q_final);
+      o.periods = static_cast<int>(sol->trajectory.size()) - 1;
     }
     if (verbose && (!sol.ok() || sol->status != poise::IkStatus::kReached)) {
       std::printf("  %s miss #%zu: err %.2f mm, policy %d + refine %d steps, min margin %.1f mm, start / goal config margin %.1f / %.1f mm, %s\n",
@@ -217,13 +219,13 @@ Row runKdl(const RobotModelPtr& m, const std::vector<Query>& qs) {
 #endif
 
 void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
-  std::printf("\n| method | reached 1 mm | reached 1 cm | stable + collision-free | within limits | mean us | p50 us | p99 us |\n");
-  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+  std::printf("\n| method | reached 1 mm | reached 1 cm | stable + collision-free | within limits | mean us | p50 us | p99 us | motion, periods (p50 / p99) |\n");
+  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
   for (const Row& r : rows) {
     const bool ignore_safety = kdl_ignores_safety && r.name.rfind("(e)", 0) == 0;
     const double N = static_cast<double>(r.outcomes.size());
     double mm = 0, cm = 0, safe = 0, lim = 0, sum = 0;
-    std::vector<double> t;
+    std::vector<double> t, periods;
     for (const Outcome& o : r.outcomes) {
       const bool counts = ignore_safety || o.safe;
       mm += counts && o.error <= 0.001;
@@ -232,11 +234,17 @@ void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
       lim += o.within_limits;
       sum += o.time_us;
       t.push_back(o.time_us);
+      periods.push_back(o.periods);
     }
-    std::sort(t.begin(), t.end());
-    auto pct = [&](double p) { return t[std::min(t.size() - 1, static_cast<size_t>(p * (t.size() - 1) + 0.5))]; };
-    std::printf("| %s | %.1f%% | %.1f%% | %.1f%% | %.1f%% | %.0f | %.0f | %.0f |\n", r.name.c_str(), 100 * mm / N, 100 * cm / N,
-                100 * safe / N, 100 * lim / N, sum / N, pct(0.5), pct(0.99));
+    auto pct = [](std::vector<double> v, double p) {
+      std::sort(v.begin(), v.end());
+      return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
+    };
+    const std::string motion = pct(periods, 1.0) > 0 ? std::to_string(static_cast<int>(pct(periods, 0.5))) + " / " +
+                                                           std::to_string(static_cast<int>(pct(periods, 0.99)))
+                                                     : "posture only";
+    std::printf("| %s | %.1f%% | %.1f%% | %.1f%% | %.1f%% | %.0f | %.0f | %.0f | %s |\n", r.name.c_str(), 100 * mm / N, 100 * cm / N,
+                100 * safe / N, 100 * lim / N, sum / N, pct(t, 0.5), pct(t, 0.99), motion.c_str());
   }
 }
 
@@ -246,12 +254,14 @@ int main(int argc, char** argv) {
   int goals = 200;
   bool verbose = false;
   int only = -1;  // one goal's index, to study it
+  uint64_t seed = 4242;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--goals") && i + 1 < argc) goals = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else {
-      std::fprintf(stderr, "usage: %s [--goals N] [--verbose] [--only INDEX]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--goals N] [--seed S] [--verbose] [--only INDEX]\n", argv[0]);
       return 2;
     }
   }
@@ -270,9 +280,9 @@ int main(int argc, char** argv) {
   policies.push_back(std::move(policy).value());
   auto with_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, std::move(policies))).value();
   auto without_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, {})).value();
-  std::vector<Query> qs = makeQueries(model, goals);
+  std::vector<Query> qs = makeQueries(model, goals, seed);
   if (only >= 0 && only < static_cast<int>(qs.size())) qs = {qs[only]};
-  std::printf("%zu goals (EnvConfig seed 4242, right hand), tolerance 1 mm, one thread\n", qs.size());
+  std::printf("%zu goals (EnvConfig seed %llu, right hand), tolerance 1 mm, one thread\n", qs.size(), static_cast<unsigned long long>(seed));
 
   poise::IkOptions opt;  // defaults: 1 mm, trajectories returned (as a service would)
   std::vector<Row> rows;
@@ -280,6 +290,7 @@ int main(int argc, char** argv) {
   rows.push_back(runSolver("(b') IkSolver: refinement only", *without_policy, model, qs, opt, verbose));
   poise::IkOptions policy_only = opt;
   policy_only.refine = false;
+  policy_only.policy_handover = opt.tolerance;  // alone, the policy runs until the tolerance or no progress
   rows.push_back(runSolver("(c) policy only, no refinement", *with_policy, model, qs, policy_only, false));
   rows.push_back(runDlsRetry(model, qs, opt.tolerance, 50, 100));
 #ifdef POISE_HAVE_KDL

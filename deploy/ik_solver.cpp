@@ -3,7 +3,6 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 
 #include "common/kinematics.h"
@@ -30,9 +29,10 @@ struct SmallQp {
   Eigen::LLT<Eigen::MatrixXd> llt;
   Eigen::VectorXd x, z, y, rho, xt, zt, rhs;
 
+  // `step_bound`: the bound on |x_i| that the first n (identity) rows carry besides the joint limits.
   const Eigen::VectorXd& solve(const Eigen::MatrixXd& H, const Eigen::VectorXd& g, const Eigen::MatrixXd& A,
-                               const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, int iterations) {
-    const int n = static_cast<int>(H.rows()), m = static_cast<int>(A.rows());
+                               const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, int iterations, double step_bound) {
+    const int n = static_cast<int>(H.rows()), m = static_cast<int>(A.rows());  // rows 0..n-1 are the identity (the box)
     constexpr double kSigma = 1e-8, kAlpha = 1.6;
     const double scale = std::max(1e-6, H.diagonal().mean());
     rho = Eigen::VectorXd::Constant(m, 0.5 * scale);
@@ -44,6 +44,18 @@ struct SmallQp {
     x = -(H + kSigma * Eigen::MatrixXd::Identity(n, n)).llt().solve(g);
     zt.noalias() = A * x;
     if (((zt - lo).array() >= 0.0).all() && ((hi - zt).array() >= 0.0).all()) return x;
+    // Far from the goal the step bound is what binds: when every row admits x = 0 (lo <= 0 <= hi),
+    // the unconstrained direction shortened until it fits is feasible; take it unless something
+    // other than the step bound shortens it more than twice.
+    if ((lo.array() <= 0.0).all() && (hi.array() >= 0.0).all()) {
+      double t = 1.0, t_box = 1.0;
+      for (int i = 0; i < m; ++i) {
+        const double ti = zt[i] > hi[i] ? hi[i] / zt[i] : (zt[i] < lo[i] ? lo[i] / zt[i] : 1.0);
+        t = std::min(t, ti);
+        if (i < n) t_box = std::min(t_box, step_bound / std::max(1e-12, std::abs(x[i])));
+      }
+      if (t >= 0.5 * t_box) return x *= t;
+    }
     z = zt.cwiseMax(lo).cwiseMin(hi);
     y = Eigen::VectorXd::Zero(m);
     for (int it = 0; it < iterations; ++it) {
@@ -212,10 +224,7 @@ struct Planner {
         lo[r] = d >= o.collision_clearance ? -0.5 * (d - o.collision_clearance) : 0.5 * (o.collision_clearance - d);
         hi[r++] = kInf;
       }
-      dq = qp.solve(H, g, A, lo, hi, o.qp_iterations);
-#ifdef POISE_IK_DEBUG
-      std::fprintf(stderr, "it %d err %.4f margin %.4f edges %zu pairs %zu |dq| %.4f pred %.4f\n", it, err, margin_now, edges.size(), near_pairs.size(), dq.cwiseAbs().maxCoeff(), (J_W_hand * dq - e_W).norm());
-#endif
+      dq = qp.solve(H, g, A, lo, hi, o.qp_iterations, o.max_path_step);
       if (!dq.allFinite()) break;
       // Exact checks at the new point; halve the step until they pass.
       bool accepted = false;
@@ -223,15 +232,9 @@ struct Planner {
         q_try = (q + dq).cwiseMax(lower).cwiseMin(upper);
         load(q_try);
         const double mg = staticMargin();
-#ifdef POISE_IK_DEBUG
-        std::fprintf(stderr, "  try h%d mg %.4f need %.4f\n", h, mg, std::min(margin, margin_now) - 1e-4);
-#endif
         if (mg < std::min(margin, margin_now) - 1e-4 || mg < 0.0) continue;
         if (!collisionFree(m, data, m.dynamic_collision_pairs, o.collision_clearance)) continue;
         const double e_try = taskError(q_try);
-#ifdef POISE_IK_DEBUG
-        std::fprintf(stderr, "  try h%d mg %.4f coll %d e_try %.4f\n", h, mg, collisionFree(m, data, m.dynamic_collision_pairs, o.collision_clearance), e_try);
-#endif
         if (e_try > err + (posture ? 1e-2 : 1e-3)) continue;  // the linearisation went wrong
         accepted = true;
         q = q_try;

@@ -49,7 +49,7 @@ struct IkOptions {
   int max_path_iterations = 150;   // path points at most
   int qp_iterations = 40;          // ADMM iterations per path point
   int restarts = 4;                // detours tried when no direct path reaches the tolerance (nominal pose, then random stable ones)
-  double policy_handover = 0.001;  // m: the policy stage ends once the hand is this close (the refinement is more precise)
+  double policy_handover = 0.02;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
 };
 
 enum class IkStatus { kReached, kNotReached };

@@ -1,6 +1,7 @@
 // IK solver properties: on random reachable goals it reaches 1 mm on nearly all; every returned
 // trajectory, replayed through a fresh environment, is stable, collision-free, within the joint
-// limits and per-step bound, and ends where the solver says; bad queries name the field.
+// limits and per-step bound, ends where the solver says and at rest (the stop is safe, whatever the
+// status); the policy alone returns safe motions too; bad queries name the field.
 #include <filesystem>
 
 #include "deploy/ik_solver.h"
@@ -41,26 +42,29 @@ void expectTrajectorySafe(const IkSolver& solver, const Eigen::VectorXd& q_start
   }
   EXPECT_TRUE(env.q().isApprox(sol.q_final, 1e-12));
   EXPECT_NEAR((env.handPosition() - goal).norm(), sol.final_error, 1e-9);
+  // Every answer ends at rest: one zero step (the stop) from the final configuration is safe.
   const StepResult stop = env.step(Eigen::VectorXd::Zero(env.actionSize()));
-  if (sol.status == IkStatus::kReached) {
-    EXPECT_TRUE(stop.stable && stop.collision_free);
-  }
+  EXPECT_TRUE(stop.stable && stop.collision_free) << "stop margin " << stop.margin;
+  EXPECT_EQ(sol.hand_path.size(), sol.trajectory.size());
+  EXPECT_EQ(sol.zmp_path.size(), sol.trajectory.size());
+  EXPECT_GE(sol.min_stability_margin, 0.0);
+  EXPECT_GT(sol.min_collision_distance, 0.0);
 }
 
-void runRandomGoals(bool with_policy, double min_success) {
+int runRandomGoals(bool with_policy, double min_success, IkOptions opt = {}) {
   auto solver = solverWith(with_policy);
   EnvConfig sampler_cfg;
   sampler_cfg.seed = 77;
   ReachEnv sampler(test::defaultRobot(), sampler_cfg);
-  IkOptions opt;
   int reached = 0;
   const int N = 60;
   for (int t = 0; t < N; ++t) {
-    ASSERT_TRUE(sampler.reset().ok());
+    EXPECT_TRUE(sampler.reset().ok());
     const Eigen::VectorXd q0 = sampler.q();
     const Eigen::Vector3d goal = sampler.goal();
     auto sol = solver->solve("right", q0, goal, opt);
-    ASSERT_TRUE(sol.ok()) << sol.status().message();
+    EXPECT_TRUE(sol.ok()) << sol.status().message();
+    if (!sol.ok()) continue;
     reached += sol->status == IkStatus::kReached;
     if (sol->status == IkStatus::kReached) {
       EXPECT_LE(sol->final_error, opt.tolerance);
@@ -68,14 +72,34 @@ void runRandomGoals(bool with_policy, double min_success) {
     expectTrajectorySafe(*solver, q0, goal, *sol);
   }
   EXPECT_GE(static_cast<double>(reached) / N, min_success) << reached << " of " << N << " reached 1 mm";
+  return reached;
 }
 
-// Measured: 47 of 60 (78%) without a policy; the floor catches regressions, the safety checks are exact.
-TEST(IkSolver, RefinementAloneReachesOneMillimetreSafely) { runRandomGoals(false, 0.7); }
+// Measured: 60 of 60 with and without the policy (bench_ik: 200/200, and 998/1000 with the policy on
+// seed 7); the floor (57 of 60) leaves room for a hard goal, the safety checks are exact.
+TEST(IkSolver, RefinementAloneReachesOneMillimetreSafely) { runRandomGoals(false, 0.95); }
 
 TEST(IkSolver, PolicyThenRefinementReachesOneMillimetreSafely) {
   if (!std::filesystem::exists(std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin")) GTEST_SKIP() << "no shipped policy";
-  runRandomGoals(true, 0.7);
+  runRandomGoals(true, 0.95);
+}
+
+// Without refinement the policy's rollout is still returned safe (it brakes to rest); it is not precise.
+TEST(IkSolver, PolicyAloneReturnsSafeMotion) {
+  if (!std::filesystem::exists(std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin")) GTEST_SKIP() << "no shipped policy";
+  IkOptions opt;
+  opt.refine = false;
+  opt.policy_handover = opt.tolerance;
+  runRandomGoals(true, 0.0, opt);
+}
+
+// Without restarts and with a tight step budget the solver may fall short, but what it returns is safe.
+TEST(IkSolver, ShortBudgetStillSafe) {
+  IkOptions opt;
+  opt.restarts = 0;
+  opt.max_refine_steps = 15;
+  opt.max_path_iterations = 8;
+  runRandomGoals(false, 0.0, opt);
 }
 
 TEST(IkSolver, BadQueriesNameTheField) {
