@@ -3,6 +3,7 @@
 // limits and per-step bound, ends where the solver says and at rest (the stop is safe, whatever the
 // status); the policy alone returns safe motions too; bad queries name the field.
 #include <filesystem>
+#include <thread>
 
 #include "deploy/ik_solver.h"
 #include "tests/test_support.h"
@@ -102,6 +103,34 @@ TEST(IkSolver, ShortBudgetStillSafe) {
   runRandomGoals(false, 0.0, opt);
 }
 
+// The contract says any number of threads may call solve(); answers are deterministic, so threads
+// must reproduce the sequential answers exactly.
+TEST(IkSolver, ConcurrentSolvesMatchSequential) {
+  auto solver = solverWith(true);
+  EnvConfig sampler_cfg;
+  sampler_cfg.seed = 5;
+  ReachEnv sampler(test::defaultRobot(), sampler_cfg);
+  std::vector<std::pair<Eigen::VectorXd, Eigen::Vector3d>> queries;
+  for (int i = 0; i < 8; ++i) {
+    ASSERT_TRUE(sampler.reset().ok());
+    queries.emplace_back(sampler.q(), sampler.goal());
+  }
+  IkOptions opt;
+  std::vector<Eigen::VectorXd> sequential;
+  for (const auto& [q0, goal] : queries) sequential.push_back(solver->solve("right", q0, goal, opt)->q_final);
+  std::vector<std::vector<Eigen::VectorXd>> threaded(3);
+  std::vector<std::thread> threads;
+  for (auto& out : threaded)
+    threads.emplace_back([&, out_ptr = &out] {
+      for (const auto& [q0, goal] : queries) out_ptr->push_back(solver->solve("right", q0, goal, opt)->q_final);
+    });
+  for (auto& t : threads) t.join();
+  for (const auto& out : threaded) {
+    ASSERT_EQ(out.size(), sequential.size());
+    for (size_t i = 0; i < out.size(); ++i) EXPECT_TRUE(out[i] == sequential[i]) << "query " << i;
+  }
+}
+
 TEST(IkSolver, BadQueriesNameTheField) {
   auto solver = solverWith(false);
   const RobotModel& m = solver->model();
@@ -134,6 +163,17 @@ TEST(IkSolver, BadQueriesNameTheField) {
     ASSERT_FALSE(r.ok()) << c.needle;
     EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(r.status().message().find(c.needle), std::string::npos) << r.status().message();
+  }
+  // Out-of-range method options are input errors too, named.
+  std::vector<std::pair<IkOptions, std::string>> bad_options(4);
+  bad_options[0].first.restarts = -1, bad_options[0].second = "restarts";
+  bad_options[1].first.max_velocity_change = 0.0, bad_options[1].second = "max_velocity_change";
+  bad_options[2].first.max_path_step = std::nan(""), bad_options[2].second = "max_path_step";
+  bad_options[3].first.qp_iterations = 0, bad_options[3].second = "qp_iterations";
+  for (const auto& [o, needle] : bad_options) {
+    auto r = solver->solve("right", q, goal, o);
+    ASSERT_FALSE(r.ok()) << needle;
+    EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
   }
 }
 
