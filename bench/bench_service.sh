@@ -5,8 +5,9 @@
 #   1. aggregate env steps/s with 1, 2 and 4 actors (rate limiter off, so the actors run free);
 #   2. learner updates/s fed over DDS with the fast preset's networks (rate limiter off, replay
 #      always ahead) next to the same Agent::update fed in-process (bench_learner, same batch);
-#   3. median policy lag and the observed samples-per-insert with the rate limiter on (the
-#      configuration `poise train` uses by default);
+#   3. median policy lag (how many updates behind the learner the actors act, sampled each
+#      second by the launcher; and the median age of the sampled experience) and the observed
+#      samples-per-insert with the rate limiter on (the configuration `poise train` uses);
 #   4. replay insert rate (transitions/s received) and sample rate (rows/s served).
 # Usage: bench/bench_service.sh [SECONDS_PER_RUN]   (default 40; needs a built build/)
 set -euo pipefail
@@ -31,8 +32,8 @@ import json, sys, os
 out, secs, inproc = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 def summ(n): return json.load(open(os.path.join(out, n, "summary.json")))
 def stats(n, f): return json.load(open(os.path.join(out, n, f)))
-print(f"| configuration | env steps/s (all actors) | learner updates/s | replay inserts/s | replay samples/s (rows) | median policy lag (updates) | observed samples per insert |")
-print("| --- | --- | --- | --- | --- | --- | --- |")
+print(f"| configuration | env steps/s (all actors) | learner updates/s | replay inserts/s | replay samples/s (rows) | median actor policy lag (updates) | median sampled-data age (updates) | observed samples per insert |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- |")
 for n in ["actors1", "actors2", "actors4", "fed", "paced"]:
     s = summ(n); r = stats(n, "replay.json"); l = stats(n, "learner.json")
     el = s["elapsed_s"]
@@ -42,7 +43,7 @@ for n in ["actors1", "actors2", "actors4", "fed", "paced"]:
              "paced": "2 actors x 2 envs, limiter on (default)"}[n]
     print(f"| {label} | {s['env_steps']/el:,.0f} | {l['updates']/max(l['uptime_s'],1e-9):,.1f} | "
           f"{r['inserted_since_start']/max(r['uptime_s'],1e-9):,.0f} | {r['samples_served']/max(r['uptime_s'],1e-9):,.0f} | "
-          f"{l.get('policy_lag_median', 0):.0f} | {rl.get('observed_samples_per_insert', 0):.1f} |")
+          f"{s.get('actor_policy_lag_median', 0):.0f} | {l.get('policy_lag_median', 0):.0f} | {rl.get('observed_samples_per_insert', 0):.1f} |")
 fed = stats("fed", "learner.json")
 print()
 print(f"learner fed over DDS: {fed['updates']/fed['uptime_s']:.1f} updates/s over its whole uptime "

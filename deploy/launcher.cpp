@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -199,6 +200,12 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     return out;
   };
   if (!fs::exists(preset)) return invalidArgument("--preset: no such preset file or configs/NAME.yaml: " + cfg.preset);
+  for (const std::string& kv : cfg.learner_sets) {
+    const std::string section = kv.substr(0, kv.find_first_of(".="));
+    static const char* kKnown[] = {"env", "learner", "replay", "noise", "train", "rate", "server", "actor"};
+    if (std::find(std::begin(kKnown), std::end(kKnown), section) == std::end(kKnown))
+      return invalidArgument("--set " + kv + ": unknown section '" + section + "' (env, learner, replay, noise, train, rate, server, actor)");
+  }
   Child replay;
   replay.name = "replay";
   replay.exe = (fs::path(cfg.bin_dir) / "poise-replay").string();
@@ -219,7 +226,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   learner.args = {"--domain", dom, "--preset", preset, "--out", file("learner"), "--stats", learner.stats_path};
   if (!cfg.robot.empty()) learner.args.insert(learner.args.end(), {"--robot", cfg.robot});
   if (cfg.publish_every > 0) learner.args.insert(learner.args.end(), {"--publish-every", std::to_string(cfg.publish_every)});
-  for (const auto& s : cfg.learner_sets) learner.args.insert(learner.args.end(), {"--set", s});
+  for (const std::string& a : forwarded({"env", "learner", "replay", "noise", "train"})) learner.args.push_back(a);
   if (cfg.resume) {
     const std::string ckpt = (run / "learner" / "checkpoint.bin").string();
     if (!fs::exists(ckpt)) return invalidArgument("--resume: no checkpoint at " + ckpt);
@@ -279,6 +286,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     if (error.ok() && !g_stop_signal) error = a.spawn();
 
   uint64_t last_steps = 0;
+  std::vector<double> actor_lags;  // per tick: learner weights version minus the actors' mean version in use
   auto last_t = Clock::now();
   double steps_per_s = 0;
   bool printed = false;
@@ -324,6 +332,12 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     double eta = INFINITY;
     if (cfg.max_minutes > 0) eta = std::min(eta, cfg.max_minutes * 60.0 - elapsed);
     if (cfg.max_steps > 0 && steps_per_s > 0) eta = std::min(eta, static_cast<double>(cfg.max_steps - std::min(steps, cfg.max_steps)) / steps_per_s);
+    {
+      double mean_version = 0;
+      for (auto& a : actors) mean_version += f64(readJson(a.stats_path), "policy_version");
+      mean_version /= static_cast<double>(actors.size());
+      if (u64(lj, "weights_version") > 0) actor_lags.push_back(static_cast<double>(u64(lj, "weights_version")) - mean_version);
+    }
     if (cfg.progress) {
       int restarts = 0;
       for (auto& a : actors) restarts += a.restarts;
@@ -406,6 +420,14 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   }
   s["env_steps"] = total_steps;
   s["env_steps_received"] = u64(rj, "inserted_since_start");
+  double actor_lag_median = 0;
+  if (!actor_lags.empty()) {
+    std::nth_element(actor_lags.begin(), actor_lags.begin() + static_cast<long>(actor_lags.size() / 2), actor_lags.end());
+    actor_lag_median = actor_lags[actor_lags.size() / 2];
+  }
+  // Two lags: how many updates behind the learner the actors act (sampled once a second), and how
+  // old the sampled experience is (the learner's median over its batches).
+  s["actor_policy_lag_median"] = actor_lag_median;
   s["learner"] = {{"updates", u64(lj, "updates")},
                   {"weights_published", u64(lj, "weights_published")},
                   {"weights_version", u64(lj, "weights_version")},

@@ -37,7 +37,7 @@ struct LaunchConfig {
   double max_minutes = 0;   // 0: no time limit
   uint64_t max_steps = 0;   // 0: no step limit (env steps summed over actors)
   uint32_t domain = 0;
-  std::vector<std::string> learner_sets;  // key=value, forwarded to the learner
+  std::vector<std::string> learner_sets;  // --set key=value: each process gets the keys of the sections it reads
   double actor_rate = 0;     // max env steps/s per actor (poise-actor --max-steps-per-s); 0: unlimited
   int publish_every = 0;     // learner --publish-every K; 0: the learner's default
   bool progress = true;     // print the progress line on stderr

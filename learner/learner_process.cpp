@@ -95,6 +95,11 @@ Status LearnerProcess::start() {
   auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
   if (!hb.ok()) return hb.status();
   heartbeat_writer_ = std::move(hb).value();
+  if (train_.replay.sampler == "prioritized") {
+    auto pw = dds::Writer::create<poise_wire_PriorityUpdate>(*participant_);
+    if (!pw.ok()) return pw.status();
+    priority_writer_ = std::move(pw).value();
+  }
   auto hr = dds::Reader::create<poise_wire_Heartbeat>(*participant_);
   if (!hr.ok()) return hr.status();
   heartbeat_reader_ = std::move(hr).value();
@@ -127,6 +132,7 @@ void LearnerProcess::stop() {
   weights_writer_.reset();
   reply_reader_.reset();
   heartbeat_reader_.reset();
+  priority_writer_.reset();
   request_writer_.reset();
   participant_.reset();
 }
@@ -304,6 +310,17 @@ void LearnerProcess::learnLoop() {
     SampleBatch batch = std::move(ready.front());
     ready.pop_front();
     const UpdateMetrics metrics = agent_->update(batch);
+    if (priority_writer_ && metrics.td_errors.size() == batch.key.size()) {
+      poise_wire_PriorityUpdate msg;
+      wire::prioritiesToWire(batch.key, metrics.td_errors, config_.id, fingerprint_, &msg);
+      const Status st = priority_writer_->write(&msg);
+      if (st.ok()) {
+        std::lock_guard<std::mutex> lock(stats_mutex_);
+        ++priority_updates_sent_;
+      } else if (st.code() != StatusCode::kDeadlineExceeded) {
+        return fail(st);
+      }
+    }
     double mean_version = 0;
     for (uint64_t v : batch.policy_version) mean_version += static_cast<double>(v);
     if (!batch.policy_version.empty()) mean_version /= static_cast<double>(batch.policy_version.size());
@@ -397,6 +414,7 @@ std::string LearnerProcess::statsJson() const {
   j["error"] = error_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
   j["env_steps"] = env_steps_.load();
+  j["priority_updates_sent"] = priority_updates_sent_;
   j["resumed_from"] = resumed_from_;
   if (!lags_.empty()) {
     std::vector<double> sorted = lags_;

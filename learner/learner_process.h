@@ -15,8 +15,8 @@
 //   a 200 ms backoff (the replay holds a request up to its timeout_ms while its rate limiter or
 //   warm-up says wait); a request unanswered for request_timeout_ms + 1 s is counted and re-sent.
 //   At stop the learner cancels its pending requests (a SampleRequest with batch_size 0). Each
-//   valid batch gets one Agent::update. Prioritized replay: TD errors are NOT sent back (there is
-//   no wire message for priorities), so priorities stay at their insertion value.
+//   valid batch gets one Agent::update. Prioritized replay (replay.sampler: prioritized): the
+//   batch's TD errors go back to the replay as a PriorityUpdate keyed by the reply's keys.
 // - Env steps: the learner follows the replay's heartbeats (role "replay", its "inserted" count),
 //   so evaluations happen at the same env-step marks as in the in-process trainer: every
 //   train.eval_every env steps (and at stop) the exported actor runs train.eval_trials trials
@@ -41,7 +41,7 @@
 //   "policy_lag_median" (over the last 2048 batches), "env_steps" (replay's inserted count),
 //   "eval": {"env_steps", "updates", "success_0.01", "success_0.02", "success_0.05",
 //   "mean_final_error", "stable_fraction"} (the latest evaluation; absent before the first),
-//   "resumed_from"}.
+//   "resumed_from", "priority_updates_sent"}.
 #pragma once
 
 #include <atomic>
@@ -117,7 +117,7 @@ class LearnerProcess {
   std::string checkpoint_file_;
 
   std::unique_ptr<dds::Participant> participant_;
-  std::unique_ptr<dds::Writer> request_writer_, weights_writer_, heartbeat_writer_;
+  std::unique_ptr<dds::Writer> request_writer_, weights_writer_, heartbeat_writer_, priority_writer_;
   std::unique_ptr<dds::Reader> reply_reader_, heartbeat_reader_;
   std::atomic<uint64_t> env_steps_{0};  // the replay's inserted count, from its heartbeats
 
@@ -128,7 +128,7 @@ class LearnerProcess {
 
   mutable std::mutex stats_mutex_;  // guards everything below
   uint64_t updates_ = 0, weights_version_ = 0, weights_published_ = 0, requests_sent_ = 0, replies_ok_ = 0,
-           replies_empty_ = 0, request_timeouts_ = 0, checkpoints_written_ = 0, heartbeat_seq_ = 0;
+           replies_empty_ = 0, request_timeouts_ = 0, checkpoints_written_ = 0, heartbeat_seq_ = 0, priority_updates_sent_ = 0;
   double policy_lag_ = 0, critic_loss_ = 0, actor_loss_ = 0, mean_q_ = 0;
   std::map<std::string, uint64_t> rejected_;
   std::string checkpoint_path_, error_, resumed_from_;

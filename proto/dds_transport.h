@@ -70,6 +70,12 @@ struct TopicOf<poise_wire_Heartbeat> {
   static constexpr TopicQos kQos = TopicQos::kStats;
 };
 template <>
+struct TopicOf<poise_wire_PriorityUpdate> {
+  static constexpr const char* kName = "poise_priorities";
+  static const dds_topic_descriptor_t* descriptor() { return &poise_wire_PriorityUpdate_desc; }
+  static constexpr TopicQos kQos = TopicQos::kRequestReply;
+};
+template <>
 struct TopicOf<poise_wire_SampleRequest> {
   static constexpr const char* kName = "poise_sample_request";
   static const dds_topic_descriptor_t* descriptor() { return &poise_wire_SampleRequest_desc; }

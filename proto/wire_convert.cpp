@@ -368,6 +368,33 @@ Result<HeartbeatInfo> heartbeatFromWire(const poise_wire_Heartbeat& m) {
   return h;
 }
 
+void prioritiesToWire(const std::vector<uint64_t>& keys, const std::vector<float>& td_errors, uint32_t learner_id, uint64_t fingerprint,
+                      poise_wire_PriorityUpdate* out) {
+  *out = poise_wire_PriorityUpdate{};
+  out->format_version = kFormatVersion;
+  out->fingerprint = fingerprint;
+  out->learner_id = learner_id;
+  pointTo(keys, &out->keys);
+  pointTo(td_errors, &out->td_errors);
+}
+
+Status prioritiesFromWire(const poise_wire_PriorityUpdate& m, uint64_t expected_fingerprint, std::vector<uint64_t>* keys,
+                          std::vector<float>* td_errors) {
+  if (m.format_version != kFormatVersion)
+    return invalidArgument("PriorityUpdate.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
+                           std::to_string(m.format_version));
+  if (m.fingerprint != expected_fingerprint)
+    return invalidArgument("PriorityUpdate.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint));
+  if (m.keys._length > kMaxSampleRows)
+    return invalidArgument("PriorityUpdate.keys: at most " + std::to_string(kMaxSampleRows) + ", got " + std::to_string(m.keys._length));
+  POISE_RETURN_IF_ERROR(checkLength("td_errors", m.td_errors, m.keys._length, 1, "values", "PriorityUpdate"));
+  if (m.keys._length > 0 && m.keys._buffer == nullptr) return invalidArgument("PriorityUpdate.keys: missing");
+  POISE_RETURN_IF_ERROR(checkFinite("td_errors", m.td_errors, "PriorityUpdate"));
+  copyFrom(m.keys, keys);
+  copyFrom(m.td_errors, td_errors);
+  return Status::Ok();
+}
+
 void flowToWire(const FlowInfo& info, uint64_t fingerprint, poise_wire_FlowControl* out) {
   *out = poise_wire_FlowControl{};
   out->format_version = kFormatVersion;

@@ -117,6 +117,13 @@ struct HeartbeatInfo {
 void heartbeatToWire(const HeartbeatInfo& info, poise_wire_Heartbeat* out);
 Result<HeartbeatInfo> heartbeatFromWire(const poise_wire_Heartbeat& msg);
 
+// ---- PriorityUpdate ---- (points into keys / td_errors: they must outlive the write)
+void prioritiesToWire(const std::vector<uint64_t>& keys, const std::vector<float>& td_errors, uint32_t learner_id, uint64_t fingerprint,
+                      poise_wire_PriorityUpdate* out);
+// Checks format_version, fingerprint, equal lengths (at most kMaxSampleRows) and finite errors.
+Status prioritiesFromWire(const poise_wire_PriorityUpdate& msg, uint64_t expected_fingerprint, std::vector<uint64_t>* keys,
+                          std::vector<float>* td_errors);
+
 // The replay's flow control (rate limiter state) for the actors.
 struct FlowInfo {
   uint64_t sequence_number = 0;

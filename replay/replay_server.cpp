@@ -95,6 +95,9 @@ Status ReplayServer::start() {
   auto replies = dds::Writer::create<poise_wire_SampleReply>(*participant_);
   if (!replies.ok()) return replies.status();
   reply_writer_ = std::move(replies).value();
+  auto priorities = dds::Reader::create<poise_wire_PriorityUpdate>(*participant_);
+  if (!priorities.ok()) return priorities.status();
+  priority_reader_ = std::move(priorities).value();
   auto flow = dds::Writer::create<poise_wire_FlowControl>(*participant_);
   if (!flow.ok()) return flow.status();
   flow_writer_ = std::move(flow).value();
@@ -117,6 +120,7 @@ void ReplayServer::stop() {
   limiter_->cancel();
   if (reader_) reader_->cancel();
   if (request_reader_) request_reader_->cancel();
+  if (priority_reader_) priority_reader_->cancel();
   for (std::thread* t : {&receive_thread_, &sample_thread_, &snapshot_thread_, &stats_thread_, &flow_thread_})
     if (t->joinable()) t->join();
   if (!config_.snapshot_path.empty()) {
@@ -128,6 +132,7 @@ void ReplayServer::stop() {
   flow_writer_.reset();
   reply_writer_.reset();
   request_reader_.reset();
+  priority_reader_.reset();
   reader_.reset();
   participant_.reset();
 }
@@ -210,12 +215,28 @@ void ReplayServer::sampleLoop() {
   const std::function<void(const poise_wire_SampleRequest&)> handle = [this](const poise_wire_SampleRequest& m) {
     onSampleRequest(m);
   };
+  const std::function<void(const poise_wire_PriorityUpdate&)> on_priorities = [this](const poise_wire_PriorityUpdate& m) {
+    const Status st = wire::prioritiesFromWire(m, shape_.fingerprint, &priority_keys_, &priority_errors_);
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    if (!st.ok()) {
+      if (++rejected_[wire::rejectionReason(st)] <= 5) std::fprintf(stderr, "[poise-replay] rejected priorities: %s\n", st.message().c_str());
+      return;
+    }
+    buffer_->updatePriorities(priority_keys_, priority_errors_);
+    ++priority_updates_;
+    priority_rows_ += priority_keys_.size();
+  };
   while (!stopping_.load()) {
     // Block on new requests only when none is waiting; otherwise poll and keep serving the head.
     const auto wait = pending_.empty() ? std::chrono::milliseconds(100) : std::chrono::milliseconds(0);
     auto n = request_reader_->takeEach<poise_wire_SampleRequest>(wait, 8, handle);
     if (!n.ok()) {
       fail(n.status());
+      return;
+    }
+    auto p = priority_reader_->takeEach<poise_wire_PriorityUpdate>(std::chrono::milliseconds(0), 16, on_priorities);
+    if (!p.ok()) {
+      fail(p.status());
       return;
     }
     serveHead();
@@ -392,6 +413,8 @@ std::string ReplayServer::statsJson() const {
   j["sample_requests_cancelled"] = sample_requests_cancelled_;
   j["sample_requests_pending"] = sample_requests_pending_;
   j["staged_rows"] = staged_rows_;
+  j["priority_updates"] = priority_updates_;
+  j["priority_rows"] = priority_rows_;
   j["flow_messages"] = flow_messages_;
   {
     const RateLimiterStats r = limiter_->stats();

@@ -26,6 +26,8 @@
 //   learner's pending requests with id <= request_id without replies. A malformed or foreign
 //   request is counted under rejected ("SampleRequest.fingerprint") and not answered. A reply
 //   write that fails (kDeadlineExceeded) is counted in sample_write_errors.
+// - Prioritized replay: the sample thread applies the learners' PriorityUpdate messages (TD errors
+//   by key) through ReplayBuffer::updatePriorities; malformed ones are counted under rejected.
 // - stop() is idempotent: cancels the reader, wakes and joins every thread, then writes a final
 //   snapshot (when a path is set) and a final stats file. The destructor calls stop().
 // - A rejected message is counted under rejectionReason() of its Status ("TransitionBatch.fingerprint")
@@ -36,7 +38,8 @@
 //   "snapshots_written", "snapshot_path", "last_snapshot_ms", "restored_rows", "restore_error",
 //   "fingerprint", "uptime_s", "sample_requests" (valid requests), "samples_served" (rows sent),
 //   "sample_replies_empty", "sample_write_errors", "sample_requests_cancelled", "sample_requests_pending",
-//   "staged_rows" (taken from DDS, waiting for the limiter), "flow_messages",
+//   "staged_rows" (taken from DDS, waiting for the limiter), "flow_messages", "priority_updates",
+//   "priority_rows" (PriorityUpdate messages applied, and their rows),
 //   "rate_limiter": {"samples_per_insert", "tolerance_inserts", "min_size", "inserted", "sampled",
 //   "observed_samples_per_insert", "insert_waits", "insert_wait_s", "sample_waits", "sample_wait_s"}}.
 // - Thread-safe: statsJson() and counters may be read from any thread while it runs.
@@ -126,7 +129,9 @@ class ReplayServer {
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Reader> reader_;
   std::unique_ptr<dds::Writer> heartbeat_writer_;
-  std::unique_ptr<dds::Reader> request_reader_;
+  std::unique_ptr<dds::Reader> request_reader_, priority_reader_;
+  std::vector<uint64_t> priority_keys_;   // sample thread only
+  std::vector<float> priority_errors_;    // sample thread only
   std::unique_ptr<dds::Writer> reply_writer_, flow_writer_;
   struct StagedBatch {
     uint32_t actor_id;
@@ -146,7 +151,8 @@ class ReplayServer {
   std::map<uint32_t, uint64_t> per_actor_, batches_per_actor_, missing_batches_, next_sequence_;
   std::map<std::string, uint64_t> rejected_;
   uint64_t sample_requests_ = 0, samples_served_ = 0, sample_replies_empty_ = 0, sample_write_errors_ = 0,
-           sample_requests_cancelled_ = 0, sample_requests_pending_ = 0, flow_messages_ = 0, staged_rows_ = 0;
+           sample_requests_cancelled_ = 0, sample_requests_pending_ = 0, flow_messages_ = 0, staged_rows_ = 0,
+           priority_updates_ = 0, priority_rows_ = 0;
   uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
   double last_snapshot_ms_ = 0;
   std::string restore_error_, error_;

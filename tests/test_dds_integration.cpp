@@ -343,20 +343,22 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
   EXPECT_GT(aj["published_batches"].get<uint64_t>(), 0u);
 }
 
-// The whole loop: actors -> replay -> learner (sample requests) -> weights -> actors. Tiny networks
-// and a low warm-up so it runs on a loaded machine.
+// The whole loop: actors -> replay -> learner (sample requests) -> weights -> actors, with
+// prioritized replay (TD errors back to the replay) and the rate limiter on. Tiny networks and a
+// low warm-up so it runs on a loaded machine.
 TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
   const uint32_t dom = domain(2);
   const std::string d = std::to_string(dom);
   // The replay keeps the learner's ratio: 32 sampled rows per inserted row after 256 rows.
   Child replay("poise-replay",
                {"--domain", d, "--stats", path("replay.json"), "--set", "replay.capacity=50000", "--set", "learner.batch_size=32",
-                "--set", "train.warmup_steps=256"},
+                "--set", "train.warmup_steps=256", "--set", "replay.sampler=prioritized"},
                path("replay.log"));
   Child learner("poise-learner",
                 {"--domain", d, "--out", path("learner"), "--stats", path("learner.json"), "--publish-every", "20", "--checkpoint-every",
                  "200", "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32", "--set", "train.warmup_steps=256",
-                 "--set", "train.threads=1", "--set", "train.eval_every=1000", "--set", "train.eval_trials=5"},
+                 "--set", "train.threads=1", "--set", "train.eval_every=1000", "--set", "train.eval_trials=5",
+                 "--set", "replay.sampler=prioritized"},
                 path("learner.log"));
   Child actor1("poise-actor", {"--id", "1", "--domain", d, "--stats", path("actor1.json"), "--max-steps-per-s", "2000", "--seed", "11"},
                path("actor1.log"));
@@ -413,6 +415,10 @@ TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
   EXPECT_GE(rows, 2) << "header + at least one evaluation";
   EXPECT_TRUE(loadPolicy(path("learner") + "/policy.bin", model_->fingerprint).ok());
   EXPECT_GT(lj["policy_lag_median"].get<double>(), -1.0) << lj.dump();
+  // Prioritized replay over the wire: the learner's TD errors reached the replay.
+  EXPECT_GT(lj["priority_updates_sent"].get<uint64_t>(), 0u) << lj.dump();
+  EXPECT_GT(rj["priority_updates"].get<uint64_t>(), 0u) << rj.dump();
+  EXPECT_GT(rj["priority_rows"].get<uint64_t>(), 0u) << rj.dump();
 
   // The rate limiter held the ratio while the learner ran (the stats before the stop; at stop the
   // replay admits the actors' last batches): samples ~ (inserted - warm-up) * 32 within its
@@ -455,6 +461,38 @@ TEST_F(DdsIntegration, RateLimiterHoldsActorsBackWhenNoOneSamples) {
   EXPECT_EQ(count(rj, "per_actor", "1"), af["published_transitions"].get<uint64_t>() - af["unmatched_transitions"].get<uint64_t>())
       << rj.dump() << af.dump();
   EXPECT_GT(rj["flow_messages"].get<uint64_t>(), 0u) << rj.dump();
+}
+
+TEST(WireConvert, PrioritiesAndFlowControlRoundTripAndFieldNamedErrors) {
+  const std::vector<uint64_t> keys{3, 9, 27};
+  std::vector<float> errors{0.5f, 1.5f, 0.25f};
+  poise_wire_PriorityUpdate msg;
+  wire::prioritiesToWire(keys, errors, 4, 0xabc, &msg);
+  std::vector<uint64_t> k;
+  std::vector<float> e;
+  ASSERT_TRUE(wire::prioritiesFromWire(msg, 0xabc, &k, &e).ok());
+  EXPECT_EQ(k, keys);
+  EXPECT_EQ(e, errors);
+  EXPECT_EQ(wire::rejectionReason(wire::prioritiesFromWire(msg, 0xabd, &k, &e)), "PriorityUpdate.fingerprint");
+  errors[1] = std::nanf("");
+  wire::prioritiesToWire(keys, errors, 4, 0xabc, &msg);
+  EXPECT_EQ(wire::rejectionReason(wire::prioritiesFromWire(msg, 0xabc, &k, &e)), "PriorityUpdate.td_errors");
+  const std::vector<float> short_errors{1.0f};
+  wire::prioritiesToWire(keys, short_errors, 4, 0xabc, &msg);
+  EXPECT_EQ(wire::rejectionReason(wire::prioritiesFromWire(msg, 0xabc, &k, &e)), "PriorityUpdate.td_errors");
+
+  wire::FlowInfo f;
+  f.admit = false;
+  f.inserted = 77;
+  poise_wire_FlowControl fm;
+  wire::flowToWire(f, 0xabc, &fm);
+  auto back = wire::flowFromWire(fm, 0xabc);
+  ASSERT_TRUE(back.ok());
+  EXPECT_FALSE(back->admit);
+  EXPECT_EQ(back->inserted, 77u);
+  EXPECT_EQ(wire::rejectionReason(wire::flowFromWire(fm, 0x1).status()), "FlowControl.fingerprint");
+  fm.admit = 7;
+  EXPECT_EQ(wire::rejectionReason(wire::flowFromWire(fm, 0xabc).status()), "FlowControl.admit");
 }
 
 TEST(WireConvert, SampleRequestAndReplyRoundTripAndFieldNamedErrors) {
