@@ -9,6 +9,10 @@ target_link_libraries(poise_ik PUBLIC poise_policy poise_common)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_program(POISE_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+# Imported targets are visible only in this folder; this one is global, for generated libraries
+# defined elsewhere (tests/).
+add_library(poise_grpc_runtime INTERFACE)
+target_link_libraries(poise_grpc_runtime INTERFACE gRPC::grpc++ protobuf::libprotobuf)
 
 # poise_grpc_generate(<target> <proto files relative to the source root>): generates the message
 # and service code into the build tree (include as "proto/ik_service.pb.h", "...grpc.pb.h") and
@@ -23,7 +27,7 @@ function(poise_grpc_generate target)
     add_custom_command(
       OUTPUT ${out}.pb.cc ${out}.pb.h ${out}.grpc.pb.cc ${out}.grpc.pb.h
       COMMAND ${CMAKE_COMMAND} -E make_directory ${gen_dir}
-      COMMAND protobuf::protoc -I ${CMAKE_SOURCE_DIR} --cpp_out=${gen_dir} --grpc_out=${gen_dir}
+      COMMAND ${Protobuf_PROTOC_EXECUTABLE} -I ${CMAKE_SOURCE_DIR} --cpp_out=${gen_dir} --grpc_out=${gen_dir}
               --plugin=protoc-gen-grpc=${POISE_GRPC_CPP_PLUGIN} ${CMAKE_SOURCE_DIR}/${rel}
       DEPENDS ${CMAKE_SOURCE_DIR}/${rel}
       COMMENT "protoc ${rel}"
@@ -32,7 +36,7 @@ function(poise_grpc_generate target)
   endforeach()
   add_library(${target} STATIC ${srcs})
   target_include_directories(${target} PUBLIC ${gen_dir})
-  target_link_libraries(${target} PUBLIC gRPC::grpc++ protobuf::libprotobuf)
+  target_link_libraries(${target} PUBLIC poise_grpc_runtime)
   # Generated code is not ours to warn about.
   target_compile_options(${target} PRIVATE -w)
 endfunction()

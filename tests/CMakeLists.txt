@@ -32,3 +32,10 @@ poise_test(test_ik_solver poise_ik)
 poise_test(test_launcher poise_common)
 target_link_libraries(test_launcher PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_launcher poise poise-replay poise-learner poise-actor)
+# The gRPC IK service against a real poise-ik-server (targets from deploy/CMakeLists.txt); the
+# health and reflection client stubs are generated from tests/grpc_std/.
+poise_grpc_generate(poise_grpc_std_client tests/grpc_std/health_client.proto tests/grpc_std/reflection_client.proto)
+poise_test(test_ik_service poise_ik_grpc poise_grpc_std_client poise_policy poise_dds poise_common)
+target_link_libraries(test_ik_service PRIVATE nlohmann_json::nlohmann_json)
+target_compile_definitions(test_ik_service PRIVATE POISE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(test_ik_service poise-ik-server poise)

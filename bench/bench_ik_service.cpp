@@ -1,0 +1,217 @@
+// The gRPC IK service end to end over loopback (issue 5 item 7a), on the same random reachable
+// goals as bench_ik (EnvConfig seed 4242, ReachEnv::reset(), right hand, tolerance 1 mm):
+//   1. one client, sequential, trajectories returned: round-trip latency (mean, p50, p99), success
+//      at 1 mm (REACHED) and at 1 cm (final error), and the fraction of answers whose trajectory,
+//      replayed through a fresh environment, is stable and collision-free at every step and at the
+//      final hold (the replay is not timed);
+//   2. the same without trajectories (what a controller asking for q_final pays);
+//   3. throughput: 8 client threads (one channel each) solving the goals round-robin, solves/s.
+// Starts its own poise-ik-server on an ephemeral port unless --server HOST:PORT is given.
+// Usage: bench_ik_service [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "common/environment.h"
+#include "deploy/ik_client.h"
+#include "deploy/ik_server_child.h"
+
+namespace {
+
+namespace v1 = poise::ik::v1;
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+struct Goal {
+  Eigen::VectorXd q0;
+  Eigen::Vector3d goal;
+};
+
+v1::SolveRequest requestFor(const Goal& g, bool trajectory) {
+  v1::SolveRequest r;
+  r.set_hand("right");
+  for (int a = 0; a < g.q0.size(); ++a) r.mutable_start()->add_positions(g.q0[a]);
+  r.mutable_goal()->set_x(g.goal.x());
+  r.mutable_goal()->set_y(g.goal.y());
+  r.mutable_goal()->set_z(g.goal.z());
+  r.set_tolerance(0.001);
+  r.set_return_trajectory(trajectory);
+  return r;
+}
+
+// Every step of the trajectory and the final hold stable and collision-free, in a fresh env.
+bool replaySafe(const poise::RobotModelPtr& model, const Goal& g, const v1::SolveResponse& r) {
+  poise::EnvConfig cfg;
+  cfg.max_steps = 100000;
+  poise::ReachEnv env(model, cfg);
+  if (!env.resetTo(g.q0, g.goal).ok() || r.trajectory_size() == 0) return false;
+  Eigen::VectorXd prev(g.q0.size()), cur(g.q0.size());
+  for (int a = 0; a < prev.size(); ++a) prev[a] = r.trajectory(0).positions(a);
+  for (int k = 1; k < r.trajectory_size(); ++k) {
+    if (r.trajectory(k).positions_size() != prev.size()) return false;
+    for (int a = 0; a < cur.size(); ++a) cur[a] = r.trajectory(k).positions(a);
+    const poise::StepResult s = env.step(cur - prev);
+    if (!s.stable || !s.collision_free) return false;
+    prev = cur;
+  }
+  const poise::StepResult stop = env.step(Eigen::VectorXd::Zero(env.actionSize()));
+  return stop.stable && stop.collision_free;
+}
+
+struct Stats {
+  double mean = 0, p50 = 0, p99 = 0, max = 0;
+};
+Stats stats(std::vector<double> v) {
+  Stats s;
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  for (double x : v) s.mean += x;
+  s.mean /= static_cast<double>(v.size());
+  auto q = [&](double p) { return v[std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size() - 1) + 0.5))]; };
+  s.p50 = q(0.5);
+  s.p99 = q(0.99);
+  s.max = v.back();
+  return s;
+}
+
+int usage(const char* argv0) {
+  std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]\n", argv0);
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string server_addr, token;
+  int goals_n = 200, threads = 8, rounds = 3;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const bool has = i + 1 < argc;
+    if (a == "--server" && has) server_addr = argv[++i];
+    else if (a == "--token" && has) token = argv[++i];
+    else if (a == "--goals" && has) goals_n = std::atoi(argv[++i]);
+    else if (a == "--threads" && has) threads = std::atoi(argv[++i]);
+    else if (a == "--rounds" && has) rounds = std::atoi(argv[++i]);
+    else return usage(argv[0]);
+  }
+  if (goals_n < 1 || threads < 1 || rounds < 1) return usage(argv[0]);
+
+  auto model = poise::loadRobotModel(poise::defaultRobotConfigPath());
+  if (!model.ok()) {
+    std::fprintf(stderr, "%s\n", model.status().message().c_str());
+    return 1;
+  }
+  std::vector<Goal> goals;
+  {
+    poise::EnvConfig c;
+    c.seed = 4242;
+    poise::ReachEnv env(*model, c);
+    for (int i = 0; i < goals_n && env.reset().ok(); ++i) goals.push_back({env.q(), env.goal()});
+  }
+
+  std::unique_ptr<poise::ikrpc::IkServerChild> child;
+  if (server_addr.empty()) {
+    auto c = poise::ikrpc::IkServerChild::start(std::string(POISE_BIN_DIR) + "/poise-ik-server", {"--port", "0"},
+                                               "/tmp/bench_ik_service_server.log");
+    if (!c.ok()) {
+      std::fprintf(stderr, "%s\n", c.status().message().c_str());
+      return 1;
+    }
+    child = std::move(c).value();
+    server_addr = child->address();
+  }
+  auto connect = [&] {
+    poise::ikrpc::IkClientOptions o;
+    o.target = server_addr;
+    o.token = token;
+    return std::move(poise::ikrpc::IkClient::connect(o)).value();
+  };
+  auto client = connect();
+  if (!client->waitForReady(milliseconds(10000))) {
+    std::fprintf(stderr, "no server at %s\n", server_addr.c_str());
+    return 1;
+  }
+  v1::GetModelInfoResponse info;
+  if (!client->modelInfo(&info, milliseconds(5000)).ok()) return 1;
+  // Warm-up: connections, caches, the server's thread pool.
+  for (int i = 0; i < 20; ++i) {
+    v1::SolveResponse r;
+    (void)client->solve(requestFor(goals[i % goals.size()], false), &r, milliseconds(10000));
+  }
+
+  // 1 and 2: sequential latency.
+  struct Run {
+    std::vector<double> rtt_ms, server_ms;
+    int reached = 0, within_cm = 0, safe = 0, errors = 0;
+  };
+  auto sequential = [&](bool trajectory) {
+    Run run;
+    for (int round = 0; round < rounds; ++round) {
+      for (const Goal& g : goals) {
+        const v1::SolveRequest req = requestFor(g, trajectory);
+        v1::SolveResponse r;
+        const auto t0 = Clock::now();
+        const grpc::Status st = client->solve(req, &r, milliseconds(10000));
+        run.rtt_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        if (!st.ok()) {
+          ++run.errors;
+          continue;
+        }
+        run.server_ms.push_back(r.solve_time_ms());
+        if (round > 0) continue;  // outcomes are deterministic: count them once
+        run.reached += r.status() == v1::REACHED;
+        run.within_cm += r.final_error() <= 0.01;
+        if (trajectory) run.safe += replaySafe(*model, g, r);
+      }
+    }
+    return run;
+  };
+  const Run with_traj = sequential(true);
+  const Run no_traj = sequential(false);
+
+  // 3: throughput with `threads` clients.
+  std::atomic<int> next{0}, done{0}, failed{0};
+  const int total = threads * static_cast<int>(goals.size()) * rounds;
+  std::vector<std::thread> pool;
+  const auto t0 = Clock::now();
+  for (int t = 0; t < threads; ++t) {
+    pool.emplace_back([&] {
+      auto c = connect();
+      for (int i = next++; i < total; i = next++) {
+        v1::SolveResponse r;
+        if (c->solve(requestFor(goals[static_cast<size_t>(i) % goals.size()], false), &r, milliseconds(30000)).ok()) ++done;
+        else ++failed;
+      }
+    });
+  }
+  for (auto& th : pool) th.join();
+  const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+
+  const double n = static_cast<double>(goals.size());
+  std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (EnvConfig seed 4242, right hand), tolerance 1 mm, %d rounds\n",
+              server_addr.c_str(), info.robot_name().c_str(), static_cast<unsigned long long>(info.policy_version()), goals.size(),
+              rounds);
+  std::printf("%-44s %9s %9s %9s %9s %11s %8s %8s %8s\n", "run", "mean ms", "p50 ms", "p99 ms", "max ms", "server ms", "1 mm", "1 cm",
+              "stable");
+  auto row = [&](const char* name, const Run& r, bool with_stable) {
+    const Stats s = stats(r.rtt_ms), srv = stats(r.server_ms);
+    char stable[16];
+    if (with_stable) std::snprintf(stable, sizeof(stable), "%.1f%%", 100.0 * r.safe / n);
+    else std::snprintf(stable, sizeof(stable), "-");
+    std::printf("%-44s %9.3f %9.3f %9.3f %9.3f %11.3f %7.1f%% %7.1f%% %8s\n", name, s.mean, s.p50, s.p99, s.max, srv.mean,
+                100.0 * r.reached / n, 100.0 * r.within_cm / n, stable);
+    if (r.errors) std::printf("  (%d calls failed)\n", r.errors);
+  };
+  row("Solve, 1 client, trajectory returned", with_traj, true);
+  row("Solve, 1 client, q_final only", no_traj, false);
+  std::printf("throughput: %d client threads, %d solves (q_final only) in %.2f s = %.0f solves/s (%d failed); server on %u cores\n", threads,
+              done.load(), wall_s, done.load() / wall_s, failed.load(), std::thread::hardware_concurrency());
+  if (child && child->stop(milliseconds(10000)) != 0) std::fprintf(stderr, "server did not exit cleanly\n%s", child->log().c_str());
+  return 0;
+}

@@ -1,0 +1,700 @@
+// The gRPC IK service against a real poise-ik-server process (started from POISE_BIN_DIR on an
+// ephemeral port, stopped with SIGTERM; it must exit 0 by itself): random reachable goals solved
+// with the shipped policy and every returned trajectory replayed through a fresh environment
+// (stable, collision-free, within the limits and the per-step bound); SolveBatch agrees with
+// Solve; GetModelInfo; every bad-input class answered INVALID_ARGUMENT naming the field; a seeded
+// stream of malformed requests after which the server still answers; deadlines; bearer token;
+// TLS; health; reflection; hot reload from the policy file and from the DDS weights topic; the
+// `poise ik` CLI and the Python example client.
+#include <google/protobuf/descriptor.pb.h>
+#include <grpcpp/grpcpp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "actor/policy.h"
+#include "common/atomic_file.h"
+#include "common/environment.h"
+#include "deploy/ik_client.h"
+#include "deploy/ik_server_child.h"
+#include "proto/dds_transport.h"
+#include "proto/wire_convert.h"
+#include "test_support.h"
+#include "tests/grpc_std/health_client.grpc.pb.h"
+#include "tests/grpc_std/reflection_client.grpc.pb.h"
+
+namespace poise {
+namespace {
+
+namespace fs = std::filesystem;
+namespace v1 = poise::ik::v1;
+using ikrpc::IkClient;
+using ikrpc::IkServerChild;
+using std::chrono::milliseconds;
+
+const std::string kServerExe = std::string(POISE_BIN_DIR) + "/poise-ik-server";
+const std::string kPolicyPath = std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin";
+
+std::string tempDir() {
+  static const std::string dir = [] {
+    const fs::path d = fs::temp_directory_path() / ("poise_ik_service_" + std::to_string(::getpid()));
+    fs::create_directories(d);
+    return d.string();
+  }();
+  return dir;
+}
+
+std::unique_ptr<IkServerChild> startServer(const std::vector<std::string>& extra, const std::string& name) {
+  std::vector<std::string> args = {"--port", "0"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  auto c = IkServerChild::start(kServerExe, args, tempDir() + "/" + name + ".log");
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return c.ok() ? std::move(c).value() : nullptr;
+}
+
+std::unique_ptr<IkClient> clientFor(const std::string& target, const std::string& token = "", const std::string& ca = "") {
+  ikrpc::IkClientOptions o;
+  o.target = target;
+  o.token = token;
+  o.tls_ca_file = ca;
+  auto c = IkClient::connect(o);
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return std::move(c).value();
+}
+
+v1::SolveRequest requestFor(const Eigen::VectorXd& q0, const Eigen::Vector3d& goal, bool trajectory = true) {
+  v1::SolveRequest r;
+  r.set_hand("right");
+  for (int a = 0; a < q0.size(); ++a) r.mutable_start()->add_positions(q0[a]);
+  r.mutable_goal()->set_x(goal.x());
+  r.mutable_goal()->set_y(goal.y());
+  r.mutable_goal()->set_z(goal.z());
+  r.set_tolerance(0.001);
+  r.set_return_trajectory(trajectory);
+  return r;
+}
+
+struct Goal {
+  Eigen::VectorXd q0;
+  Eigen::Vector3d goal;
+};
+
+std::vector<Goal> randomGoals(uint64_t seed, int n) {
+  EnvConfig c;
+  c.seed = seed;
+  ReachEnv env(test::defaultRobot(), c);
+  std::vector<Goal> out;
+  for (int i = 0; i < n; ++i) {
+    EXPECT_TRUE(env.reset().ok());
+    out.push_back({env.q(), env.goal()});
+  }
+  return out;
+}
+
+Eigen::VectorXd vec(const google::protobuf::RepeatedField<double>& r) {
+  Eigen::VectorXd v(r.size());
+  for (int i = 0; i < r.size(); ++i) v[i] = r[i];
+  return v;
+}
+
+// Replays a returned trajectory through a fresh environment: every step within the per-step bound
+// and the limits, stable and collision-free; it ends at q_final with the reported error.
+void expectTrajectorySafe(const Goal& g, const v1::SolveResponse& r) {
+  const RobotModel& m = *test::defaultRobot();
+  EnvConfig cfg;
+  cfg.max_steps = 100000;
+  ReachEnv env(test::defaultRobot(), cfg);
+  ASSERT_TRUE(env.resetTo(g.q0, g.goal).ok());
+  ASSERT_GT(r.trajectory_size(), 0);
+  ASSERT_EQ(r.hand_path_size(), r.trajectory_size());
+  ASSERT_EQ(r.zmp_path_size(), r.trajectory_size());
+  EXPECT_TRUE(vec(r.trajectory(0).positions()).isApprox(g.q0, 1e-12));
+  const Eigen::VectorXd lo = m.actuatedLower(), hi = m.actuatedUpper();
+  for (int k = 1; k < r.trajectory_size(); ++k) {
+    const Eigen::VectorXd qk = vec(r.trajectory(k).positions()), qp = vec(r.trajectory(k - 1).positions());
+    ASSERT_EQ(qk.size(), m.numActuated());
+    const Eigen::VectorXd step = qk - qp;
+    EXPECT_LE(step.cwiseAbs().maxCoeff(), env.actionBound() + 1e-12) << "step " << k;
+    const StepResult s = env.step(step);
+    EXPECT_TRUE(s.stable) << "step " << k << " margin " << s.margin;
+    EXPECT_TRUE(s.collision_free) << "step " << k;
+    EXPECT_TRUE((qk.array() >= lo.array() - 1e-12).all() && (qk.array() <= hi.array() + 1e-12).all()) << "step " << k;
+    const Eigen::Vector3d h(r.hand_path(k).x(), r.hand_path(k).y(), r.hand_path(k).z());
+    EXPECT_LT((h - env.handPosition()).norm(), 1e-9) << "hand_path " << k;
+  }
+  EXPECT_TRUE(env.q().isApprox(vec(r.q_final()), 1e-12));
+  EXPECT_NEAR((env.handPosition() - g.goal).norm(), r.final_error(), 1e-9);
+  const StepResult stop = env.step(Eigen::VectorXd::Zero(env.actionSize()));
+  if (r.status() == v1::REACHED) {
+    EXPECT_LE(r.final_error(), 0.001);
+    EXPECT_TRUE(stop.stable && stop.collision_free);
+  }
+  EXPECT_EQ(r.steps(), r.policy_steps() + r.refine_steps());
+}
+
+// One plain server for most tests.
+class IkService : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    server_ = startServer({}, "plain").release();
+    if (server_) client_ = clientFor(server_->address()).release();
+  }
+  static void TearDownTestSuite() {
+    delete client_;
+    client_ = nullptr;
+    if (server_) {
+      EXPECT_EQ(server_->stop(milliseconds(10000)), 0) << server_->log();
+      delete server_;
+      server_ = nullptr;
+    }
+  }
+  void SetUp() override {
+    ASSERT_NE(server_, nullptr);
+    ASSERT_TRUE(server_->running()) << server_->log();
+  }
+  // The call must fail with INVALID_ARGUMENT whose message contains `field`.
+  static void expectInvalid(const v1::SolveRequest& r, const std::string& field) {
+    v1::SolveResponse resp;
+    const grpc::Status st = client_->solve(r, &resp, milliseconds(10000));
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << field << ": " << st.error_message();
+    EXPECT_NE(st.error_message().find(field), std::string::npos) << "message '" << st.error_message() << "' does not name '" << field << "'";
+  }
+  static IkServerChild* server_;
+  static IkClient* client_;
+};
+IkServerChild* IkService::server_ = nullptr;
+IkClient* IkService::client_ = nullptr;
+
+TEST_F(IkService, SolvesRandomReachableGoalsSafelyWithTheShippedPolicy) {
+  const std::vector<Goal> goals = randomGoals(4711, 20);
+  int reached = 0;
+  for (size_t i = 0; i < goals.size(); ++i) {
+    SCOPED_TRACE("goal " + std::to_string(i));
+    v1::SolveResponse r;
+    const grpc::Status st = client_->solve(requestFor(goals[i].q0, goals[i].goal), &r, milliseconds(20000));
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    ASSERT_TRUE(r.status() == v1::REACHED || r.status() == v1::NOT_REACHED) << r.status();
+    reached += r.status() == v1::REACHED;
+    EXPECT_GT(r.policy_version(), 0u);
+    EXPECT_GE(r.min_stability_margin(), 0.0);
+    EXPECT_GT(r.min_collision_distance(), 0.0);
+    EXPECT_GT(r.solve_time_ms(), 0.0);
+    expectTrajectorySafe(goals[i], r);
+  }
+  // The floor catches a broken service; precision itself is the solver's test and the benchmark.
+  EXPECT_GE(reached, 14) << reached << " of 20 reached 1 mm";
+}
+
+TEST_F(IkService, NominalStartAndNamedJoints) {
+  const RobotModel& m = *test::defaultRobot();
+  v1::SolveRequest r;
+  r.set_hand("right");
+  r.mutable_goal()->set_x(0.15);
+  r.mutable_goal()->set_y(-0.12);
+  r.mutable_goal()->set_z(0.55);
+  r.set_return_trajectory(true);
+  v1::SolveResponse nominal;
+  ASSERT_TRUE(client_->solve(r, &nominal, milliseconds(10000)).ok());
+  EXPECT_TRUE(vec(nominal.trajectory(0).positions()).isApprox(m.actuatedConfiguration(m.q_nominal), 1e-12));
+  // One joint by name; the rest keep the nominal pose.
+  const int a = 5;
+  const JointInfo& j = m.joints[m.actuated[a]];
+  const double v = 0.5 * (j.lower + j.upper);
+  v1::JointValue* jv = r.mutable_start()->add_joints();
+  jv->set_name(j.name);
+  jv->set_position(v);
+  v1::SolveResponse named;
+  ASSERT_TRUE(client_->solve(r, &named, milliseconds(10000)).ok());
+  Eigen::VectorXd expect = m.actuatedConfiguration(m.q_nominal);
+  expect[a] = v;
+  EXPECT_TRUE(vec(named.trajectory(0).positions()).isApprox(expect, 1e-12));
+  // return_trajectory false: no paths, same answer.
+  r.set_return_trajectory(false);
+  v1::SolveResponse small;
+  ASSERT_TRUE(client_->solve(r, &small, milliseconds(10000)).ok());
+  EXPECT_EQ(small.trajectory_size(), 0);
+  EXPECT_EQ(small.hand_path_size(), 0);
+  EXPECT_TRUE(vec(small.q_final()).isApprox(vec(named.q_final()), 1e-12));
+}
+
+TEST_F(IkService, SolveBatchAgreesWithSolve) {
+  const std::vector<Goal> goals = randomGoals(99, 8);
+  v1::SolveBatchRequest batch;
+  for (const Goal& g : goals) *batch.add_queries() = requestFor(g.q0, g.goal, false);
+  v1::SolveBatchResponse br;
+  const grpc::Status st = client_->solveBatch(batch, &br, milliseconds(30000));
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(br.results_size(), 8);
+  for (int i = 0; i < 8; ++i) {
+    v1::SolveResponse one;
+    ASSERT_TRUE(client_->solve(batch.queries(i), &one, milliseconds(10000)).ok());
+    EXPECT_EQ(br.results(i).status(), one.status()) << i;
+    EXPECT_TRUE(vec(br.results(i).q_final()).isApprox(vec(one.q_final()), 1e-12)) << i;
+    EXPECT_DOUBLE_EQ(br.results(i).final_error(), one.final_error()) << i;
+  }
+  // continue_on_error: the bad query gets INVALID with the field named, the others are solved.
+  batch.mutable_queries(3)->mutable_goal()->set_y(std::nan(""));
+  batch.set_continue_on_error(true);
+  v1::SolveBatchResponse partial;
+  ASSERT_TRUE(client_->solveBatch(batch, &partial, milliseconds(30000)).ok());
+  ASSERT_EQ(partial.results_size(), 8);
+  EXPECT_EQ(partial.results(3).status(), v1::INVALID);
+  EXPECT_NE(partial.results(3).message().find("queries[3].goal.y is NaN"), std::string::npos) << partial.results(3).message();
+  EXPECT_EQ(partial.results(2).status(), br.results(2).status());
+  // Without it the whole call fails, naming the query.
+  batch.set_continue_on_error(false);
+  v1::SolveBatchResponse none;
+  const grpc::Status bad = client_->solveBatch(batch, &none, milliseconds(30000));
+  EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(bad.error_message().find("queries[3].goal.y is NaN"), std::string::npos) << bad.error_message();
+}
+
+TEST_F(IkService, ModelInfoDescribesRobotAndPolicy) {
+  const RobotModel& m = *test::defaultRobot();
+  v1::GetModelInfoResponse info;
+  ASSERT_TRUE(client_->modelInfo(&info, milliseconds(5000)).ok());
+  EXPECT_EQ(info.robot_name(), m.name);
+  EXPECT_EQ(info.robot_fingerprint(), m.fingerprint);
+  ASSERT_EQ(info.actuated_joints_size(), m.numActuated());
+  for (int a = 0; a < m.numActuated(); ++a) {
+    const JointInfo& j = m.joints[m.actuated[a]];
+    EXPECT_EQ(info.actuated_joints(a).name(), j.name);
+    EXPECT_EQ(info.actuated_joints(a).lower(), j.lower);
+    EXPECT_EQ(info.actuated_joints(a).upper(), j.upper);
+  }
+  ASSERT_EQ(info.end_effectors_size(), static_cast<int>(m.end_effectors.size()));
+  bool right_has_policy = false;
+  for (const auto& e : info.end_effectors()) {
+    EXPECT_GT(e.reach_radius(), 0.1);
+    if (e.name() == "right") right_has_policy = e.has_policy();
+  }
+  EXPECT_TRUE(right_has_policy);
+  auto shipped = loadPolicy(kPolicyPath, m.fingerprint);
+  ASSERT_TRUE(shipped.ok());
+  EXPECT_EQ(info.policy_version(), shipped->meta().version);
+  EXPECT_EQ(info.policy_fingerprint(), wire::wireFingerprintOf(shipped->meta()));
+  auto bytes = readWholeFile(kPolicyPath);
+  ASSERT_TRUE(bytes.ok());
+  EXPECT_EQ(info.policy_checksum(), fnv1a64(bytes->data(), bytes->size()));
+  EXPECT_EQ(info.policy_hand(), "right");
+  EXPECT_DOUBLE_EQ(info.action_bound(), EnvConfig{}.action_bound);
+  EXPECT_DOUBLE_EQ(info.control_period_s(), EnvConfig{}.control_period);
+  EXPECT_EQ(info.max_batch(), 1024);
+  EXPECT_DOUBLE_EQ(info.min_tolerance(), 1e-5);
+  EXPECT_DOUBLE_EQ(info.max_tolerance(), 0.1);
+}
+
+TEST_F(IkService, EveryBadInputClassIsInvalidArgumentNamingTheField) {
+  const RobotModel& m = *test::defaultRobot();
+  const Goal g = randomGoals(5, 1)[0];
+  const v1::SolveRequest ok = requestFor(g.q0, g.goal, false);
+  auto with = [&](auto&& edit) {
+    v1::SolveRequest r = ok;
+    edit(r);
+    return r;
+  };
+  const double nan = std::nan(""), inf = INFINITY;
+  expectInvalid(with([&](auto& r) { r.mutable_goal()->set_x(nan); }), "goal.x is NaN");
+  expectInvalid(with([&](auto& r) { r.mutable_goal()->set_z(-inf); }), "goal.z is infinite");
+  expectInvalid(with([&](auto& r) { r.clear_goal(); }), "goal is missing");
+  expectInvalid(with([&](auto& r) { r.mutable_goal()->set_x(100.0); }), "goal");  // far outside the workspace
+  expectInvalid(with([&](auto& r) { r.mutable_start()->mutable_positions()->RemoveLast(); }),
+                "start.positions has " + std::to_string(m.numActuated() - 1) + " values, expected " + std::to_string(m.numActuated()));
+  expectInvalid(with([&](auto& r) { r.mutable_start()->add_positions(0.0); }), "start.positions has");
+  expectInvalid(with([&](auto& r) { r.mutable_start()->set_positions(2, nan); }), "start.positions[2] is NaN");
+  expectInvalid(with([&](auto& r) { r.mutable_start()->set_positions(0, inf); }), "start.positions[0] is infinite");
+  const JointInfo& j0 = m.joints[m.actuated[0]];
+  expectInvalid(with([&](auto& r) { r.mutable_start()->set_positions(0, j0.upper + 0.1); }), "start.positions[0] (" + j0.name + ")");
+  expectInvalid(with([&](auto& r) { r.mutable_start()->add_joints()->set_name("x"); }), "start has both positions and joints");
+  expectInvalid(with([&](auto& r) {
+                  r.mutable_start()->clear_positions();
+                  r.mutable_start()->add_joints()->set_name("r_wing");
+                }),
+                "start.joints[0].name \"r_wing\" is not an actuated joint");
+  expectInvalid(with([&](auto& r) {
+                  r.mutable_start()->clear_positions();
+                  auto* a = r.mutable_start()->add_joints();
+                  a->set_name(j0.name);
+                  *r.mutable_start()->add_joints() = *a;
+                }),
+                "start.joints[1].name \"" + j0.name + "\" given twice");
+  expectInvalid(with([&](auto& r) {
+                  r.mutable_start()->clear_positions();
+                  auto* a = r.mutable_start()->add_joints();
+                  a->set_name(j0.name);
+                  a->set_position(j0.lower - 1.0);
+                }),
+                "start.joints[0].position (" + j0.name + ")");
+  expectInvalid(with([&](auto& r) { r.set_hand("lfet"); }), "hand \"lfet\" unknown (known: ");
+  expectInvalid(with([&](auto& r) { r.clear_hand(); }), "hand is missing");
+  expectInvalid(with([&](auto& r) { r.set_tolerance(0.0); }), "tolerance 0 must be in [1e-05, 0.1] m");
+  expectInvalid(with([&](auto& r) { r.set_tolerance(-0.001); }), "tolerance -0.001 must be in");
+  expectInvalid(with([&](auto& r) { r.set_tolerance(5.0); }), "tolerance 5 must be in");
+  expectInvalid(with([&](auto& r) { r.set_tolerance(nan); }), "tolerance is NaN");
+  expectInvalid(with([&](auto& r) { r.set_max_policy_steps(-1); }), "max_policy_steps -1 must be in [0, 10000]");
+  expectInvalid(with([&](auto& r) { r.set_max_refine_steps(1 << 30); }), "max_refine_steps");
+  // Oversized and empty batches.
+  v1::SolveBatchRequest big;
+  for (int i = 0; i < 1025; ++i) *big.add_queries() = ok;
+  v1::SolveBatchResponse br;
+  grpc::Status st = client_->solveBatch(big, &br, milliseconds(10000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(st.error_message(), "batch has 1025 queries, max 1024");
+  st = client_->solveBatch(v1::SolveBatchRequest(), &br, milliseconds(10000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("queries"), std::string::npos);
+  // Still serving.
+  v1::SolveResponse r;
+  EXPECT_TRUE(client_->solve(ok, &r, milliseconds(10000)).ok());
+}
+
+// Seeded random malformed requests: every answer is OK or INVALID_ARGUMENT, never a crash or an
+// internal error, and the server answers a valid query afterwards.
+TEST_F(IkService, SurvivesRandomMalformedRequests) {
+  const RobotModel& m = *test::defaultRobot();
+  const Goal g = randomGoals(6, 1)[0];
+  const v1::SolveRequest ok = requestFor(g.q0, g.goal, false);
+  std::mt19937_64 rng(20261213);
+  auto pick = [&](int n) { return static_cast<int>(rng() % static_cast<uint64_t>(n)); };
+  const double specials[] = {std::nan(""), INFINITY, -INFINITY, 0.0, -0.0, 1e308, -1e308, 1e-310, 3.0, -7.5, 0.001};
+  auto anyDouble = [&] { return pick(3) == 0 ? specials[pick(11)] : std::uniform_real_distribution<double>(-2.0, 2.0)(rng); };
+  const std::string names[] = {"right", "left", "", "lfet", "RIGHT", std::string(300, 'x'), "r_elbow_y", "\x01\x7f", "right "};
+  int invalid = 0, answered = 0;
+  for (int t = 0; t < 300; ++t) {
+    v1::SolveRequest r = ok;
+    r.set_max_policy_steps(pick(40));  // keep each solve short
+    r.set_max_refine_steps(pick(60));
+    const int edits = 1 + pick(3);
+    for (int e = 0; e < edits; ++e) {
+      switch (pick(10)) {
+        case 0: r.mutable_goal()->set_x(anyDouble()); break;
+        case 1: r.mutable_goal()->set_z(anyDouble()); break;
+        case 2: r.clear_goal(); break;
+        case 3: r.set_hand(names[pick(9)]); break;
+        case 4: {
+          auto* p = r.mutable_start()->mutable_positions();
+          if (p->size() > 0 && pick(2)) p->RemoveLast();
+          else p->Add(anyDouble());
+          break;
+        }
+        case 5: if (r.start().positions_size() > 0) r.mutable_start()->set_positions(pick(r.start().positions_size()), anyDouble()); break;
+        case 6: {
+          r.mutable_start()->clear_positions();
+          auto* j = r.mutable_start()->add_joints();
+          j->set_name(pick(2) ? m.joints[m.actuated[pick(m.numActuated())]].name : names[pick(9)]);
+          j->set_position(anyDouble());
+          break;
+        }
+        case 7: r.set_tolerance(anyDouble()); break;
+        case 8: r.set_max_policy_steps(static_cast<int32_t>(rng())); break;
+        case 9: r.set_max_refine_steps(pick(2) ? -pick(5) : 20000 + pick(5)); break;
+      }
+    }
+    v1::SolveResponse resp;
+    const grpc::Status st = client_->solve(r, &resp, milliseconds(10000));
+    ASSERT_TRUE(st.ok() || st.error_code() == grpc::StatusCode::INVALID_ARGUMENT)
+        << "request " << t << ": " << ikrpc::grpcCodeName(st.error_code()) << ": " << st.error_message() << "\n" << r.DebugString();
+    if (!st.ok()) {
+      ++invalid;
+      EXPECT_FALSE(st.error_message().empty());
+      EXPECT_LT(st.error_message().size(), 1000u);
+    } else {
+      ++answered;
+    }
+  }
+  EXPECT_GT(invalid, 150);  // most are malformed; some random edits stay valid
+  ASSERT_TRUE(server_->running()) << server_->log();
+  v1::SolveResponse resp;
+  const grpc::Status st = client_->solve(ok, &resp, milliseconds(10000));
+  EXPECT_TRUE(st.ok()) << st.error_message();
+}
+
+TEST_F(IkService, DeadlineIsHonoured) {
+  const std::vector<Goal> goals = randomGoals(31, 64);
+  v1::SolveBatchRequest batch;
+  for (int rep = 0; rep < 16; ++rep)
+    for (const Goal& g : goals) *batch.add_queries() = requestFor(g.q0, g.goal, false);  // 1024 solves: seconds of work
+  v1::SolveBatchResponse br;
+  const auto t0 = std::chrono::steady_clock::now();
+  const grpc::Status st = client_->solveBatch(batch, &br, milliseconds(50));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  // The server stopped working on it: a fresh query is answered at once.
+  v1::SolveResponse r;
+  const auto t1 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(client_->solve(batch.queries(0), &r, milliseconds(10000)).ok());
+  EXPECT_LT(std::chrono::steady_clock::now() - t1, std::chrono::seconds(2));
+}
+
+TEST_F(IkService, HealthAnswersServing) {
+  auto channel = client_->channel();
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  for (const std::string service : {"", "poise.ik.v1.IkService"}) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+    grpc::health::v1::HealthCheckRequest req;
+    req.set_service(service);
+    grpc::health::v1::HealthCheckResponse resp;
+    const grpc::Status st = health->Check(&ctx, req, &resp);
+    ASSERT_TRUE(st.ok()) << service << ": " << st.error_message();
+    EXPECT_EQ(resp.status(), grpc::health::v1::HealthCheckResponse::SERVING) << service;
+  }
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+  grpc::health::v1::HealthCheckRequest req;
+  req.set_service("no.such.Service");
+  grpc::health::v1::HealthCheckResponse resp;
+  EXPECT_EQ(health->Check(&ctx, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(IkService, ReflectionListsAndDescribesTheService) {
+  namespace refl = grpc::reflection::v1alpha;
+  auto stub = refl::ServerReflection::NewStub(client_->channel());
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+  auto stream = stub->ServerReflectionInfo(&ctx);
+  refl::ServerReflectionRequest list;
+  list.set_list_services("");
+  ASSERT_TRUE(stream->Write(list));
+  refl::ServerReflectionResponse resp;
+  ASSERT_TRUE(stream->Read(&resp));
+  ASSERT_TRUE(resp.has_list_services_response());
+  std::vector<std::string> services;
+  for (const auto& s : resp.list_services_response().service()) services.push_back(s.name());
+  for (const char* want : {"poise.ik.v1.IkService", "grpc.health.v1.Health", "grpc.reflection.v1alpha.ServerReflection"})
+    EXPECT_NE(std::find(services.begin(), services.end(), want), services.end()) << want << " not listed";
+  refl::ServerReflectionRequest sym;
+  sym.set_file_containing_symbol("poise.ik.v1.IkService");
+  ASSERT_TRUE(stream->Write(sym));
+  ASSERT_TRUE(stream->Read(&resp));
+  ASSERT_TRUE(resp.has_file_descriptor_response()) << resp.DebugString();
+  bool found = false;
+  for (const std::string& bytes : resp.file_descriptor_response().file_descriptor_proto()) {
+    google::protobuf::FileDescriptorProto fd;
+    ASSERT_TRUE(fd.ParseFromString(bytes));
+    if (fd.package() != "poise.ik.v1") continue;
+    for (const auto& s : fd.service()) {
+      if (s.name() != "IkService") continue;
+      found = true;
+      std::vector<std::string> methods;
+      for (const auto& mth : s.method()) methods.push_back(mth.name());
+      EXPECT_EQ(methods, (std::vector<std::string>{"Solve", "SolveBatch", "GetModelInfo"}));
+    }
+  }
+  EXPECT_TRUE(found);
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
+// ---- the CLI and the Python client against the plain server ----
+
+struct CommandResult {
+  int code = -1;
+  std::string out;
+};
+CommandResult runCommand(const std::string& cmd) {
+  CommandResult r;
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) r.out.append(buf, n);
+  const int st = ::pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+TEST_F(IkService, PoiseIkCli) {
+  const std::string cli = std::string(POISE_BIN_DIR) + "/poise ik --server " + server_->address();
+  CommandResult r = runCommand(cli + " --hand right --goal 0.15 -0.12 0.55 --json --timeout-ms 10000");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["status"] == "REACHED" || j["status"] == "NOT_REACHED") << r.out;
+  EXPECT_EQ(j["q_final"].size(), static_cast<size_t>(test::defaultRobot()->numActuated()));
+  // Server-side bad input: exit 2, one line naming the field.
+  r = runCommand(cli + " --hand lfet --goal 0.15 -0.12 0.55");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("INVALID_ARGUMENT: hand \"lfet\" unknown"), std::string::npos) << r.out;
+  r = runCommand(cli + " --hand right --goal 0.15 -0.12 0.55 --start nope=0.1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("start.joints[0].name \"nope\""), std::string::npos) << r.out;
+  // Flag errors: exit 2 naming the flag.
+  r = runCommand(cli + " --hand right --goal 0.15 nan 0.55");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--goal Y"), std::string::npos) << r.out;
+  r = runCommand(cli + " --hand right --goal 0.15 0.1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  // A gRPC error that is not bad input (no server there): exit 1 with the code.
+  r = runCommand(std::string(POISE_BIN_DIR) + "/poise ik --server 127.0.0.1:1 --hand right --goal 0.15 -0.12 0.55 --timeout-ms 2000");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(r.out.find("UNAVAILABLE") != std::string::npos || r.out.find("DEADLINE_EXCEEDED") != std::string::npos) << r.out;
+}
+
+TEST_F(IkService, PythonExampleClient) {
+  if (runCommand("/usr/bin/python3 -c 'import grpc, grpc_tools'").code != 0) GTEST_SKIP() << "/usr/bin/python3 lacks grpc / grpc_tools";
+  const std::string script = std::string(POISE_SOURCE_DIR) + "/examples/python/ik_client.py";
+  const CommandResult r = runCommand("/usr/bin/python3 " + script + " --server " + server_->address() + " --hand right --goal 0.15 -0.12 0.55 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const size_t brace = r.out.find('{');
+  ASSERT_NE(brace, std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(r.out.substr(brace));
+  EXPECT_TRUE(j["status"] == "REACHED" || j["status"] == "NOT_REACHED") << r.out;
+  EXPECT_EQ(j["robot"], test::defaultRobot()->name);
+  const CommandResult bad = runCommand("/usr/bin/python3 " + script + " --server " + server_->address() + " --hand lfet --goal 0.15 -0.12 0.55");
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("INVALID_ARGUMENT"), std::string::npos) << bad.out;
+}
+
+// ---- servers of their own ----
+
+TEST(IkServiceAuth, BearerToken) {
+  const std::string token_file = tempDir() + "/token";
+  {
+    std::ofstream(token_file) << "s3cret-token\n";
+  }
+  auto server = startServer({"--token-file", token_file}, "auth");
+  ASSERT_NE(server, nullptr);
+  v1::GetModelInfoResponse info;
+  grpc::Status st = clientFor(server->address())->modelInfo(&info, milliseconds(5000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED) << st.error_message();
+  st = clientFor(server->address(), "wrong")->modelInfo(&info, milliseconds(5000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED) << st.error_message();
+  const Goal g = randomGoals(8, 1)[0];
+  v1::SolveResponse resp;
+  st = clientFor(server->address(), "wrong")->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(5000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  auto good = clientFor(server->address(), "s3cret-token");
+  EXPECT_TRUE(good->modelInfo(&info, milliseconds(5000)).ok());
+  st = good->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000));
+  EXPECT_TRUE(st.ok()) << st.error_message();
+  // Health stays open without a token.
+  auto health = grpc::health::v1::Health::NewStub(clientFor(server->address())->channel());
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+  grpc::health::v1::HealthCheckResponse hr;
+  EXPECT_TRUE(health->Check(&ctx, grpc::health::v1::HealthCheckRequest(), &hr).ok());
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+TEST(IkServiceTls, SelfSignedCertificate) {
+  if (runCommand("openssl version").code != 0) GTEST_SKIP() << "openssl CLI not installed";
+  const std::string key = tempDir() + "/key.pem", cert = tempDir() + "/cert.pem";
+  const CommandResult gen = runCommand("openssl req -x509 -newkey rsa:2048 -nodes -keyout " + key + " -out " + cert +
+                             " -days 1 -subj /CN=localhost -addext subjectAltName=DNS:localhost,IP:127.0.0.1");
+  ASSERT_EQ(gen.code, 0) << gen.out;
+  auto server = startServer({"--tls-cert", cert, "--tls-key", key, "--token", "tls-token"}, "tls");
+  ASSERT_NE(server, nullptr);
+  v1::GetModelInfoResponse info;
+  auto tls = clientFor(server->address(), "tls-token", cert);
+  grpc::Status st = tls->modelInfo(&info, milliseconds(10000));
+  EXPECT_TRUE(st.ok()) << ikrpc::grpcCodeName(st.error_code()) << ": " << st.error_message();
+  const Goal g = randomGoals(9, 1)[0];
+  v1::SolveResponse resp;
+  st = tls->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000));
+  EXPECT_TRUE(st.ok()) << st.error_message();
+  // Plaintext to a TLS port fails; TLS with the wrong token is still UNAUTHENTICATED.
+  st = clientFor(server->address(), "tls-token")->modelInfo(&info, milliseconds(2000));
+  EXPECT_FALSE(st.ok());
+  st = clientFor(server->address(), "nope", cert)->modelInfo(&info, milliseconds(5000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  // The CLI over TLS.
+  const CommandResult cli = runCommand(std::string(POISE_BIN_DIR) + "/poise ik --server " + server->address() + " --tls-ca " + cert +
+                             " --token tls-token --hand right --goal 0.15 -0.12 0.55 --json");
+  EXPECT_EQ(cli.code, 0) << cli.out;
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+// Polls GetModelInfo until `pred` holds or the timeout passes (the reload is asynchronous).
+bool waitForInfo(IkClient& c, const std::function<bool(const v1::GetModelInfoResponse&)>& pred, milliseconds timeout) {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < until) {
+    v1::GetModelInfoResponse info;
+    if (c.modelInfo(&info, milliseconds(2000)).ok() && pred(info)) return true;
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  return false;
+}
+
+Policy withVersion(const Policy& p, uint64_t version) {
+  PolicyMeta meta = p.meta();
+  meta.version = version;
+  auto q = Policy::fromLayers(meta, p.layers());
+  EXPECT_TRUE(q.ok());
+  return std::move(q).value();
+}
+
+TEST(IkServiceReload, PolicyFileWatch) {
+  auto shipped = loadPolicy(kPolicyPath, test::defaultRobot()->fingerprint);
+  ASSERT_TRUE(shipped.ok());
+  const std::string path = tempDir() + "/watched_policy.bin";
+  ASSERT_TRUE(savePolicy(*shipped, path).ok());
+  auto server = startServer({"--policy", path, "--policy-watch"}, "watch");
+  ASSERT_NE(server, nullptr);
+  auto c = clientFor(server->address());
+  const uint64_t v0 = shipped->meta().version;
+  ASSERT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v0; }, milliseconds(5000)));
+  // A corrupt file (atomic rename of garbage) is rejected; the old policy keeps serving.
+  ASSERT_TRUE(writeFileAtomically(path, "POISEPOL this is not a policy").ok());
+  std::this_thread::sleep_for(milliseconds(500));
+  v1::GetModelInfoResponse info;
+  ASSERT_TRUE(c->modelInfo(&info, milliseconds(5000)).ok());
+  EXPECT_EQ(info.policy_version(), v0);
+  EXPECT_EQ(info.policy_reloads(), 0u);
+  const Goal g = randomGoals(12, 1)[0];
+  v1::SolveResponse resp;
+  EXPECT_TRUE(c->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000)).ok());
+  EXPECT_EQ(resp.policy_version(), v0);
+  // A valid new file is taken.
+  ASSERT_TRUE(savePolicy(withVersion(*shipped, v0 + 1000), path).ok());
+  EXPECT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v0 + 1000; }, milliseconds(5000)));
+  EXPECT_TRUE(c->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000)).ok());
+  EXPECT_EQ(resp.policy_version(), v0 + 1000);
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+  EXPECT_NE(server->log().find("rejected"), std::string::npos) << server->log();
+}
+
+TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
+  auto shipped = loadPolicy(kPolicyPath, test::defaultRobot()->fingerprint);
+  ASSERT_TRUE(shipped.ok());
+  const uint32_t domain = 40 + static_cast<uint32_t>(::getpid() % 150);
+  auto server = startServer({"--follow-training", "--domain", std::to_string(domain)}, "dds");
+  ASSERT_NE(server, nullptr);
+  auto participant = dds::Participant::create(domain);
+  ASSERT_TRUE(participant.ok()) << participant.status().message();
+  auto writer = dds::Writer::create<poise_wire_PolicyWeights>(**participant);
+  ASSERT_TRUE(writer.ok()) << writer.status().message();
+  ASSERT_TRUE((*writer)->waitForReaders(1, milliseconds(10000)).ok());
+  const uint64_t v = shipped->meta().version + 5000;
+  const Policy next = withVersion(*shipped, v);
+  const std::vector<uint8_t> bytes = encodePolicy(next);
+  poise_wire_PolicyWeights msg;
+  wire::weightsToWire(bytes, next.meta(), 1, &msg);
+  ASSERT_TRUE((*writer)->write(&msg).ok());
+  auto c = clientFor(server->address());
+  EXPECT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v && i.policy_reloads() == 1; }, milliseconds(10000)))
+      << server->log();
+  // An older version is ignored.
+  const Policy old = withVersion(*shipped, 7);
+  const std::vector<uint8_t> old_bytes = encodePolicy(old);
+  wire::weightsToWire(old_bytes, old.meta(), 1, &msg);
+  ASSERT_TRUE((*writer)->write(&msg).ok());
+  std::this_thread::sleep_for(milliseconds(300));
+  v1::GetModelInfoResponse info;
+  ASSERT_TRUE(c->modelInfo(&info, milliseconds(5000)).ok());
+  EXPECT_EQ(info.policy_version(), v);
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+}  // namespace
+}  // namespace poise
