@@ -136,6 +136,14 @@ Row runSolver(const std::string& name, const IkSolver& solver, const RobotModelP
     }
     row.outcomes.push_back(o);
   }
+  if (verbose) {  // the slowest goals, to see what the tail is made of
+    std::vector<size_t> idx(qs.size());
+    for (size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+    std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return row.outcomes[a].time_us > row.outcomes[b].time_us; });
+    for (size_t k = 0; k < std::min<size_t>(3, idx.size()); ++k)
+      std::printf("  %s slow #%zu: %.0f us, err %.2f mm, %d periods\n", name.c_str(), idx[k], row.outcomes[idx[k]].time_us,
+                  1e3 * row.outcomes[idx[k]].error, row.outcomes[idx[k]].periods);
+  }
   return row;
 }
 
@@ -230,7 +238,7 @@ void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
       const bool counts = ignore_safety || o.safe;
       mm += counts && o.error <= 0.001;
       cm += counts && o.error <= 0.01;
-      safe += o.safe && o.within_limits;
+      safe += o.safe;
       lim += o.within_limits;
       sum += o.time_us;
       t.push_back(o.time_us);

@@ -163,7 +163,9 @@ struct Planner {
     const double done_below = posture ? 0.02 : 0.1 * o.tolerance;
     double err = taskError(q), best = err;
     int since_best = 0;
-    for (int it = 0; it < o.max_path_iterations && err > done_below && since_best < o.patience; ++it) {
+    // A detour only has to get somewhere else, not all the way: 15 points of at most max_path_step.
+    const int max_it = posture ? std::min(o.max_path_iterations, 15) : o.max_path_iterations;
+    for (int it = 0; it < max_it && err > done_below && since_best < o.patience; ++it) {
       load(q);
       const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
       endEffectorJacobian(m, data, hand, J_W_hand);
