@@ -37,6 +37,11 @@ bool RateLimiter::canSampleLocked(int64_t rows) const {
   return diff - static_cast<double>(rows) >= static_cast<double>(config_.min_size) * r - config_.tolerance_inserts * r;
 }
 
+bool RateLimiter::ratioActive() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return config_.samples_per_insert > 0 && !inserts_open_ && static_cast<int64_t>(stats_.inserted) >= config_.min_size;
+}
+
 bool RateLimiter::canInsert() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return canInsertLocked();
@@ -124,6 +129,14 @@ void RateLimiter::openInserts() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     inserts_open_ = true;
+    ++changes_;
+  }
+  changed_.notify_all();
+}
+
+void RateLimiter::notifyChange() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
     ++changes_;
   }
   changed_.notify_all();

@@ -63,8 +63,10 @@ class RateLimiter {
   // `seen` or the timeout passes, and returns the current count (the flow-control publisher).
   uint64_t changes() const;
   uint64_t awaitChange(uint64_t seen, std::chrono::milliseconds timeout);
+  void notifyChange();  // something the caller derives from the gate changed (wakes awaitChange)
 
   bool canInsert() const;
+  bool ratioActive() const;  // samples_per_insert > 0 and warm-up (min_size inserts) done
   bool canSample(int64_t rows) const;
   RateLimiterStats stats() const;
   const RateLimiterConfig& config() const { return config_; }

@@ -117,8 +117,7 @@ void ReplayServer::stop() {
     stopping_ = true;
   }
   wake_.notify_all();
-  limiter_->cancel();
-  if (reader_) reader_->cancel();
+  limiter_->cancel();  // the receive thread leaves its wait, drains the reader and exits
   if (request_reader_) request_reader_->cancel();
   if (priority_reader_) priority_reader_->cancel();
   for (std::thread* t : {&receive_thread_, &sample_thread_, &snapshot_thread_, &stats_thread_, &flow_thread_})
@@ -150,7 +149,7 @@ void ReplayServer::receiveLoop() {
   const std::function<void(const poise_wire_TransitionBatch&)> handle = [this](const poise_wire_TransitionBatch& m) { onBatch(m); };
   while (!stopping_.load()) {
     insertStaged();
-    if (staged_.size() >= kMaxStagedBatches) {
+    if (stagedRows() >= kMaxStagedRows) {
       // Actors are ignoring flow control: stop taking, so DDS blocks their writes.
       const Status admit = limiter_->awaitInsert(std::chrono::milliseconds(100));
       if (admit.code() == StatusCode::kCancelled) break;
@@ -165,9 +164,19 @@ void ReplayServer::receiveLoop() {
     }
     if (!staged_.empty() && n.value() == 0) (void)limiter_->awaitInsert(std::chrono::milliseconds(5));
   }
-  // Stopping: whatever was received is kept (the final snapshot holds it).
+  // Stopping: whatever reached this process is kept (the final snapshot holds it), including
+  // batches still in the reader's cache (the reader is not cancelled for this reason).
   limiter_->openInserts();
+  for (;;) {
+    auto n = reader_->takeEach<poise_wire_TransitionBatch>(std::chrono::milliseconds(0), config_.take_max, handle);
+    if (!n.ok() || n.value() == 0) break;
+  }
   insertStaged();
+}
+
+uint64_t ReplayServer::stagedRows() const {
+  std::lock_guard<std::mutex> lock(counters_mutex_);
+  return staged_rows_;
 }
 
 void ReplayServer::insertStaged() {
@@ -190,7 +199,8 @@ void ReplayServer::flowLoop() {
   while (!stopping_.load()) {
     seen = limiter_->awaitChange(seen, std::chrono::milliseconds(50));
     if (stopping_.load()) break;
-    const int admit = limiter_->canInsert() ? 1 : 0;
+    // Before warm-up, with the ratio off, or while draining, everything is admitted.
+    const int admit = !limiter_->ratioActive() || (limiter_->canInsert() && stagedRows() == 0) ? 1 : 0;
     const auto now = Clock::now();
     if (admit == last_admit && now - last_sent < std::chrono::milliseconds(200)) continue;
     wire::FlowInfo info;
@@ -330,8 +340,12 @@ void ReplayServer::onBatch(const poise_wire_TransitionBatch& msg) {
   StagedBatch staged{msg.actor_id, wire::TransitionRows(shape_.dims)};
   for (const TransitionView& v : *views) staged.rows.append(v);
   staged_.push_back(std::move(staged));
+  {
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    staged_rows_ += views->size();
+  }
+  limiter_->notifyChange();  // the flow thread re-evaluates admit
   std::lock_guard<std::mutex> lock(counters_mutex_);
-  staged_rows_ += views->size();
   inserted_since_start_ += views->size();
   per_actor_[msg.actor_id] += views->size();
   batches_per_actor_[msg.actor_id] += 1;

@@ -11,13 +11,15 @@
 //   messages, WaitSet with a 100 ms timeout), snapshot (every snapshot_every_s, on a condition
 //   variable) and stats (every stats_every_s).
 // - Rate limiting (replay/rate_limiter.h, config rate.*), as flow control: a flow thread publishes
-//   FlowControl{admit} on "poise_flow" whenever the limiter's insert gate flips (and every 200 ms);
-//   actors hold their next batch while admit is 0, so they slow down to the learner's pace. The
-//   receive thread always takes batches from DDS (a full reader history would stall Cyclone's
-//   delivery of every other topic in this process, the sample requests included) and stages
+//   FlowControl{admit} on "poise_flow" whenever admit = (limiter admits inserts AND nothing is
+//   staged) flips, and every 200 ms; actors hold their next batch while admit is 0, so they slow
+//   down to the learner's pace (each opening lets at most one batch per actor through). The
+//   receive thread always takes batches from DDS (a full reader history stalls Cyclone's delivery
+//   of every other topic in this process, the sample requests included: a deadlock) and stages
 //   them; staged rows enter the buffer only while the limiter admits inserts. Only past
-//   kMaxStagedBatches staged batches (actors ignoring flow control) does it stop taking, so DDS's
-//   own backpressure blocks their writes. Sample requests wait for the limiter.
+//   kMaxStagedRows (actors ignoring flow control) does it stop taking, so DDS's own backpressure
+//   blocks their writes (and, as said, this process's other topics). Sample requests wait for
+//   the limiter.
 // - Sampling: valid SampleRequests queue in arrival order; the head is answered with one
 //   SampleReply (keyed by its learner_id, same request_id) built from ReplayBuffer::sample once
 //   the rate limiter allows batch_size rows and the buffer holds max(min_size, 1) rows. A request
@@ -114,8 +116,9 @@ class ReplayServer {
   void statsLoop();
   void onBatch(const poise_wire_TransitionBatch& msg);
   void insertStaged();
+  uint64_t stagedRows() const;
   void flowLoop();
-  static constexpr size_t kMaxStagedBatches = 64;
+  static constexpr uint64_t kMaxStagedRows = 32768;  // ~1 KB each with the extended state
   Status writeSnapshot();
   void writeStats();
   void fail(const Status& s);
