@@ -193,6 +193,7 @@ TEST_F(IkService, SolvesRandomReachableGoalsSafelyWithTheShippedPolicy) {
     expectTrajectorySafe(goals[i], r);
   }
   // The floor catches a broken service; precision itself is the solver's test and the benchmark.
+  std::printf("%d of %zu goals reached 1 mm\n", reached, goals.size());
   EXPECT_GE(reached, 14) << reached << " of 20 reached 1 mm";
 }
 
@@ -258,6 +259,35 @@ TEST_F(IkService, SolveBatchAgreesWithSolve) {
   const grpc::Status bad = client_->solveBatch(batch, &none, milliseconds(30000));
   EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(bad.error_message().find("queries[3].goal.y is NaN"), std::string::npos) << bad.error_message();
+}
+
+// Concurrent clients (one channel each) get the answers a single client gets.
+TEST_F(IkService, ConcurrentClientsGetTheSequentialAnswers) {
+  const std::vector<Goal> goals = randomGoals(1234, 12);
+  std::vector<v1::SolveResponse> expected(goals.size());
+  for (size_t i = 0; i < goals.size(); ++i) ASSERT_TRUE(client_->solve(requestFor(goals[i].q0, goals[i].goal, false), &expected[i], milliseconds(10000)).ok());
+  constexpr int kThreads = 4;
+  std::vector<std::vector<v1::SolveResponse>> got(kThreads, std::vector<v1::SolveResponse>(goals.size()));
+  std::vector<int> failures(kThreads, 0);
+  std::vector<std::thread> pool;
+  for (int t = 0; t < kThreads; ++t)
+    pool.emplace_back([&, t] {
+      ikrpc::IkClientOptions o;
+      o.target = server_->address();
+      auto c = std::move(IkClient::connect(o)).value();
+      for (size_t k = 0; k < goals.size(); ++k) {
+        const size_t i = (k + static_cast<size_t>(t) * 3) % goals.size();  // different orders
+        failures[t] += !c->solve(requestFor(goals[i].q0, goals[i].goal, false), &got[t][i], milliseconds(20000)).ok();
+      }
+    });
+  for (auto& th : pool) th.join();
+  for (int t = 0; t < kThreads; ++t) {
+    EXPECT_EQ(failures[t], 0);
+    for (size_t i = 0; i < goals.size(); ++i) {
+      EXPECT_EQ(got[t][i].status(), expected[i].status()) << t << " " << i;
+      EXPECT_TRUE(vec(got[t][i].q_final()).isApprox(vec(expected[i].q_final()), 1e-12)) << t << " " << i;
+    }
+  }
 }
 
 TEST_F(IkService, ModelInfoDescribesRobotAndPolicy) {
