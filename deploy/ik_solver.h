@@ -43,7 +43,7 @@ struct IkOptions {
   double min_velocity_change = 0.0005;  // rad per period: the floor the time scaling's acceleration never goes under
   double balance_gain = 0.5;       // weight of the CoM-to-polygon-centre pull in the path objective
   double slow_margin = 0.05;       // m: kept for source compatibility; unused since the time scaling derives accelerations from the margin
-  int patience = 10;               // path points without a new best error before the path ends
+  int patience = 10;               // path points (policy steps) without a new best error before the path (the policy stage) ends
   double max_path_step = 0.1;      // rad per joint between path points
   double collision_clearance = 0.002;  // m the path keeps between near capsules (the executed steps need > 0)
   int max_path_iterations = 150;   // path points at most
