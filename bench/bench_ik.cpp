@@ -11,11 +11,13 @@
 // environment (dynamic ZMP, every step and the stop); for (d)/(e), which return a posture only, it
 // is the static check (CoM projection inside the support polygon, capsules apart).
 //
-// Usage: bench_ik [--goals N] [--seed S] [--verbose] [--only INDEX]   (--verbose prints every goal the solver misses)
+// Usage: bench_ik [--goals N] [--seed S] [--cpu-time] [--verbose] [--only INDEX]
+//   (--verbose prints every goal the solver misses and the slowest ones; --only studies one goal)
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <functional>
 #include <string>
 #include <vector>
@@ -108,7 +110,16 @@ bool replaySafe(const RobotModelPtr& m, const Query& q, const poise::IkSolution&
   return stop.stable && stop.collision_free;
 }
 
+// Wall clock by default; with --cpu-time the thread's CPU time, which leaves out the time other
+// processes take the core away (this machine's 2 cores are shared, so wall-clock tails are noisy).
+bool g_cpu_time = false;
+
 double nowUs() {
+  if (g_cpu_time) {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return 1e6 * static_cast<double>(ts.tv_sec) + 1e-3 * static_cast<double>(ts.tv_nsec);
+  }
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
@@ -266,10 +277,11 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--goals") && i + 1 < argc) goals = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
+    else if (!std::strcmp(argv[i], "--cpu-time")) g_cpu_time = true;
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else {
-      std::fprintf(stderr, "usage: %s [--goals N] [--seed S] [--verbose] [--only INDEX]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--goals N] [--seed S] [--cpu-time] [--verbose] [--only INDEX]\n", argv[0]);
       return 2;
     }
   }
@@ -290,7 +302,8 @@ int main(int argc, char** argv) {
   auto without_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, {})).value();
   std::vector<Query> qs = makeQueries(model, goals, seed);
   if (only >= 0 && only < static_cast<int>(qs.size())) qs = {qs[only]};
-  std::printf("%zu goals (EnvConfig seed %llu, right hand), tolerance 1 mm, one thread\n", qs.size(), static_cast<unsigned long long>(seed));
+  std::printf("%zu goals (EnvConfig seed %llu, right hand), tolerance 1 mm, one thread, times: %s\n", qs.size(),
+              static_cast<unsigned long long>(seed), g_cpu_time ? "thread CPU time" : "wall clock");
 
   poise::IkOptions opt;  // defaults: 1 mm, trajectories returned (as a service would)
   std::vector<Row> rows;

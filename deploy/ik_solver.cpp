@@ -22,8 +22,8 @@ double chainLength(const RobotModel& m, int ee) {
 
 // Small dense QP by ADMM (the OSQP iteration): min 0.5 x'Hx + g'x  s.t.  lo <= A x <= hi.
 // Thirteen variables and a few dozen rows: one 13x13 Cholesky, then cheap iterations. Answers are
-// approximate (to ~1e-5 in the constraint rows); every step built from them is checked exactly by the
-// environment, so the QP only has to point the right way. Per-thread workspace.
+// approximate (a fixed iteration count); every step built from them is checked exactly, so the QP
+// only has to point the right way. Per-thread workspace.
 struct SmallQp {
   Eigen::MatrixXd K;
   Eigen::LLT<Eigen::MatrixXd> llt;
@@ -34,14 +34,10 @@ struct SmallQp {
                                const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, int iterations, double step_bound) {
     const int n = static_cast<int>(H.rows()), m = static_cast<int>(A.rows());  // rows 0..n-1 are the identity (the box)
     constexpr double kSigma = 1e-8, kAlpha = 1.6;
-    const double scale = std::max(1e-6, H.diagonal().mean());
-    rho = Eigen::VectorXd::Constant(m, 0.5 * scale);
+    // The unconstrained minimiser is exact and often feasible: take it when it is.
     K = H;
     K.diagonal().array() += kSigma;
-    K.noalias() += A.transpose() * rho.asDiagonal() * A;
-    llt.compute(K);
-    // The unconstrained minimiser is exact and often feasible: take it when it is.
-    x = -(H + kSigma * Eigen::MatrixXd::Identity(n, n)).llt().solve(g);
+    x = -K.llt().solve(g);
     zt.noalias() = A * x;
     if (((zt - lo).array() >= 0.0).all() && ((hi - zt).array() >= 0.0).all()) return x;
     // Far from the goal the step bound is what binds: when every row admits x = 0 (lo <= 0 <= hi),
@@ -56,6 +52,10 @@ struct SmallQp {
       }
       if (t >= 0.5 * t_box) return x *= t;
     }
+    const double scale = std::max(1e-6, H.diagonal().mean());
+    rho = Eigen::VectorXd::Constant(m, 0.5 * scale);
+    K.noalias() += A.transpose() * rho.asDiagonal() * A;
+    llt.compute(K);
     z = zt.cwiseMax(lo).cwiseMin(hi);
     y = Eigen::VectorXd::Zero(m);
     for (int it = 0; it < iterations; ++it) {
@@ -102,6 +102,7 @@ void closestPoints(const Eigen::Vector3d& p1, const Eigen::Vector3d& q1, const E
 struct PathPoint {
   Eigen::VectorXd q;
   double margin = 0.0;
+  double error = 0.0;      // task error here (m for the hand, rad for a posture)
   double com_speed = 0.0;  // |d com_xy / d s| along the segment that starts here (m per rad of inf-norm)
 };
 
@@ -155,13 +156,13 @@ struct Planner {
     const int n = m.numActuated();
     std::vector<PathPoint> path;
     load(q0);
-    path.push_back({q0, staticMargin(), 0.0});
-    Eigen::VectorXd q = q0, dq(n), q_try(n);
-    auto taskError = [&](const Eigen::VectorXd& qq) {
+    auto taskError = [&](const Eigen::VectorXd& qq) {  // at the configuration loaded last
       return posture ? (*posture - qq).norm() : (goal - endEffectorPosition(m, data, hand)).norm();
     };
+    path.push_back({q0, staticMargin(), taskError(q0), 0.0});
+    Eigen::VectorXd q = q0, dq(n), q_try(n);
     const double done_below = posture ? 0.02 : 0.1 * o.tolerance;
-    double err = taskError(q), best = err;
+    double err = path[0].error, best = err;
     int since_best = 0;
     // A detour only has to get somewhere else, not all the way: 15 points of at most max_path_step.
     const int max_it = posture ? std::min(o.max_path_iterations, 15) : o.max_path_iterations;
@@ -239,9 +240,12 @@ struct Planner {
         const double e_try = taskError(q_try);
         if (e_try > err + (posture ? 1e-2 : 1e-3)) continue;  // the linearisation went wrong
         accepted = true;
+        // CoM sensitivity along the segment (Jacobian at its start), for the time scaling.
+        const double len = (q_try - q).cwiseAbs().maxCoeff();
+        path.back().com_speed = len > 0.0 ? (Jc * (q_try - q)).norm() / len : 0.0;
         q = q_try;
         err = e_try;
-        path.push_back({q, mg, 0.0});
+        path.push_back({q, mg, err, 0.0});
       }
       if (!accepted) break;
       if (err < best - 1e-6) best = err, since_best = 0;
@@ -249,23 +253,11 @@ struct Planner {
     }
     // Drop the tail after the best point (later points did not help).
     size_t best_k = 0;
-    double best_err = kInf;
-    for (size_t k = 0; k < path.size(); ++k) {
-      load(path[k].q);
-      const double e = taskError(path[k].q);
-      if (e < best_err - 1e-9) best_err = e, best_k = k;
-    }
+    for (size_t k = 1; k < path.size(); ++k)
+      if (path[k].error < path[best_k].error - 1e-9) best_k = k;
     path.resize(best_k + 1);
-    *final_error = best_err;
-    // CoM sensitivity along each segment, for the time scaling.
-    for (size_t k = 0; k + 1 < path.size(); ++k) {
-      const Eigen::VectorXd d = path[k + 1].q - path[k].q;
-      const double len = d.cwiseAbs().maxCoeff();
-      if (len <= 0.0) continue;
-      load(path[k].q);
-      comJacobian(m, data, J_W_com);
-      path[k].com_speed = (J_W_com.topRows<2>() * d).norm() / len;
-    }
+    path.back().com_speed = 0.0;
+    *final_error = path.back().error;
     return path;
   }
 };
