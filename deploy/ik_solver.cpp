@@ -491,16 +491,18 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   if (!start.isRestingStable(q_start)) return invalidArgument("start: the start configuration is not statically stable and collision-free");
   POISE_RETURN_IF_ERROR(start.resetTo(q_start, goal));
 
-  Planner planner(m, o, start.supportPolygon(), start.hand(), goal);
+  IkOptions plan_options = o;  // the path keeps at least the environment's own capsule clearance
+  plan_options.collision_clearance = std::max(o.collision_clearance, cfg.collision_clearance + 0.001);
+  Planner planner(m, plan_options, start.supportPolygon(), start.hand(), goal);
   planner.load(q_start);
   const double z_com = 1.3 * planner.data.com_W.z();  // links above the CoM swing the ZMP more
   const double dt = start.config().control_period;
 
   // Stage 2: plan static paths (QP steps with the CoM kept inside the polygon), time-scale them for
   // the dynamic ZMP, execute on a copy; slower scalings, then other plans, if a step fails. Plans
-  // are static and cheap: they are made first (path margins 3x, 1x, 0 the option's third), and when
-  // none reaches the tolerance, restarts go through detours (a posture path to the nominal pose,
-  // then to random stable configurations) before the hand path.
+  // are static and cheap: they are made first (path margins: stability_margin, a third of it, 0),
+  // and when none reaches the tolerance, restarts go through detours (a posture path towards the
+  // nominal pose, then towards random stable configurations) before the hand path.
   auto refine = [&](Attempt& at) {
     if (!o.refine || at.error() <= o.tolerance || o.max_refine_steps <= 0) return;
     struct Plan {
