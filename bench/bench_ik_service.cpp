@@ -5,7 +5,8 @@
 //      replayed through a fresh environment, is stable and collision-free at every step and at the
 //      final hold (the replay is not timed);
 //   2. the same without trajectories (what a controller asking for q_final pays);
-//   3. throughput: 8 client threads (one channel each) solving the goals round-robin, solves/s.
+//   3. throughput: 8 client threads (one channel each) solving the goals round-robin, solves/s;
+//   4. one SolveBatch of all the goals (the server spreads it over its cores), solves/s.
 // Starts its own poise-ik-server on an ephemeral port unless --server HOST:PORT is given.
 // Usage: bench_ik_service [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]
 #include <algorithm>
@@ -185,13 +186,37 @@ int main(int argc, char** argv) {
       auto c = connect();
       for (int i = next++; i < total; i = next++) {
         v1::SolveResponse r;
-        if (c->solve(requestFor(goals[static_cast<size_t>(i) % goals.size()], false), &r, milliseconds(30000)).ok()) ++done;
-        else ++failed;
+        const grpc::Status st = c->solve(requestFor(goals[static_cast<size_t>(i) % goals.size()], false), &r, milliseconds(30000));
+        if (st.ok()) {
+          ++done;
+        } else if (failed++ < 3) {
+          std::fprintf(stderr, "throughput: %s: %s\n", poise::ikrpc::grpcCodeName(st.error_code()), st.error_message().c_str());
+        }
       }
     });
   }
   for (auto& th : pool) th.join();
   const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+
+  // 4: one SolveBatch of all the goals (the server spreads a batch over its cores).
+  std::vector<double> batch_ms;
+  int batch_reached = 0;
+  {
+    v1::SolveBatchRequest batch;
+    for (const Goal& g : goals) *batch.add_queries() = requestFor(g, false);
+    for (int round = 0; round < rounds; ++round) {
+      v1::SolveBatchResponse br;
+      const auto b0 = Clock::now();
+      const grpc::Status st = client->solveBatch(batch, &br, milliseconds(60000));
+      batch_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - b0).count());
+      if (!st.ok()) {
+        std::fprintf(stderr, "SolveBatch: %s\n", st.error_message().c_str());
+        break;
+      }
+      if (round == 0)
+        for (const auto& r : br.results()) batch_reached += r.status() == v1::REACHED;
+    }
+  }
 
   const double n = static_cast<double>(goals.size());
   std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (EnvConfig seed 4242, right hand), tolerance 1 mm, %d rounds\n",
@@ -212,6 +237,9 @@ int main(int argc, char** argv) {
   row("Solve, 1 client, q_final only", no_traj, false);
   std::printf("throughput: %d client threads, %d solves (q_final only) in %.2f s = %.0f solves/s (%d failed); server on %u cores\n", threads,
               done.load(), wall_s, done.load() / wall_s, failed.load(), std::thread::hardware_concurrency());
+  const Stats b = stats(batch_ms);
+  std::printf("SolveBatch of %zu (q_final only): %.1f ms mean over %zu calls = %.0f solves/s, %.1f%% reached 1 mm\n", goals.size(), b.mean,
+              batch_ms.size(), b.mean > 0 ? 1000.0 * n / b.mean : 0.0, 100.0 * batch_reached / n);
   if (child && child->stop(milliseconds(10000)) != 0) std::fprintf(stderr, "server did not exit cleanly\n%s", child->log().c_str());
   return 0;
 }

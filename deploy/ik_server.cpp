@@ -8,6 +8,7 @@
 #include <sys/inotify.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
@@ -102,18 +103,41 @@ class IkServer::Impl {
         queries.push_back(queryFromProto(req->queries(i), *served->solver, "queries[" + std::to_string(i) + "]."));
         if (!queries.back().ok() && !req->continue_on_error()) return toGrpcStatus(queries.back().status());
       }
-      for (int i = 0; i < req->queries_size(); ++i) {
-        if (grpc::Status st = callAlive(ctx, "after " + std::to_string(i) + " of " + std::to_string(req->queries_size()) + " queries");
-            !st.ok())
-          return st;
-        v1::SolveResponse* r = resp->add_results();
-        const std::string prefix = "queries[" + std::to_string(i) + "].";
-        Status st = queries[i].ok() ? solveOne(*served, *queries[i], prefix, r) : queries[i].status();
-        if (st.ok()) continue;
-        if (!req->continue_on_error() || st.code() != StatusCode::kInvalidArgument) return toGrpcStatus(st);
+      // Solve on up to `threads` workers (a batch uses all cores); each takes the next query and
+      // checks the deadline first. Answers land in their slots, so the order is the request's.
+      const int n = req->queries_size();
+      for (int i = 0; i < n; ++i) resp->add_results();
+      std::vector<Status> outcome(n);
+      std::atomic<int> next{0};
+      std::atomic<bool> stop{false};
+      std::mutex abort_mutex;
+      grpc::Status abort = grpc::Status::OK;  // guarded by abort_mutex
+      auto work = [&] {
+        for (int i = next++; i < n && !stop.load(); i = next++) {
+          if (grpc::Status st = callAlive(ctx, "after " + std::to_string(i) + " of " + std::to_string(n) + " queries"); !st.ok()) {
+            std::lock_guard<std::mutex> lock(abort_mutex);
+            if (abort.ok()) abort = st;
+            stop = true;
+            return;
+          }
+          outcome[i] = queries[i].ok() ? solveOne(*served, *queries[i], "queries[" + std::to_string(i) + "].", resp->mutable_results(i))
+                                       : queries[i].status();
+          if (!outcome[i].ok() && (!req->continue_on_error() || outcome[i].code() != StatusCode::kInvalidArgument)) stop = true;
+        }
+      };
+      const int workers = std::min(n, impl_->threads_);
+      std::vector<std::thread> pool;
+      for (int w = 1; w < workers; ++w) pool.emplace_back(work);
+      work();
+      for (std::thread& t : pool) t.join();
+      if (!abort.ok()) return abort;
+      for (int i = 0; i < n; ++i) {  // the first failure in request order
+        if (outcome[i].ok()) continue;
+        if (!req->continue_on_error() || outcome[i].code() != StatusCode::kInvalidArgument) return toGrpcStatus(outcome[i]);
+        v1::SolveResponse* r = resp->mutable_results(i);
         r->Clear();
         r->set_status(v1::INVALID);
-        r->set_message(st.message());
+        r->set_message(outcome[i].message());
       }
       resp->set_solve_time_ms(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
       return grpc::Status::OK;
@@ -282,6 +306,7 @@ class IkServer::Impl {
   std::unique_ptr<Service> service_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
+  int threads_ = 1;  // serving threads, also the workers of one batch
   std::atomic<bool> stopping_{false};
   bool started_ = false, stopped_ = false;
   int stop_fd_ = -1;
@@ -342,6 +367,7 @@ Status IkServer::start() {
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   const int threads = config_.threads > 0 ? config_.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  im.threads_ = threads;
   im.service_ = std::make_unique<Impl::Service>(&im);
   grpc::ServerBuilder b;
   b.AddListeningPort(config_.listen, creds, &im.port_);
@@ -351,8 +377,11 @@ Status IkServer::start() {
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 2);
   // The pollers wake this often to notice a shutdown (the default, 1 s, delays every exit by ~1 s).
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::CQ_TIMEOUT_MSEC, 100);
+  // The sync server runs each call on a thread of its own; the quota bounds them. When it is
+  // reached, new calls get RESOURCE_EXHAUSTED ("Server Threadpool Exhausted") instead of queueing:
+  // 4 * threads + 8 rejected calls with 8 concurrent clients on 2 cores, so leave room.
   grpc::ResourceQuota quota("poise-ik-server");
-  quota.SetMaxThreads(4 * threads + 8);
+  quota.SetMaxThreads(64 + 8 * threads);
   b.SetResourceQuota(quota);
   im.server_ = b.BuildAndStart();
   if (!im.server_ || im.port_ == 0) {

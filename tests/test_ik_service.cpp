@@ -261,12 +261,12 @@ TEST_F(IkService, SolveBatchAgreesWithSolve) {
   EXPECT_NE(bad.error_message().find("queries[3].goal.y is NaN"), std::string::npos) << bad.error_message();
 }
 
-// Concurrent clients (one channel each) get the answers a single client gets.
+// Concurrent clients (one channel each) get the answers a single client gets, none rejected.
 TEST_F(IkService, ConcurrentClientsGetTheSequentialAnswers) {
   const std::vector<Goal> goals = randomGoals(1234, 12);
   std::vector<v1::SolveResponse> expected(goals.size());
   for (size_t i = 0; i < goals.size(); ++i) ASSERT_TRUE(client_->solve(requestFor(goals[i].q0, goals[i].goal, false), &expected[i], milliseconds(10000)).ok());
-  constexpr int kThreads = 4;
+  constexpr int kThreads = 8;  // as many as the benchmark uses (a thread quota once rejected some)
   std::vector<std::vector<v1::SolveResponse>> got(kThreads, std::vector<v1::SolveResponse>(goals.size()));
   std::vector<int> failures(kThreads, 0);
   std::vector<std::thread> pool;
