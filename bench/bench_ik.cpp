@@ -1,6 +1,7 @@
 // IK baselines side by side (issue 5 item 7) on the same random reachable goals of the default robot
 // (EnvConfig seed 4242, right hand, tolerance 1 mm), one process, one thread:
-//   (b) IkSolver in-process (shipped policy + safe refinement), and its refinement alone
+//   (b) IkSolver in-process (shipped policy + safe refinement), the other order of its two routes
+//       (refinement first), and its refinement alone
 //   (c) the shipped policy alone, no refinement
 //   (d) plain damped least squares, no balance awareness, retried from random starts until the
 //       answer is statically stable and collision-free ("the approach the paper calls slow")
@@ -308,6 +309,9 @@ int main(int argc, char** argv) {
   poise::IkOptions opt;  // defaults: 1 mm, trajectories returned (as a service would)
   std::vector<Row> rows;
   rows.push_back(runSolver("(b) IkSolver: policy + refinement", *with_policy, model, qs, opt, verbose));
+  poise::IkOptions refine_first = opt;
+  refine_first.policy_first = false;
+  rows.push_back(runSolver("(b'') IkSolver: refinement first, policy + refinement if it misses", *with_policy, model, qs, refine_first, verbose));
   rows.push_back(runSolver("(b') IkSolver: refinement only", *without_policy, model, qs, opt, verbose));
   poise::IkOptions policy_only = opt;
   policy_only.refine = false;

@@ -562,14 +562,21 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
     }
   };
 
-  Attempt best(start);
-  if (policy && o.max_policy_steps > 0) runPolicy(best, *policy, o, m);
-  refine(best);
-  if (policy && best.error() > o.tolerance && o.refine) {
-    // Restart without the policy: its rollout may have led into a corner the refinement cannot leave.
-    Attempt plain(start);
-    refine(plain);
-    if (plain.error() < best.error()) best = std::move(plain);
+  // Two routes when a policy is there: policy then refinement, and refinement alone from the start
+  // (the policy's rollout may lead into a corner the refinement cannot leave, and the other way
+  // round). The second runs only when the first misses; the better answer is returned.
+  const bool with_policy = policy && o.max_policy_steps > 0;
+  auto attempt = [&](bool use) {
+    Attempt at(start);
+    if (use) runPolicy(at, *policy, o, m);
+    refine(at);
+    return at;
+  };
+  const bool policy_first = with_policy && (o.policy_first || !o.refine);
+  Attempt best = attempt(policy_first);
+  if (with_policy && o.refine && best.error() > o.tolerance) {
+    Attempt other = attempt(!policy_first);
+    if (other.error() < best.error()) best = std::move(other);
   }
 
   // The stop: one zero step from the final configuration (checked by every stage, and again here).

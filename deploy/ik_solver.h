@@ -5,7 +5,10 @@
 //      apart via their distance gradients), each point checked exactly; the path is then
 //      time-scaled with accelerations chosen from the static margin (the dynamic ZMP moves about
 //      z_com / g times the CoM acceleration) and ending at rest, and executed through the
-//      environment; slower scalings, then smaller path margins, if a step fails.
+//      environment; slower scalings, then smaller path margins, then detours through other
+//      postures (restarts), if a step fails or the hand does not get there.
+//   With a policy, two routes: policy + refinement and refinement alone (the second only when the
+//   first misses; `policy_first` picks the order); the better answer is returned.
 //
 // Contract:
 // - Every configuration in a returned trajectory was checked by the environment's physics
@@ -49,6 +52,7 @@ struct IkOptions {
   int max_path_iterations = 150;   // path points at most
   int qp_iterations = 40;          // ADMM iterations per path point
   int restarts = 4;                // detours tried when no direct path reaches the tolerance (nominal pose, then random stable ones)
+  bool policy_first = true;        // with a policy: policy + refinement first, refinement alone if that misses (false: the other order)
   double policy_handover = 0.02;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
 };
 
