@@ -74,7 +74,7 @@ Status IkServerConfig::validate() const {
 
 class IkServer::Impl {
  public:
-  Impl(IkServer* owner) : owner_(owner) {}
+  explicit Impl(IkServer* owner) : owner_(owner) {}
 
   // ---- the gRPC service ----
   class Service final : public v1::IkService::Service {

@@ -676,7 +676,10 @@ TEST(IkServiceReload, PolicyFileWatch) {
   ASSERT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v0; }, milliseconds(5000)));
   // A corrupt file (atomic rename of garbage) is rejected; the old policy keeps serving.
   ASSERT_TRUE(writeFileAtomically(path, "POISEPOL this is not a policy").ok());
-  std::this_thread::sleep_for(milliseconds(500));
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (server->log().find("new policy file rejected") == std::string::npos && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(milliseconds(50));
+  ASSERT_NE(server->log().find("new policy file rejected"), std::string::npos) << server->log();
   v1::GetModelInfoResponse info;
   ASSERT_TRUE(c->modelInfo(&info, milliseconds(5000)).ok());
   EXPECT_EQ(info.policy_version(), v0);
@@ -691,7 +694,6 @@ TEST(IkServiceReload, PolicyFileWatch) {
   EXPECT_TRUE(c->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000)).ok());
   EXPECT_EQ(resp.policy_version(), v0 + 1000);
   EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
-  EXPECT_NE(server->log().find("rejected"), std::string::npos) << server->log();
 }
 
 TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
