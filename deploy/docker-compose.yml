@@ -1,7 +1,8 @@
 # The distributed trainer as services: one replay, one learner, two actors, from one image
 # (deploy/Dockerfile), on the host network (DDS discovery over loopback with the shipped
 # deploy/cyclonedds.xml, which is used while CYCLONEDDS_URI is unset), with the run folder on a
-# shared volume (/run/poise: stats JSON, logs, replay snapshot, learner checkpoints).
+# shared volume (/run/poise: stats JSON, logs, replay snapshot, learner checkpoints), and the IK
+# server. Every training process reads configs/fast.yaml (same reward, state layout, ratio).
 #
 #   docker compose -f deploy/docker-compose.yml up --build          # POISE_DOMAIN=7 by default
 #   docker compose -f deploy/docker-compose.yml up --scale actor=4
@@ -33,7 +34,7 @@ services:
     command:
       - sh
       - -c
-      - exec poise-replay --domain "$$POISE_DOMAIN" --stats /run/poise/replay.json --snapshot /run/poise/replay.snap --snapshot-every-s 60
+      - exec poise-replay --domain "$$POISE_DOMAIN" --config configs/fast.yaml --stats /run/poise/replay.json --snapshot /run/poise/replay.snap --snapshot-every-s 60
 
   learner:
     <<: *poise
@@ -57,12 +58,22 @@ services:
         for i in $$(seq 1 64); do
           exec 9>"/run/poise/actor-$$i.lock"
           if flock -n 9; then
-            exec poise-actor --id "$$i" --envs 2 --domain "$$POISE_DOMAIN" --stats "/run/poise/actor-$$i.json"
+            exec poise-actor --id "$$i" --envs 2 --domain "$$POISE_DOMAIN" --config configs/fast.yaml --stats "/run/poise/actor-$$i.json"
           fi
           exec 9>&-
         done
         echo "no free actor slot in 1..64" >&2
         exit 1
+
+  # The IK service on loopback, serving the shipped policy and taking newer weights from the
+  # learner as they are published.
+  ik-server:
+    <<: *poise
+    restart: unless-stopped
+    command:
+      - sh
+      - -c
+      - exec poise-ik-server --listen 127.0.0.1:50051 --follow-training --domain "$$POISE_DOMAIN"
 
 volumes:
   run: {}

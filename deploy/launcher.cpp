@@ -287,6 +287,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
 
   uint64_t last_steps = 0;
   std::vector<double> actor_lags;  // per tick: learner weights version minus the actors' mean version in use
+  double actor_lag_now = 0;
   auto last_t = Clock::now();
   double steps_per_s = 0;
   bool printed = false;
@@ -337,6 +338,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       for (auto& a : actors) mean_version += f64(readJson(a.stats_path), "policy_version");
       mean_version /= static_cast<double>(actors.size());
       if (u64(lj, "weights_version") > 0) actor_lags.push_back(static_cast<double>(u64(lj, "weights_version")) - mean_version);
+      actor_lag_now = actor_lags.empty() ? 0.0 : actor_lags.back();
     }
     if (cfg.progress) {
       int restarts = 0;
@@ -348,7 +350,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       std::fprintf(stderr, "\r[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  %s  lag %.0f  weights v%llu  restarts %d  ETA %s   ",
                    fmtCount(static_cast<double>(steps)).c_str(), fmtCount(steps_per_s).c_str(), f64(lj, "updates_per_s"),
                    fmtCount(static_cast<double>(u64(lj, "updates"))).c_str(), fmtCount(static_cast<double>(u64(rj, "size"))).c_str(),
-                   accuracy, f64(lj, "policy_lag_median"), static_cast<unsigned long long>(u64(lj, "weights_version")), restarts,
+                   accuracy, actor_lag_now, static_cast<unsigned long long>(u64(lj, "weights_version")), restarts,
                    fmtDuration(eta).c_str());
       std::fflush(stderr);
       printed = true;
