@@ -13,6 +13,11 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+// The caller's deadline (none by default, and then the answer is deterministic).
+bool pastDeadline(const IkOptions& o) {
+  return o.deadline != std::chrono::steady_clock::time_point::max() && std::chrono::steady_clock::now() >= o.deadline;
+}
+
 // Length of the kinematic chain from the root to the end effector's tip (joint offsets + tip).
 double chainLength(const RobotModel& m, int ee) {
   double len = m.end_effectors[ee].p_L_tip.norm();
@@ -25,7 +30,7 @@ double chainLength(const RobotModel& m, int ee) {
 // approximate (a fixed iteration count); every step built from them is checked exactly, so the QP
 // only has to point the right way. Per-thread workspace.
 struct SmallQp {
-  Eigen::MatrixXd K;
+  Eigen::MatrixXd K, K_inv;
   Eigen::LLT<Eigen::MatrixXd> llt;
   Eigen::VectorXd x, z, y, rho, xt, zt, rhs;
 
@@ -55,13 +60,15 @@ struct SmallQp {
     const double scale = std::max(1e-6, H.diagonal().mean());
     rho = Eigen::VectorXd::Constant(m, 0.5 * scale);
     K.noalias() += A.transpose() * rho.asDiagonal() * A;
+    // An explicit inverse: one 13x13 product per iteration is cheaper than two triangular solves.
     llt.compute(K);
+    K_inv = llt.solve(Eigen::MatrixXd::Identity(n, n));
     z = zt.cwiseMax(lo).cwiseMin(hi);
     y = Eigen::VectorXd::Zero(m);
     for (int it = 0; it < iterations; ++it) {
       rhs = kSigma * x - g;
       rhs.noalias() += A.transpose() * (rho.cwiseProduct(z) - y);
-      xt = llt.solve(rhs);
+      xt.noalias() = K_inv * rhs;
       zt.noalias() = A * xt;
       x = kAlpha * xt + (1.0 - kAlpha) * x;
       zt = kAlpha * zt + (1.0 - kAlpha) * z;
@@ -166,7 +173,7 @@ struct Planner {
     int since_best = 0;
     // A detour only has to get somewhere else, not all the way: 15 points of at most max_path_step.
     const int max_it = posture ? std::min(o.max_path_iterations, 15) : o.max_path_iterations;
-    for (int it = 0; it < max_it && err > done_below && since_best < o.patience; ++it) {
+    for (int it = 0; it < max_it && err > done_below && since_best < o.patience && !pastDeadline(o); ++it) {
       load(q);
       const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
       endEffectorJacobian(m, data, hand, J_W_hand);
@@ -248,7 +255,9 @@ struct Planner {
         path.push_back({q, mg, err, 0.0});
       }
       if (!accepted) break;
-      if (err < best - 1e-6) best = err, since_best = 0;
+      // Progress means a new best by more than 1% (or 1 um): sliding along a limit towards an
+      // unreachable goal is a stall too.
+      if (err < best - std::max(1e-6, 0.01 * best)) best = err, since_best = 0;
       else ++since_best;
     }
     // Drop the tail after the best point (later points did not help).
@@ -514,6 +523,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
     const double err0 = at.error();
     auto addHandPlans = [&](const Eigen::VectorXd& from, const std::vector<PathPoint>* detour) {
       for (double margin : margins) {
+        if (pastDeadline(o) && !plans.empty()) return false;
         double e = kInf;
         std::vector<PathPoint> path = planner.plan(from, margin, &e);
         if (e >= err0 - 1e-6 || (path.size() < 2 && !detour)) continue;
@@ -529,7 +539,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
     if (!reached && o.restarts > 0) {
       ReachEnv sampler = start;  // its own generator (seeded by the env config): deterministic per query
       Eigen::VectorXd via = m.actuatedConfiguration(m.q_nominal);
-      for (int r = 0; r < o.restarts && !reached; ++r) {
+      for (int r = 0; r < o.restarts && !reached && !pastDeadline(o); ++r) {
         if (r > 0 && !sampler.sampleRestingConfiguration(&via).ok()) break;
         double e = kInf;
         const std::vector<PathPoint> detour = planner.plan(at.env.q(), o.stability_margin / 3.0, &e, &via);
@@ -541,6 +551,9 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
       const bool ra = a.error <= o.tolerance, rb = b.error <= o.tolerance;
       return ra != rb ? ra : (!ra && a.error < b.error);
     });
+    // Executing a plan that fails costs up to four slower retimings: the best few plans only (an
+    // unreachable goal otherwise tries every partial plan).
+    if (plans.size() > 4) plans.resize(4);
     for (const Plan& plan : plans) {
       Attempt saved = at;
       bool ok = true;
@@ -574,7 +587,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   };
   const bool policy_first = with_policy && (o.policy_first || !o.refine);
   Attempt best = attempt(policy_first);
-  if (with_policy && o.refine && best.error() > o.tolerance) {
+  if (with_policy && o.refine && best.error() > o.tolerance && !pastDeadline(o)) {
     Attempt other = attempt(!policy_first);
     if (other.error() < best.error()) best = std::move(other);
   }

@@ -19,10 +19,12 @@
 //   tolerance), kNotReached (best safe configuration and its error), or an input error from
 //   validate() naming the field.
 // - Immutable after construction and thread-safe: solve() builds its own environment copies and
-//   workspaces, so any number of threads may call it concurrently. It does not block.
+//   workspaces, so any number of threads may call it concurrently. It does not block; with
+//   IkOptions::deadline set it stops planning at the deadline and returns what it has (safe).
 #pragma once
 
 #include <Eigen/Core>
+#include <chrono>
 #include <memory>
 #include <string>
 #include <vector>
@@ -53,6 +55,9 @@ struct IkOptions {
   int qp_iterations = 40;          // ADMM iterations per path point
   int restarts = 4;                // detours tried when no direct path reaches the tolerance (nominal pose, then random stable ones)
   bool policy_first = true;        // with a policy: policy + refinement first, refinement alone if that misses (false: the other order)
+  // Planning stops here (the best safe motion found so far is returned, kNotReached if short of
+  // the tolerance); the time to execute that motion's check comes on top. Default: none.
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   double policy_handover = 0.02;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
 };
 
