@@ -2,6 +2,7 @@
 // trajectory, replayed through a fresh environment, is stable, collision-free, within the joint
 // limits and per-step bound, ends where the solver says and at rest (the stop is safe, whatever the
 // status); the policy alone returns safe motions too; bad queries name the field.
+#include <chrono>
 #include <filesystem>
 #include <thread>
 
@@ -101,6 +102,13 @@ TEST(IkSolver, ShortBudgetStillSafe) {
   opt.max_refine_steps = 15;
   opt.max_path_iterations = 8;
   runRandomGoals(false, 0.0, opt);
+}
+
+// A deadline that has passed stops planning at once; the answer is still safe (often the start).
+TEST(IkSolver, PassedDeadlineStillSafe) {
+  IkOptions opt;
+  opt.deadline = std::chrono::steady_clock::now();
+  runRandomGoals(true, 0.0, opt);
 }
 
 // The contract says any number of threads may call solve(); answers are deterministic, so threads
