@@ -7,6 +7,7 @@
 // TLS; health; reflection; hot reload from the policy file and from the DDS weights topic; the
 // `poise ik` CLI and the Python example client.
 #include <google/protobuf/descriptor.pb.h>
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
@@ -450,6 +451,38 @@ TEST_F(IkService, SurvivesRandomMalformedRequests) {
   EXPECT_TRUE(st.ok()) << st.error_message();
 }
 
+// Random bytes as the request body (not a valid message, or a nonsense one): the server answers
+// each with a status and keeps serving.
+TEST_F(IkService, SurvivesGarbageBytesOnTheWire) {
+  grpc::GenericStub generic(client_->channel());
+  std::mt19937_64 rng(7);
+  int not_ok = 0;
+  for (int t = 0; t < 60; ++t) {
+    std::string bytes(static_cast<size_t>(rng() % 200), '\0');
+    for (char& c : bytes) c = static_cast<char>(rng());
+    grpc::Slice slice(bytes.data(), bytes.size());
+    grpc::ByteBuffer request(&slice, 1), response;
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(10000));
+    grpc::CompletionQueue cq;
+    const char* method = t % 2 ? "/poise.ik.v1.IkService/Solve" : "/poise.ik.v1.IkService/SolveBatch";
+    auto call = generic.PrepareUnaryCall(&ctx, method, request, &cq);
+    call->StartCall();
+    grpc::Status st;
+    call->Finish(&response, &st, reinterpret_cast<void*>(1));
+    void* tag = nullptr;
+    bool ok = false;
+    ASSERT_TRUE(cq.Next(&tag, &ok));
+    not_ok += !st.ok();
+    EXPECT_NE(st.error_code(), grpc::StatusCode::UNAVAILABLE) << "request " << t << ": " << st.error_message();
+  }
+  EXPECT_GT(not_ok, 30);
+  ASSERT_TRUE(server_->running()) << server_->log();
+  const Goal g = randomGoals(14, 1)[0];
+  v1::SolveResponse r;
+  EXPECT_TRUE(client_->solve(requestFor(g.q0, g.goal, false), &r, milliseconds(10000)).ok());
+}
+
 TEST_F(IkService, DeadlineIsHonoured) {
   const std::vector<Goal> goals = randomGoals(31, 64);
   v1::SolveBatchRequest batch;
@@ -638,6 +671,12 @@ TEST(IkServiceTls, SelfSignedCertificate) {
   EXPECT_FALSE(st.ok());
   st = clientFor(server->address(), "nope", cert)->modelInfo(&info, milliseconds(5000));
   EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  // The Python client over TLS.
+  if (runCommand("/usr/bin/python3 -c 'import grpc, grpc_tools'").code == 0) {
+    const CommandResult py = runCommand("/usr/bin/python3 " + std::string(POISE_SOURCE_DIR) + "/examples/python/ik_client.py --server " +
+                                        server->address() + " --tls-ca " + cert + " --token tls-token --hand right --goal 0.15 -0.12 0.55");
+    EXPECT_EQ(py.code, 0) << py.out;
+  }
   // The CLI over TLS.
   const CommandResult cli = runCommand(std::string(POISE_BIN_DIR) + "/poise ik --server " + server->address() + " --tls-ca " + cert +
                              " --token tls-token --hand right --goal 0.15 -0.12 0.55 --json");
