@@ -455,7 +455,7 @@ void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const Robo
   ReachEnv run = at.env, trial = at.env;
   double err = at.error(), best = err;
   int since_best = 0;
-  for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < o.patience; ++k) {
+  for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < o.patience && !pastDeadline(o); ++k) {
     policy.act(run.state(), act, ws);
     trial = run;
     const StepResult r = trial.step(act);
