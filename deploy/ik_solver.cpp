@@ -452,15 +452,15 @@ void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const Robo
   std::vector<Eigen::VectorXd> pq{at.env.q()};
   Eigen::VectorXd act(n);
   Policy::Workspace ws;
-  ReachEnv run = at.env, trial = at.env;
+  // `run` may end one unsafe step past the rollout: only the configurations before it are kept,
+  // and execute() replays them.
+  ReachEnv run = at.env;
   double err = at.error(), best = err;
   int since_best = 0;
   for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < o.patience && !pastDeadline(o); ++k) {
     policy.act(run.state(), act, ws);
-    trial = run;
-    const StepResult r = trial.step(act);
+    const StepResult r = run.step(act);
     if (!safeStep(r)) break;
-    std::swap(run, trial);
     pq.push_back(run.q());
     err = r.distance;
     if (err < best - 1e-4) best = err, since_best = 0;
