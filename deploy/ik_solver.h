@@ -72,7 +72,7 @@ struct IkSolution {
   double final_error = 0.0;                // m
   double min_stability_margin = 0.0;       // m over the trajectory (dynamic ZMP)
   double min_collision_distance = 0.0;     // m over the trajectory
-  int policy_steps = 0, refine_steps = 0;
+  int policy_steps = 0, refine_steps = 0;  // control periods of each stage (the policy's include its braking to rest)
   uint64_t policy_version = 0;
 };
 
