@@ -81,6 +81,22 @@ Stats stats(std::vector<double> v) {
   return s;
 }
 
+// CPU seconds (user + system) a process has used so far, from /proc/PID/stat; < 0 if unreadable.
+double processCpuSeconds(pid_t pid) {
+  FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+  if (!f) return -1.0;
+  char buf[1024];
+  const size_t n = std::fread(buf, 1, sizeof(buf) - 1, f);
+  std::fclose(f);
+  buf[n] = '\0';
+  const char* p = std::strrchr(buf, ')');  // the command name may hold spaces
+  if (!p) return -1.0;
+  unsigned long long utime = 0, stime = 0;
+  // After ") ": state ppid pgrp session tty_nr tpgid flags minflt cminflt majflt cmajflt utime stime
+  if (std::sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &utime, &stime) != 2) return -1.0;
+  return static_cast<double>(utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
+}
+
 int usage(const char* argv0) {
   std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]\n", argv0);
   return 2;
@@ -180,6 +196,7 @@ int main(int argc, char** argv) {
   std::atomic<int> next{0}, done{0}, failed{0};
   const int total = threads * static_cast<int>(goals.size()) * rounds;
   std::vector<std::thread> pool;
+  const double cpu0 = child ? processCpuSeconds(child->pid()) : -1.0;
   const auto t0 = Clock::now();
   for (int t = 0; t < threads; ++t) {
     pool.emplace_back([&] {
@@ -197,6 +214,7 @@ int main(int argc, char** argv) {
   }
   for (auto& th : pool) th.join();
   const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double cpu1 = child ? processCpuSeconds(child->pid()) : -1.0;
 
   // 4: one SolveBatch of all the goals (the server spreads a batch over its cores).
   std::vector<double> batch_ms;
@@ -237,6 +255,11 @@ int main(int argc, char** argv) {
   row("Solve, 1 client, q_final only", no_traj, false);
   std::printf("throughput: %d client threads, %d solves (q_final only) in %.2f s = %.0f solves/s (%d failed); server on %u cores\n", threads,
               done.load(), wall_s, done.load() / wall_s, failed.load(), std::thread::hardware_concurrency());
+  if (cpu0 >= 0 && cpu1 > cpu0 && done.load() > 0) {
+    const double cpu_ms = 1000.0 * (cpu1 - cpu0) / done.load();
+    std::printf("server CPU per solve during the throughput run: %.3f ms (user + system): %u idle cores would serve ~%.0f solves/s\n",
+                cpu_ms, std::thread::hardware_concurrency(), 1000.0 * std::thread::hardware_concurrency() / cpu_ms);
+  }
   const Stats b = stats(batch_ms);
   std::printf("SolveBatch of %zu (q_final only): %.1f ms mean over %zu calls = %.0f solves/s, %.1f%% reached 1 mm\n", goals.size(), b.mean,
               batch_ms.size(), b.mean > 0 ? 1000.0 * n / b.mean : 0.0, 100.0 * batch_reached / n);

@@ -374,7 +374,9 @@ Status IkServer::start() {
   b.RegisterService(im.service_.get());
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, threads);
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
-  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 2);
+  // Idle pollers kept per queue: with gRPC's default (2) a thread is created and destroyed around
+  // almost every call under concurrent load (server CPU per solve 1.14 ms -> 0.82 ms with 16).
+  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 16);
   // The pollers wake this often to notice a shutdown (the default, 1 s, delays every exit by ~1 s).
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::CQ_TIMEOUT_MSEC, 100);
   // The sync server runs each call on a thread of its own; the quota bounds them. When it is
