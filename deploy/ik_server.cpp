@@ -375,15 +375,16 @@ Status IkServer::start() {
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, threads);
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
   // Idle pollers kept per queue: with gRPC's default (2) a thread is created and destroyed around
-  // almost every call under concurrent load (server CPU per solve 1.14 ms -> 0.82 ms with 16).
-  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 16);
+  // almost every call under concurrent load (server CPU per solve 1.14 ms -> 0.82 ms with more).
+  constexpr int kMaxPollers = 8;
+  b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, kMaxPollers);
   // The pollers wake this often to notice a shutdown (the default, 1 s, delays every exit by ~1 s).
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::CQ_TIMEOUT_MSEC, 100);
   // The sync server runs each call on a thread of its own; the quota bounds them. When it is
   // reached, new calls get RESOURCE_EXHAUSTED ("Server Threadpool Exhausted") instead of queueing:
-  // 4 * threads + 8 rejected calls with 8 concurrent clients on 2 cores, so leave room.
+  // 4 * threads + 8 rejected calls with 8 concurrent clients on 2 cores. Idle pollers count too.
   grpc::ResourceQuota quota("poise-ik-server");
-  quota.SetMaxThreads(64 + 8 * threads);
+  quota.SetMaxThreads(64 + threads * (kMaxPollers + 8));
   b.SetResourceQuota(quota);
   im.server_ = b.BuildAndStart();
   if (!im.server_ || im.port_ == 0) {
