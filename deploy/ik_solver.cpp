@@ -413,6 +413,19 @@ struct Attempt {
 
 bool safeStep(const StepResult& r) { return r.stable && r.collision_free; }
 
+// Smallest capsule surface distance over `pairs` and `best`, exact, skipping the pairs whose
+// bounding spheres are already farther apart than the smallest distance found.
+double minCapsuleDistance(const RobotModel& m, KinematicsData& data, const std::vector<std::pair<int, int>>& pairs, double best) {
+  collisionFree(m, data, {}, 0.0);  // fills the capsule end points and bounding spheres in W
+  for (const auto& [i, j] : pairs) {
+    const Eigen::Vector3d mid = 0.5 * ((data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]));
+    if (mid.norm() - data.capsule_bound_radius[i] - data.capsule_bound_radius[j] >= best) continue;
+    best = std::min(best, segmentSegmentDistance(data.capsule_a_W[i], data.capsule_b_W[i], data.capsule_a_W[j], data.capsule_b_W[j]) -
+                              m.capsules[i].radius - m.capsules[j].radius);
+  }
+  return best;
+}
+
 // Runs the steps qs[k-1] -> qs[k] (qs[0] is the current configuration) on a copy of the attempt's
 // environment, then one zero step (the stop); commits them (and the stop, if add_stop) only if
 // every one is safe.
@@ -608,7 +621,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   double min_dist = kInf;
   for (size_t k = 0; k < best.traj.size(); ++k) {
     forwardKinematics(m, data, m.fullConfiguration(best.traj[k]));
-    min_dist = std::min(min_dist, minCollisionDistance(m, data, k == 0 ? m.collision_pairs : m.dynamic_collision_pairs).distance);
+    min_dist = minCapsuleDistance(m, data, k == 0 ? m.collision_pairs : m.dynamic_collision_pairs, min_dist);
     if (o.return_trajectory) sol.hand_path.push_back(endEffectorPosition(m, data, best.env.hand()));
   }
   sol.min_collision_distance = min_dist < 1e8 ? min_dist : 0.0;

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <thread>
 
+#include "common/self_collision.h"
 #include "deploy/ik_solver.h"
 #include "tests/test_support.h"
 
@@ -50,6 +51,15 @@ void expectTrajectorySafe(const IkSolver& solver, const Eigen::VectorXd& q_start
   EXPECT_EQ(sol.hand_path.size(), sol.trajectory.size());
   EXPECT_EQ(sol.zmp_path.size(), sol.trajectory.size());
   EXPECT_GE(sol.min_stability_margin, 0.0);
+  // The reported clearance is the exact minimum over every configuration and every pair.
+  const RobotModel& m = solver.model();
+  KinematicsData data(m);
+  double min_dist = 1e9;
+  for (const Eigen::VectorXd& q : sol.trajectory) {
+    forwardKinematics(m, data, m.fullConfiguration(q));
+    min_dist = std::min(min_dist, minCollisionDistance(m, data, m.collision_pairs).distance);
+  }
+  EXPECT_NEAR(sol.min_collision_distance, min_dist, 1e-12);
   EXPECT_GT(sol.min_collision_distance, 0.0);
 }
 
