@@ -16,8 +16,9 @@ constexpr const char* kUsage =
     "                       [--policy-watch] [--follow-training] [--domain D] [--threads N] [--max-batch N]\n"
     "  defaults: the shipped robot and models/poise_fast_policy.bin, 127.0.0.1:50051 (--port 0: any free port)\n";
 
-int fail(const poise::Status& st) {
-  std::fprintf(stderr, "poise-ik-server: error: %s\n%s", st.message().c_str(), kUsage);
+// One line naming the flag or file (and the usage after a flag error); exit 2 for bad input, 1 else.
+int fail(const poise::Status& st, bool with_usage = false) {
+  std::fprintf(stderr, "poise-ik-server: error: %s\n%s", st.message().c_str(), with_usage ? kUsage : "");
   return st.code() == poise::StatusCode::kInvalidArgument || st.code() == poise::StatusCode::kNotFound ? poise::cli::kExitBadInput
                                                                                                            : poise::cli::kExitFailure;
 }
@@ -35,12 +36,12 @@ int main(int argc, char** argv) {
   Flags flags({"--robot", "--policy", "--listen", "--port", "--tls-cert", "--tls-key", "--token", "--token-file", "--domain", "--threads",
                "--max-batch"},
               {}, {"--policy-watch", "--follow-training", "--help"});
-  if (poise::Status st = flags.parse(argc, argv, 1); !st.ok()) return fail(st);
+  if (poise::Status st = flags.parse(argc, argv, 1); !st.ok()) return fail(st, true);
   if (flags.has("--help")) {
     std::fputs(kUsage, stdout);
     return 0;
   }
-  if (!flags.positional().empty()) return fail(poise::invalidArgument("unexpected argument '" + flags.positional()[0] + "'"));
+  if (!flags.positional().empty()) return fail(poise::invalidArgument("unexpected argument '" + flags.positional()[0] + "'"), true);
   poise::ikrpc::IkServerConfig cfg;
   cfg.robot_path = flags.get("--robot");
   cfg.policy_path = flags.get("--policy");
