@@ -203,9 +203,13 @@ struct Planner {
       for (size_t j = 0; j < edge_normal.size(); ++j)
         if (edge_normal[j].dot(c_W) - edge_offset[j] < margin + 0.03) edges.push_back(static_cast<int>(j));
       std::vector<std::pair<int, int>> near_pairs;
-      collisionFree(m, data, m.dynamic_collision_pairs, 0.0);  // fills the capsule end points in W
-      for (const auto& pr : m.dynamic_collision_pairs)
-        if (capsulePairDistance(m, data, pr.first, pr.second) < o.collision_clearance + 0.02) near_pairs.push_back(pr);
+      collisionFree(m, data, {}, 0.0);  // fills the capsule end points and bounding spheres in W
+      const double near = o.collision_clearance + 0.02;
+      for (const auto& [i, j] : m.dynamic_collision_pairs) {
+        const Eigen::Vector3d mid = 0.5 * ((data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]));
+        if (mid.norm() - data.capsule_bound_radius[i] - data.capsule_bound_radius[j] >= near) continue;  // bounding spheres apart
+        if (capsulePairDistance(m, data, i, j) < near) near_pairs.emplace_back(i, j);
+      }
       const int rows = n + static_cast<int>(edges.size() + near_pairs.size());
       A.setZero(rows, n);
       lo.resize(rows);
