@@ -174,7 +174,7 @@ struct Planner {
     // A detour only has to get somewhere else, not all the way: 15 points of at most max_path_step.
     const int max_it = posture ? std::min(o.max_path_iterations, 15) : o.max_path_iterations;
     for (int it = 0; it < max_it && err > done_below && since_best < o.patience && !pastDeadline(o); ++it) {
-      load(q);
+      // `data` holds q here: loaded before the loop, then by the accepted check below.
       const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
       endEffectorJacobian(m, data, hand, J_W_hand);
       comJacobian(m, data, J_W_com);
