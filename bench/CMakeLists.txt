@@ -19,6 +19,6 @@ else()
 endif()
 # The gRPC IK service end to end over loopback (starts its own poise-ik-server unless --server).
 add_executable(bench_ik_service bench_ik_service.cpp)
-target_link_libraries(bench_ik_service PRIVATE poise_ik_grpc poise_common)
+target_link_libraries(bench_ik_service PRIVATE poise_ik_grpc poise_ik poise_common)
 target_compile_definitions(bench_ik_service PRIVATE POISE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(bench_ik_service poise-ik-server)

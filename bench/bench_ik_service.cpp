@@ -1,12 +1,14 @@
 // The gRPC IK service end to end over loopback (issue 5 item 7a), on the same random reachable
 // goals as bench_ik (EnvConfig seed 4242, ReachEnv::reset(), right hand, tolerance 1 mm):
+// "srv" columns: the solver's wall time inside the server (solve_time_ms).
 //   1. one client, sequential, trajectories returned: round-trip latency (mean, p50, p99), success
 //      at 1 mm (REACHED) and at 1 cm (final error), and the fraction of answers whose trajectory,
 //      replayed through a fresh environment, is stable and collision-free at every step and at the
 //      final hold (the replay is not timed);
 //   2. the same without trajectories (what a controller asking for q_final pays);
 //   3. throughput: 8 client threads (one channel each) solving the goals round-robin, solves/s;
-//   4. one SolveBatch of all the goals (the server spreads it over its cores), solves/s.
+//   4. one SolveBatch of all the goals (the server spreads it over its cores), solves/s;
+//   and, for the side-by-side, the same queries solved in this process by its own IkSolver.
 // Starts its own poise-ik-server on an ephemeral port unless --server HOST:PORT is given.
 // Usage: bench_ik_service [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]
 #include <algorithm>
@@ -20,6 +22,7 @@
 #include <vector>
 
 #include "common/environment.h"
+#include "deploy/ik_solver.h"
 #include "deploy/ik_client.h"
 #include "deploy/ik_server_child.h"
 
@@ -192,6 +195,46 @@ int main(int argc, char** argv) {
   const Run with_traj = sequential(true);
   const Run no_traj = sequential(false);
 
+  // The gRPC floor on this machine: GetModelInfo round trips (no solving).
+  Run floor;
+  for (int i = 0; i < 200 * rounds; ++i) {
+    v1::GetModelInfoResponse mi;
+    const auto f0 = Clock::now();
+    const grpc::Status st = client->modelInfo(&mi, milliseconds(5000));
+    floor.rtt_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - f0).count());
+    floor.errors += !st.ok();
+  }
+
+  // The same queries in-process (this process's own IkSolver with the shipped policy), for the
+  // side-by-side: what the service adds is the difference.
+  Run in_process;
+  {
+    std::vector<poise::Policy> policies;
+    auto p = poise::loadPolicy(poise::modelsDir() + "/poise_fast_policy.bin", (*model)->fingerprint);
+    if (p.ok()) policies.push_back(std::move(p).value());
+    auto solver = poise::IkSolver::create(*model, poise::EnvConfig{}, std::move(policies));
+    if (solver.ok()) {
+      poise::IkOptions opt;
+      opt.tolerance = 0.001;
+      for (int round = 0; round < rounds; ++round) {
+        for (const Goal& g : goals) {
+          const auto s0 = Clock::now();
+          auto sol = (*solver)->solve("right", g.q0, g.goal, opt);
+          const double ms = std::chrono::duration<double, std::milli>(Clock::now() - s0).count();
+          in_process.rtt_ms.push_back(ms);
+          in_process.server_ms.push_back(ms);
+          if (!sol.ok()) {
+            ++in_process.errors;
+            continue;
+          }
+          if (round > 0) continue;
+          in_process.reached += sol->status == poise::IkStatus::kReached;
+          in_process.within_cm += sol->final_error <= 0.01;
+        }
+      }
+    }
+  }
+
   // 3: throughput with `threads` clients.
   std::atomic<int> next{0}, done{0}, failed{0};
   const int total = threads * static_cast<int>(goals.size()) * rounds;
@@ -240,19 +283,24 @@ int main(int argc, char** argv) {
   std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (EnvConfig seed 4242, right hand), tolerance 1 mm, %d rounds\n",
               server_addr.c_str(), info.robot_name().c_str(), static_cast<unsigned long long>(info.policy_version()), goals.size(),
               rounds);
-  std::printf("%-44s %9s %9s %9s %9s %11s %8s %8s %8s\n", "run", "mean ms", "p50 ms", "p99 ms", "max ms", "server ms", "1 mm", "1 cm",
-              "stable");
+  std::printf("%-44s %9s %9s %9s %9s %9s %9s %8s %8s %8s\n", "run", "mean ms", "p50 ms", "p99 ms", "max ms", "srv mean", "srv p50", "1 mm",
+              "1 cm", "stable");
   auto row = [&](const char* name, const Run& r, bool with_stable) {
     const Stats s = stats(r.rtt_ms), srv = stats(r.server_ms);
     char stable[16];
     if (with_stable) std::snprintf(stable, sizeof(stable), "%.1f%%", 100.0 * r.safe / n);
     else std::snprintf(stable, sizeof(stable), "-");
-    std::printf("%-44s %9.3f %9.3f %9.3f %9.3f %11.3f %7.1f%% %7.1f%% %8s\n", name, s.mean, s.p50, s.p99, s.max, srv.mean,
+    std::printf("%-44s %9.3f %9.3f %9.3f %9.3f %9.3f %9.3f %7.1f%% %7.1f%% %8s\n", name, s.mean, s.p50, s.p99, s.max, srv.mean, srv.p50,
                 100.0 * r.reached / n, 100.0 * r.within_cm / n, stable);
     if (r.errors) std::printf("  (%d calls failed)\n", r.errors);
   };
   row("Solve, 1 client, trajectory returned", with_traj, true);
   row("Solve, 1 client, q_final only", no_traj, false);
+  row("in-process IkSolver::solve (no gRPC)", in_process, false);
+  {
+    const Stats f = stats(floor.rtt_ms);
+    std::printf("%-44s %9.3f %9.3f %9.3f %9.3f   (the gRPC + loopback floor)\n", "GetModelInfo round trip (no solve)", f.mean, f.p50, f.p99, f.max);
+  }
   std::printf("throughput: %d client threads, %d solves (q_final only) in %.2f s = %.0f solves/s (%d failed); server on %u cores\n", threads,
               done.load(), wall_s, done.load() / wall_s, failed.load(), std::thread::hardware_concurrency());
   if (cpu0 >= 0 && cpu1 > cpu0 && done.load() > 0) {
