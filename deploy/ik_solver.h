@@ -58,7 +58,7 @@ struct IkOptions {
   // Planning stops here (the best safe motion found so far is returned, kNotReached if short of
   // the tolerance); the time to execute that motion's check comes on top. Default: none.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
-  double policy_handover = 0.02;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
+  double policy_handover = 0.05;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
 };
 
 enum class IkStatus { kReached, kNotReached };
