@@ -3,6 +3,7 @@
 // hindsight), priority update of 256, and a snapshot save/load. Arg 0 = uniform, 1 = prioritized.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -109,10 +110,14 @@ BENCHMARK(BM_UpdatePriorities256);
 void BM_SaveLoad(benchmark::State& state) {
   auto b = filledBuffer(true);
   const std::string path = (std::filesystem::temp_directory_path() / "poise_bench_replay.bin").string();
+  double max_lock_ms = 0;
   for (auto _ : state) {
     if (!b->save(path).ok() || !b->load(path).ok()) state.SkipWithError("save/load failed");
+    max_lock_ms = std::max(max_lock_ms, b->lastSaveMaxLockMs());
   }
   state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(std::filesystem::file_size(path)) * 2);
+  // The longest inserts and samples waited for the snapshot copy (it copies in chunks).
+  state.counters["save_max_lock_ms"] = max_lock_ms;
   std::filesystem::remove(path);
 }
 BENCHMARK(BM_SaveLoad)->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -221,6 +222,23 @@ void ReplayBuffer::Columns::resizeRows(size_t n, const ReplayDims& d, bool with_
   growTo(episode, n);
   growTo(policy_version, n);
   if (with_priority) growTo(priority, n);
+}
+
+void ReplayBuffer::Columns::dropFront(size_t n, const ReplayDims& d) {
+  auto drop = [n](auto& v, size_t width) { v.erase(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(std::min(v.size(), n * width))); };
+  drop(state, d.state);
+  drop(action, d.action);
+  drop(reward, 1);
+  drop(next_state, d.state);
+  drop(achieved_goal, d.goal);
+  drop(terminal, 1);
+  drop(safe, 1);
+  drop(actor_id, 1);
+  drop(step, 1);
+  drop(episode, 1);
+  drop(policy_version, 1);
+  drop(priority, 1);
+  rows -= std::min(rows, n);
 }
 
 void ReplayBuffer::SumTree::init(size_t capacity) {
@@ -475,6 +493,11 @@ size_t ReplayBuffer::size() const {
   return size_;
 }
 
+double ReplayBuffer::lastSaveMaxLockMs() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return last_save_max_lock_ms_;
+}
+
 uint64_t ReplayBuffer::inserted() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return inserted_;
@@ -499,40 +522,61 @@ Status ReplayBuffer::save(const std::string& path) const {
   h.state = dims_.state;
   h.action = dims_.action;
   h.goal = dims_.goal;
-  // Allocate (and fault in) the copy before taking the lock; only the memcpy happens under it.
-  size_t expected_rows = 0;
+  // The copy is the buffer as it was when save() started (n0 rows, oldest first), taken in chunks
+  // of kSaveChunkRows with the lock released in between, so inserts and samples wait at most one
+  // chunk's memcpy. Inserts meanwhile overwrite the oldest rows first, the ones the copy takes
+  // first; a row overwritten before it was copied cuts the snapshot's start after it (never a hole).
+  size_t n0 = 0, head0 = 0;
+  uint64_t inserted0 = 0, generation0 = 0;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    expected_rows = size_;
-  }
-  snap.resizeRows(expected_rows, dims_, true);
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    const size_t cap = static_cast<size_t>(config_.capacity);
-    const size_t n = size_;
-    if (n != expected_rows) snap.resizeRows(n, dims_, true);  // an insert or load in between
-    const size_t oldest = (head_ + cap - size_) % cap;
-    const size_t first = std::min(n, cap - oldest);  // rows before the ring wraps
-    const Columns& c = columns_;
-    const size_t S = dims_.state, A = dims_.action, G = dims_.goal;
-    for (auto [from, to, rows] : {std::tuple{oldest, size_t{0}, first}, std::tuple{size_t{0}, first, n - first}}) {
-      copyRows(c.state, from, snap.state, to, rows, S);
-      copyRows(c.action, from, snap.action, to, rows, A);
-      copyRows(c.reward, from, snap.reward, to, rows, 1);
-      copyRows(c.next_state, from, snap.next_state, to, rows, S);
-      copyRows(c.terminal, from, snap.terminal, to, rows, 1);
-      copyRows(c.achieved_goal, from, snap.achieved_goal, to, rows, G);
-      copyRows(c.safe, from, snap.safe, to, rows, 1);
-      copyRows(c.actor_id, from, snap.actor_id, to, rows, 1);
-      copyRows(c.episode, from, snap.episode, to, rows, 1);
-      copyRows(c.step, from, snap.step, to, rows, 1);
-      copyRows(c.policy_version, from, snap.policy_version, to, rows, 1);
-      for (size_t i = 0; i < rows; ++i) snap.priority[to + i] = prioritized_ ? tree_.get(from + i) : 1.0;
-    }
-    h.count = n;
-    h.inserted = inserted_;
+    n0 = size_;
+    head0 = head_;
+    inserted0 = inserted_;
+    generation0 = generation_;
     h.sampled = sampled_;
     h.max_priority = max_priority_;
+  }
+  snap.resizeRows(n0, dims_, true);  // allocated (and faulted in) without the lock
+  const size_t cap = static_cast<size_t>(config_.capacity);
+  const size_t S = dims_.state, A = dims_.action, G = dims_.goal;
+  size_t cut = 0;  // rows [0, cut) of the copy are dropped (overwritten before they were copied)
+  double max_lock_ms = 0;
+  for (size_t r = 0; r < n0;) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (generation_ != generation0) return Status(StatusCode::kFailedPrecondition, path + ": buffer reloaded during save");
+    const size_t since = static_cast<size_t>(inserted_ - inserted0);
+    const size_t gone = n0 + since > cap ? std::min(n0, n0 + since - cap) : 0;
+    if (gone > r) r = cut = gone;
+    const size_t end = std::min(n0, r + kSaveChunkRows);
+    const Columns& c = columns_;
+    for (size_t k = r; k < end;) {  // split where the ring wraps
+      const size_t from = (head0 + cap - n0 + k) % cap;
+      const size_t rows = std::min(end - k, cap - from);
+      copyRows(c.state, from, snap.state, k, rows, S);
+      copyRows(c.action, from, snap.action, k, rows, A);
+      copyRows(c.reward, from, snap.reward, k, rows, 1);
+      copyRows(c.next_state, from, snap.next_state, k, rows, S);
+      copyRows(c.terminal, from, snap.terminal, k, rows, 1);
+      copyRows(c.achieved_goal, from, snap.achieved_goal, k, rows, G);
+      copyRows(c.safe, from, snap.safe, k, rows, 1);
+      copyRows(c.actor_id, from, snap.actor_id, k, rows, 1);
+      copyRows(c.episode, from, snap.episode, k, rows, 1);
+      copyRows(c.step, from, snap.step, k, rows, 1);
+      copyRows(c.policy_version, from, snap.policy_version, k, rows, 1);
+      for (size_t i = 0; i < rows; ++i) snap.priority[k + i] = prioritized_ ? tree_.get(from + i) : 1.0;
+      k += rows;
+    }
+    r = end;
+    max_lock_ms = std::max(max_lock_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  if (cut > 0) snap.dropFront(cut, dims_);
+  h.count = n0 - cut;
+  h.inserted = inserted0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_save_max_lock_ms_ = max_lock_ms;
   }
 
   const std::string tmp = path + ".tmp";
@@ -673,6 +717,7 @@ Status ReplayBuffer::load(const std::string& path) {
   size_ = n;
   head_ = n % cap;
   inserted_ = h.inserted;
+  ++generation_;
   sampled_ = h.sampled;
   max_priority_ = h.max_priority;
   return Status::Ok();

@@ -25,8 +25,10 @@
 // Threading: every public method may be called from any thread at any time. One internal mutex
 // guards all state; critical sections are row copies and tree updates. sample() draws and copies the
 // rows under the lock and calls the GoalRelabeler after releasing it (so the relabeler may be slow or
-// call back into the buffer). save() allocates its copy first, memcpys the live rows under the lock
-// (about 10 ms per 1e5 rows of the paper's shape), then writes the file without it; load() reads and
+// call back into the buffer). save() allocates its copy first, memcpys the live rows in chunks of
+// kSaveChunkRows under the lock (inserts and samples wait at most one chunk, ~1-2 ms; the snapshot
+// is the buffer as save() found it, minus any oldest rows overwritten before they were copied),
+// then writes the file without it; load() reads and
 // verifies the file and rebuilds the tree and episode index without the lock, then swaps them in.
 // No method blocks except on that mutex and, for save()/load(), on file I/O.
 //
@@ -129,6 +131,7 @@ class ReplayBuffer {
   size_t size() const;
   int capacity() const { return config_.capacity; }
   uint64_t inserted() const;  // transitions ever inserted (restored by load())
+  double lastSaveMaxLockMs() const;  // longest the last save() held the lock, ms
   uint64_t sampled() const;   // rows ever returned by sample() (restored by load())
   const ReplayDims& dims() const { return dims_; }
   const ReplayConfig& config() const { return config_; }
@@ -153,6 +156,7 @@ class ReplayBuffer {
     std::vector<uint64_t> episode, policy_version;
     std::vector<double> priority;  // only filled in snapshots; the live buffer keeps priorities in the tree
     void resizeRows(size_t n, const ReplayDims& d, bool with_priority);
+    void dropFront(size_t n, const ReplayDims& d);  // removes the first n rows
   };
 
   // Proportional sampling in O(log n): leaves hold priorities, inner nodes the sums of their children.
@@ -211,6 +215,9 @@ class ReplayBuffer {
   size_t head_ = 0;   // next slot to write; when full, also the oldest live slot
   size_t size_ = 0;   // live transitions
   uint64_t inserted_ = 0;
+  uint64_t generation_ = 0;           // bumped by load(): a save() in progress must not mix two buffers
+  mutable double last_save_max_lock_ms_ = 0;  // written by the const save()
+  static constexpr size_t kSaveChunkRows = 4096;  // ~2 MB (paper rows) to ~4 MB (extended rows) per lock hold
   uint64_t sampled_ = 0;
   double max_priority_ = 1.0;
 };

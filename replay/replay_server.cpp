@@ -442,6 +442,7 @@ std::string ReplayServer::statsJson() const {
   }
   j["snapshots_written"] = snapshots_written_;
   j["last_snapshot_ms"] = last_snapshot_ms_;
+  j["snapshot_max_lock_ms"] = buffer_->lastSaveMaxLockMs();  // longest inserts/samples waited for it
   j["restored_rows"] = restored_rows_;
   j["restore_error"] = restore_error_;
   j["error"] = error_;

@@ -37,7 +37,7 @@
 // - Stats JSON: {"inserted": buffer's total (restored included), "inserted_since_start", "size",
 //   "capacity", "per_actor": {"<id>": transitions received}, "batches_per_actor": {...},
 //   "missing_batches": {"<id>": gaps in the actor's sequence numbers}, "rejected": {reason: count},
-//   "snapshots_written", "snapshot_path", "last_snapshot_ms", "restored_rows", "restore_error",
+//   "snapshots_written", "snapshot_path", "last_snapshot_ms", "snapshot_max_lock_ms", "restored_rows", "restore_error",
 //   "fingerprint", "uptime_s", "sample_requests" (valid requests), "samples_served" (rows sent),
 //   "sample_replies_empty", "sample_write_errors", "sample_requests_cancelled", "sample_requests_pending",
 //   "staged_rows" (taken from DDS, waiting for the limiter), "flow_messages", "priority_updates",

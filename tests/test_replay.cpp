@@ -449,6 +449,39 @@ TEST_F(ReplaySnapshotErrors, WrongVersionMagicAndMissingFileAreRejected) {
   expectRejected(StatusCode::kNotFound, "cannot open");
 }
 
+// save() copies in chunks with the lock released in between: a snapshot taken while inserts
+// overwrite the oldest rows is still one FIFO window (consecutive ids ending where save() began),
+// never a mix with holes.
+TEST(ReplaySnapshot, SavedWhileInsertingIsAConsecutiveWindow) {
+  ReplayConfig c = configWith(40000, "uniform");
+  ReplayBuffer b(kDims, c);
+  for (int i = 0; i < 40000; ++i) insertId(b, float(i));
+  std::atomic<bool> stop{false};
+  std::thread producer([&] {
+    for (int i = 40000; !stop.load() && i < 4000000; ++i) insertId(b, float(i));
+  });
+  const std::string path = tempPath("while_inserting.bin");
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const Status st = b.save(path);
+  stop = true;
+  producer.join();
+  ASSERT_TRUE(st.ok()) << st.message();
+  EXPECT_GT(b.lastSaveMaxLockMs(), 0.0);
+
+  ReplayBuffer r(kDims, c);
+  ASSERT_TRUE(r.load(path).ok());
+  ASSERT_GT(r.size(), 0u);
+  const uint64_t newest = r.inserted() - 1, oldest = r.inserted() - r.size();
+  SampleBatch s;
+  ASSERT_TRUE(r.sample(20000, &s));
+  for (int k = 0; k < s.size; ++k) {
+    const float id = s.action[k * 2];
+    ASSERT_EQ(id, float(s.key[k]));  // the row is the one its key names
+    ASSERT_GE(s.key[k], oldest);
+    ASSERT_LE(s.key[k], newest);
+  }
+}
+
 TEST(ReplayBuffer, ConcurrentInsertSampleUpdateAndSave) {
   ReplayConfig c = configWith(2000, "prioritized");
   c.her_fraction = 0.3;
