@@ -87,8 +87,9 @@ int runRandomGoals(bool with_policy, double min_success, IkOptions opt = {}) {
   return reached;
 }
 
-// Measured: 60 of 60 with and without the policy (bench_ik: 200/200, and 998/1000 with the policy on
-// seed 7); the floor (57 of 60) leaves room for a hard goal, the safety checks are exact.
+// Measured: 60 of 60 with and without the policy (bench_ik: 200/200 both; 1000/1000 with the policy
+// and 994/1000 without on seed 7); the floor (57 of 60) leaves room for a hard goal, the safety
+// checks are exact.
 TEST(IkSolver, RefinementAloneReachesOneMillimetreSafely) { runRandomGoals(false, 0.95); }
 
 TEST(IkSolver, PolicyThenRefinementReachesOneMillimetreSafely) {
