@@ -171,8 +171,8 @@ struct Planner {
     const double done_below = posture ? 0.02 : 0.1 * o.tolerance;
     double err = path[0].error, best = err;
     int since_best = 0;
-    // A detour only has to get somewhere else, not all the way: 15 points of at most max_path_step.
-    const int max_it = posture ? std::min(o.max_path_iterations, 15) : o.max_path_iterations;
+    // A detour only has to get somewhere else, not all the way: 30 points of at most max_path_step.
+    const int max_it = posture ? std::min(o.max_path_iterations, 30) : o.max_path_iterations;
     for (int it = 0; it < max_it && err > done_below && since_best < o.patience && !pastDeadline(o); ++it) {
       // `data` holds q here: loaded before the loop, then by the accepted check below.
       const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
