@@ -72,6 +72,15 @@ Status IkServerConfig::validate() const {
   return Status::Ok();
 }
 
+// The client's deadline as the solver's planning deadline (IkOptions::deadline: it then returns
+// its best safe answer), 2 ms early so the answer can still be serialized and sent in time.
+std::chrono::steady_clock::time_point solverDeadline(const grpc::ServerContext* ctx) {
+  const auto deadline = ctx->deadline();
+  if (deadline == std::chrono::system_clock::time_point::max()) return std::chrono::steady_clock::time_point::max();
+  const auto left = deadline - std::chrono::system_clock::now() - std::chrono::milliseconds(2);
+  return std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(left);
+}
+
 class IkServer::Impl {
  public:
   explicit Impl(IkServer* owner) : owner_(owner) {}
@@ -87,6 +96,7 @@ class IkServer::Impl {
       const std::shared_ptr<const ServedSolver> served = impl_->current();
       auto q = queryFromProto(*req, *served->solver);
       if (!q.ok()) return toGrpcStatus(q.status());
+      q->options.deadline = solverDeadline(ctx);
       const Status st = solveOne(*served, *q, "", resp);
       if (!st.ok()) return toGrpcStatus(st);
       return callAlive(ctx, "while solving");
@@ -101,6 +111,7 @@ class IkServer::Impl {
       queries.reserve(req->queries_size());
       for (int i = 0; i < req->queries_size(); ++i) {
         queries.push_back(queryFromProto(req->queries(i), *served->solver, "queries[" + std::to_string(i) + "]."));
+        if (queries.back().ok()) queries.back()->options.deadline = solverDeadline(ctx);
         if (!queries.back().ok() && !req->continue_on_error()) return toGrpcStatus(queries.back().status());
       }
       // Solve on up to `threads` workers (a batch uses all cores); each takes the next query and

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -526,50 +527,56 @@ Status ReplayBuffer::save(const std::string& path) const {
   // of kSaveChunkRows with the lock released in between, so inserts and samples wait at most one
   // chunk's memcpy. Inserts meanwhile overwrite the oldest rows first, the ones the copy takes
   // first; a row overwritten before it was copied cuts the snapshot's start after it (never a hole).
-  size_t n0 = 0, head0 = 0;
+  // If inserts outrun the copy and cut more than half of it, it starts over; the third attempt
+  // copies in one lock hold (the old way), so a snapshot is never emptied by a fast producer.
+  size_t n0 = 0, head0 = 0, cut = 0;
   uint64_t inserted0 = 0, generation0 = 0;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    n0 = size_;
-    head0 = head_;
-    inserted0 = inserted_;
-    generation0 = generation_;
-    h.sampled = sampled_;
-    h.max_priority = max_priority_;
-  }
-  snap.resizeRows(n0, dims_, true);  // allocated (and faulted in) without the lock
+  double max_lock_ms = 0;
   const size_t cap = static_cast<size_t>(config_.capacity);
   const size_t S = dims_.state, A = dims_.action, G = dims_.goal;
-  size_t cut = 0;  // rows [0, cut) of the copy are dropped (overwritten before they were copied)
-  double max_lock_ms = 0;
-  for (size_t r = 0; r < n0;) {
-    const auto t0 = std::chrono::steady_clock::now();
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (generation_ != generation0) return Status(StatusCode::kFailedPrecondition, path + ": buffer reloaded during save");
-    const size_t since = static_cast<size_t>(inserted_ - inserted0);
-    const size_t gone = n0 + since > cap ? std::min(n0, n0 + since - cap) : 0;
-    if (gone > r) r = cut = gone;
-    const size_t end = std::min(n0, r + kSaveChunkRows);
-    const Columns& c = columns_;
-    for (size_t k = r; k < end;) {  // split where the ring wraps
-      const size_t from = (head0 + cap - n0 + k) % cap;
-      const size_t rows = std::min(end - k, cap - from);
-      copyRows(c.state, from, snap.state, k, rows, S);
-      copyRows(c.action, from, snap.action, k, rows, A);
-      copyRows(c.reward, from, snap.reward, k, rows, 1);
-      copyRows(c.next_state, from, snap.next_state, k, rows, S);
-      copyRows(c.terminal, from, snap.terminal, k, rows, 1);
-      copyRows(c.achieved_goal, from, snap.achieved_goal, k, rows, G);
-      copyRows(c.safe, from, snap.safe, k, rows, 1);
-      copyRows(c.actor_id, from, snap.actor_id, k, rows, 1);
-      copyRows(c.episode, from, snap.episode, k, rows, 1);
-      copyRows(c.step, from, snap.step, k, rows, 1);
-      copyRows(c.policy_version, from, snap.policy_version, k, rows, 1);
-      for (size_t i = 0; i < rows; ++i) snap.priority[k + i] = prioritized_ ? tree_.get(from + i) : 1.0;
-      k += rows;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const size_t chunk_rows = attempt < 2 ? kSaveChunkRows : std::numeric_limits<size_t>::max();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      n0 = size_;
+      head0 = head_;
+      inserted0 = inserted_;
+      generation0 = generation_;
+      h.sampled = sampled_;
+      h.max_priority = max_priority_;
     }
-    r = end;
-    max_lock_ms = std::max(max_lock_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    snap.resizeRows(n0, dims_, true);  // allocated (and faulted in) without the lock
+    cut = 0;  // rows [0, cut) of the copy are dropped (overwritten before they were copied)
+    for (size_t r = 0; r < n0;) {
+      const auto t0 = std::chrono::steady_clock::now();
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (generation_ != generation0) return Status(StatusCode::kFailedPrecondition, path + ": buffer reloaded during save");
+      const size_t since = static_cast<size_t>(inserted_ - inserted0);
+      const size_t gone = n0 + since > cap ? std::min(n0, n0 + since - cap) : 0;
+      if (gone > r) r = cut = gone;
+      const size_t end = n0 - r <= chunk_rows ? n0 : r + chunk_rows;
+      const Columns& c = columns_;
+      for (size_t k = r; k < end;) {  // split where the ring wraps
+        const size_t from = (head0 + cap - n0 + k) % cap;
+        const size_t rows = std::min(end - k, cap - from);
+        copyRows(c.state, from, snap.state, k, rows, S);
+        copyRows(c.action, from, snap.action, k, rows, A);
+        copyRows(c.reward, from, snap.reward, k, rows, 1);
+        copyRows(c.next_state, from, snap.next_state, k, rows, S);
+        copyRows(c.terminal, from, snap.terminal, k, rows, 1);
+        copyRows(c.achieved_goal, from, snap.achieved_goal, k, rows, G);
+        copyRows(c.safe, from, snap.safe, k, rows, 1);
+        copyRows(c.actor_id, from, snap.actor_id, k, rows, 1);
+        copyRows(c.episode, from, snap.episode, k, rows, 1);
+        copyRows(c.step, from, snap.step, k, rows, 1);
+        copyRows(c.policy_version, from, snap.policy_version, k, rows, 1);
+        for (size_t i = 0; i < rows; ++i) snap.priority[k + i] = prioritized_ ? tree_.get(from + i) : 1.0;
+        k += rows;
+      }
+      r = end;
+      max_lock_ms = std::max(max_lock_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    if (cut <= n0 / 2) break;
   }
   if (cut > 0) snap.dropFront(cut, dims_);
   h.count = n0 - cut;

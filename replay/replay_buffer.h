@@ -27,7 +27,8 @@
 // rows under the lock and calls the GoalRelabeler after releasing it (so the relabeler may be slow or
 // call back into the buffer). save() allocates its copy first, memcpys the live rows in chunks of
 // kSaveChunkRows under the lock (inserts and samples wait at most one chunk, ~1-2 ms; the snapshot
-// is the buffer as save() found it, minus any oldest rows overwritten before they were copied),
+// is the buffer as save() found it, minus any oldest rows overwritten before they were copied; a
+// copy cut by more than half starts over, and the third attempt copies in one lock hold),
 // then writes the file without it; load() reads and
 // verifies the file and rebuilds the tree and episode index without the lock, then swaps them in.
 // No method blocks except on that mutex and, for save()/load(), on file I/O.
