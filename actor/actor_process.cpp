@@ -128,12 +128,19 @@ std::shared_ptr<const Policy> ActorProcess::currentPolicy() const {
   return policy_;
 }
 
+double ActorProcess::noiseClock() const {
+  // The replay's count covers every actor (and a resumed run), like the in-process trainer's
+  // step counter; the own count is the fallback before any flow-control message.
+  return static_cast<double>(std::max(replay_inserted_, steps_.load(std::memory_order_relaxed)));
+}
+
 void ActorProcess::awaitAdmission() {
   const std::function<void(const poise_wire_FlowControl&)> on_flow = [this](const poise_wire_FlowControl& m) {
     auto f = wire::flowFromWire(m, fingerprint_);
     if (!f.ok()) return;  // another robot's replay: not ours to obey
     admitted_ = f->admit;
     last_flow_at_ = Clock::now();
+    replay_inserted_ = f->inserted;
   };
   (void)flow_reader_->takeEach<poise_wire_FlowControl>(std::chrono::milliseconds(0), 8, on_flow);
   if (admitted_ || stopping_.load()) return;
@@ -193,7 +200,7 @@ void ActorProcess::actLoop() {
     for (size_t i = 0; i < envs_.size() && !stopping_.load(); ++i) {
       ReachEnv& env = envs_[i];
       state = env.state();
-      const double t = static_cast<double>(steps_.load(std::memory_order_relaxed));
+      const double t = noiseClock();
       if (policy) {
         policy->act(state, action, ws);
         noise_->perturb(action, bound, t);
@@ -239,7 +246,7 @@ void ActorProcess::actLoop() {
     }
     {
       std::lock_guard<std::mutex> lock(stats_mutex_);
-      sigma_ = noise_->sigma(static_cast<double>(steps_.load(std::memory_order_relaxed)));
+      sigma_ = noise_->sigma(noiseClock());
       policy_version_ = version;
     }
     if (pace != Clock::duration::zero()) {

@@ -11,6 +11,9 @@
 //   Rejected weights are counted under their reason and logged.
 // - Every transition is tagged with the policy version that produced it (0 = random actions) and
 //   with its episode (numbered per actor across its environments) and step.
+// - Exploration noise decays with the env steps of the whole service (the replay's inserted count,
+//   carried by FlowControl), so the schedule matches the in-process trainer's whatever the number
+//   of actors, and continues on resume; before the first FlowControl message, the actor's own count.
 // - Flow control: before each batch the acting thread reads the replay's FlowControl topic and,
 //   while it says admit = 0 (the replay's rate limiter: the learner is behind), holds the batch
 //   and stops acting (waits in 50 ms slices, counted in flow_waits / flow_wait_s). It assumes
@@ -82,6 +85,7 @@ class ActorProcess {
   void onWeights(const poise_wire_PolicyWeights& msg);
   Status publishBatch();
   void awaitAdmission();
+  double noiseClock() const;  // acting thread only
   void statsLoop();
   void writeStats();
   std::shared_ptr<const Policy> currentPolicy() const;
@@ -99,6 +103,7 @@ class ActorProcess {
   std::unique_ptr<dds::Writer> transitions_writer_, heartbeat_writer_;
   std::unique_ptr<dds::Reader> weights_reader_, flow_reader_;
   bool admitted_ = true;                                  // acting thread only
+  uint64_t replay_inserted_ = 0;                          // acting thread only: from FlowControl
   std::chrono::steady_clock::time_point last_flow_at_{};  // acting thread only
   std::thread act_thread_, weights_thread_, stats_thread_;
   std::mutex wake_mutex_;

@@ -1,10 +1,40 @@
 #!/usr/bin/env bash
-# The main job: installs what is missing, builds, prints the default robot's summary, runs one
-# environment episode with a random policy, and evaluates the shipped policy (paper Table I measure).
+# The main job, all on this machine: installs what is missing, builds, prints the default robot's
+# summary, trains through the distributed service for a few minutes (poise-replay, poise-learner
+# and two poise-actor processes over DDS on loopback, `poise train`), evaluates the shipped policy
+# (paper Table I measure, reproduces models/poise_fast_policy.eval.json), and serves one IK query
+# through poise-ik-server with the `poise ik` client.
+# TRAIN_MINUTES (default 3) sets the length of the training run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/build.sh
-./build/bin/poise robot --robot models/poise_humanoid.yaml
-./build/bin/poise episode --robot models/poise_humanoid.yaml --seed 1
-./build/bin/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7
+BIN=build/bin
+$BIN/poise robot --robot models/poise_humanoid.yaml
+
+run_dir=runs/main-job-$(date +%Y%m%d-%H%M%S)
+$BIN/poise train --preset fast --actors 2 --envs 2 --minutes "${TRAIN_MINUTES:-3}" --out "$run_dir"
+/usr/bin/python3 -c "
+import json, sys
+s = json.load(open('$run_dir/summary.json'))
+e = s['evaluation']
+print('service run: %d env steps received, %d learner updates, weights v%d, actors ended on %s, actor lag %.0f updates'
+      % (s['env_steps_received'], s['learner']['updates'], s['learner']['weights_version'],
+         [a['final_policy_version'] for a in s['actors']], s['actor_policy_lag_median']))
+if e.get('available'):
+    print('its policy after %d env steps: success %.0f%% / %.0f%% / %.0f%% at 1 / 2 / 5 cm (%s)'
+          % (e['env_steps'], 100 * e['success_0.01'], 100 * e['success_0.02'], 100 * e['success_0.05'], s['policy_path']))
+"
+
+$BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7
+
+# The IK service: a real server on a free loopback port, one query, then a clean stop.
+port_file=$(mktemp)
+$BIN/poise-ik-server --port 0 > "$port_file" 2> "$run_dir/ik-server.log" &
+server=$!
+trap 'kill $server 2> /dev/null || true; rm -f "$port_file"' EXIT
+for _ in $(seq 100); do grep -q listening "$port_file" && break; sleep 0.1; done
+address=$(awk '/listening on/ {print $3}' "$port_file")
+$BIN/poise ik --server "$address" --hand right --goal 0.15 -0.12 0.55
+kill -TERM $server
+wait $server
