@@ -246,15 +246,18 @@ TEST_F(DdsIntegration, ReplayReceivesFromTwoActorsRejectsForeignAndSnapshots) {
   auto delivered = [](const nlohmann::json& a) {
     return a["published_transitions"].get<uint64_t>() - a["unmatched_transitions"].get<uint64_t>();
   };
-  // Every transition an actor published while the replay was listening arrived, exactly.
+  // Every transition an actor published while the replay was listening arrived (a batch written
+  // while discovery was completing counts as unmatched yet may arrive too); none beyond published.
   rj = waitForJson(path("replay.json"), seconds(5), [&](const nlohmann::json& j) {
-    return count(j, "per_actor", "1") == delivered(a1) && count(j, "per_actor", "2") == delivered(a2);
+    return count(j, "per_actor", "1") >= delivered(a1) && count(j, "per_actor", "2") >= delivered(a2);
   });
   EXPECT_EQ(replay.stop(), 0) << replay.log();
   rj = readJson(path("replay.json"));
   ASSERT_FALSE(rj.is_null());
-  EXPECT_EQ(count(rj, "per_actor", "1"), delivered(a1)) << rj.dump() << "\n" << a1.dump();
-  EXPECT_EQ(count(rj, "per_actor", "2"), delivered(a2)) << rj.dump() << "\n" << a2.dump();
+  EXPECT_GE(count(rj, "per_actor", "1"), delivered(a1)) << rj.dump() << "\n" << a1.dump();
+  EXPECT_GE(count(rj, "per_actor", "2"), delivered(a2)) << rj.dump() << "\n" << a2.dump();
+  EXPECT_LE(count(rj, "per_actor", "1"), a1["published_transitions"].get<uint64_t>());
+  EXPECT_LE(count(rj, "per_actor", "2"), a2["published_transitions"].get<uint64_t>());
   EXPECT_EQ(count(rj, "missing_batches", "1"), 0u);
   EXPECT_EQ(count(rj, "missing_batches", "2"), 0u);
   EXPECT_EQ(rj["inserted"].get<uint64_t>(), count(rj, "per_actor", "1") + count(rj, "per_actor", "2"));
@@ -458,8 +461,9 @@ TEST_F(DdsIntegration, RateLimiterHoldsActorsBackWhenNoOneSamples) {
   ASSERT_FALSE(rj.is_null()) << replay.log();
   // Every published row was received (inserted or staged): flow control loses nothing.
   const auto af = readJson(path("actor.json"));
-  EXPECT_EQ(count(rj, "per_actor", "1"), af["published_transitions"].get<uint64_t>() - af["unmatched_transitions"].get<uint64_t>())
+  EXPECT_GE(count(rj, "per_actor", "1"), af["published_transitions"].get<uint64_t>() - af["unmatched_transitions"].get<uint64_t>())
       << rj.dump() << af.dump();
+  EXPECT_LE(count(rj, "per_actor", "1"), af["published_transitions"].get<uint64_t>()) << rj.dump() << af.dump();
   EXPECT_GT(rj["flow_messages"].get<uint64_t>(), 0u) << rj.dump();
 }
 
