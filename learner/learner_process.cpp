@@ -12,6 +12,7 @@
 #include "actor/evaluation.h"
 
 #include "common/atomic_file.h"
+#include "common/periodic.h"
 #include "proto/heartbeat.h"
 #include "learner/agent.h"
 
@@ -374,18 +375,10 @@ void LearnerProcess::learnLoop() {
 }
 
 void LearnerProcess::statsLoop() {
-  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.stats_every_s));
-  auto next = Clock::now();
-  std::unique_lock<std::mutex> lock(wake_mutex_);
-  while (!stopping_.load()) {
-    if (wake_.wait_until(lock, next, [this] { return stopping_.load(); })) break;
-    lock.unlock();
+  runEvery(wake_mutex_, wake_, stopping_, config_.stats_every_s, [this] {
     followReplay();
     writeStats();
-    next += period;
-    if (next < Clock::now()) next = Clock::now() + period;
-    lock.lock();
-  }
+  });
 }
 
 std::string LearnerProcess::statsJson() const {

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
+#include "common/periodic.h"
 #include "proto/heartbeat.h"
 
 namespace poise {
@@ -385,17 +386,7 @@ void ReplayServer::snapshotLoop() {
 }
 
 void ReplayServer::statsLoop() {
-  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.stats_every_s));
-  auto next = Clock::now();
-  std::unique_lock<std::mutex> lock(wake_mutex_);
-  while (!stopping_.load()) {
-    if (wake_.wait_until(lock, next, [this] { return stopping_.load(); })) break;
-    lock.unlock();
-    writeStats();
-    next += period;
-    if (next < Clock::now()) next = Clock::now() + period;
-    lock.lock();
-  }
+  runEvery(wake_mutex_, wake_, stopping_, config_.stats_every_s, [this] { writeStats(); });
 }
 
 std::string ReplayServer::statsJson() const {
