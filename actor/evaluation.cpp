@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "actor/safety_shield.h"
+
 namespace poise {
 
 Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
@@ -29,6 +31,7 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   long steps = 0, stable_steps = 0, free_steps = 0, success_steps = 0, success_stable = 0, near_steps = 0, near_stable = 0,
        unsafe_trials = 0;
   Policy::Workspace ws;
+  SafetyShield shield;
   Eigen::VectorXd action(e.actionSize());
   for (int t = 0; t < opt.trials; ++t) {
     POISE_RETURN_IF_ERROR(e.reset());
@@ -39,6 +42,7 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
     int n = 0;
     do {
       policy.act(e.state(), action, ws);
+      if (opt.shield) shield.filter(e, action);
       r = e.step(action);
       ++n;
       stable_steps += r.stable;
@@ -73,6 +77,8 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   rep.near_goal_stable_fraction = near_steps ? static_cast<double>(near_stable) / near_steps : 1.0;
   rep.mean_steps = static_cast<double>(steps) / opt.trials;
   rep.unsafe_trial_fraction = static_cast<double>(unsafe_trials) / opt.trials;
+  rep.shield = opt.shield;
+  rep.shield_intervention_fraction = static_cast<double>(shield.interventions()) / steps;
   return rep;
 }
 

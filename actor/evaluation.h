@@ -1,6 +1,6 @@
 // Evaluation, paper Table I: a trial is a random statically stable start and a reachable goal
 // (ReachEnv::reset with a fixed seed, so every policy meets the same trials); the policy acts up to
-// max_steps; a trial succeeds at tolerance t when the final hand error is under t AND every step
+// max_steps (optionally through the safety shield); a trial succeeds at tolerance t when the final hand error is under t AND every step
 // was stable AND collision-free. Runs on the Eigen policy; no LibTorch. Thread-compatible: each
 // call owns its environment.
 #pragma once
@@ -17,6 +17,7 @@ struct EvalOptions {
   int trials = 100;
   uint64_t seed = 20240;
   std::vector<double> tolerances = {0.01, 0.02, 0.05};  // m
+  bool shield = false;  // filter every action through SafetyShield (actor/safety_shield.h)
 };
 
 struct EvalReport {
@@ -29,6 +30,8 @@ struct EvalReport {
   double near_goal_stable_fraction = 1.0;   // over the steps of trials ending within the largest tolerance, safe or not
   double mean_steps = 0.0;
   double unsafe_trial_fraction = 0.0;    // trials with at least one unstable or colliding step
+  bool shield = false;
+  double shield_intervention_fraction = 0.0;  // steps whose action the shield scaled down or held
 };
 
 // The environment the policy was trained for: its layout and hand from the policy's metadata, the

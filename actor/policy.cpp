@@ -13,7 +13,12 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <type_traits>
 #include <utility>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 namespace poise {
 namespace {
@@ -65,42 +70,138 @@ using Packet = Eigen::internal::packet_traits<double>::type;
 constexpr int kP = Eigen::internal::packet_traits<double>::size;
 
 inline Packet load(const double* p) { return Eigen::internal::ploadu<Packet>(p); }
-inline Packet madd(const double* w, const Packet& v, const Packet& acc) { return Eigen::internal::pmadd(load(w), v, acc); }
+inline Packet load(const float* p) {  // float32 weights widened: exact, so equal to the double kernel's sums
+  double w[kP];
+  for (int k = 0; k < kP; ++k) w[k] = p[k];
+  return Eigen::internal::ploadu<Packet>(w);
+}
+template <typename W>
+inline Packet madd(const W* w, const Packet& v, const Packet& acc) { return Eigen::internal::pmadd(load(w), v, acc); }
 
-void sparseLinear(const Layer& l, double* x, int* nz, double* y) {
+// y += W[:, nz[i]] * x[i] over the k compacted non-zero inputs; y holds the bias on entry.
+// Four whole columns per pass: sequential streams the prefetcher follows, y stays in L1.
+template <typename W>
+void accumulateColumns(const W* Wt, Eigen::Index rows, const int* nz, const double* x, int k, double* y) {
   namespace ei = Eigen::internal;
-  const Eigen::Index rows = l.weight.rows(), ld = l.weight.rows();
-  int k = 0;
-  for (int j = 0, n = static_cast<int>(l.weight.cols()); j < n; ++j) {  // branch-free compaction
-    const double v = x[j];
-    nz[k] = j;
-    x[k] = v;
-    k += v != 0.0;
-  }
-  const double* W = l.weight.data();
-  std::copy_n(l.bias.data(), rows, y);
+  const Eigen::Index ld = rows;
   const Eigen::Index rv = rows - rows % kP;  // rows done with packets
   int i = 0;
-  // Four whole columns per pass: sequential streams the prefetcher follows, y stays in L1.
   for (; i + 4 <= k; i += 4) {
-    const double* c0 = W + nz[i] * ld;
-    const double* c1 = W + nz[i + 1] * ld;
-    const double* c2 = W + nz[i + 2] * ld;
-    const double* c3 = W + nz[i + 3] * ld;
+    const W* c0 = Wt + nz[i] * ld;
+    const W* c1 = Wt + nz[i + 1] * ld;
+    const W* c2 = Wt + nz[i + 2] * ld;
+    const W* c3 = Wt + nz[i + 3] * ld;
     const double s0 = x[i], s1 = x[i + 1], s2 = x[i + 2], s3 = x[i + 3];
     const Packet v0 = ei::pset1<Packet>(s0), v1 = ei::pset1<Packet>(s1), v2 = ei::pset1<Packet>(s2),
                  v3 = ei::pset1<Packet>(s3);
     for (Eigen::Index r = 0; r < rv; r += kP) {
       ei::pstoreu(y + r, madd(c3 + r, v3, madd(c2 + r, v2, madd(c1 + r, v1, madd(c0 + r, v0, load(y + r))))));
     }
-    for (Eigen::Index r = rv; r < rows; ++r) y[r] = y[r] + c0[r] * s0 + c1[r] * s1 + c2[r] * s2 + c3[r] * s3;
+    for (Eigen::Index r = rv; r < rows; ++r)
+      y[r] = y[r] + double(c0[r]) * s0 + double(c1[r]) * s1 + double(c2[r]) * s2 + double(c3[r]) * s3;
   }
   for (; i < k; ++i) {
-    const double* c = W + nz[i] * ld;
+    const W* c = Wt + nz[i] * ld;
     const Packet v = ei::pset1<Packet>(x[i]);
     for (Eigen::Index r = 0; r < rv; r += kP) ei::pstoreu(y + r, madd(c + r, v, load(y + r)));
-    for (Eigen::Index r = rv; r < rows; ++r) y[r] += c[r] * x[i];
+    for (Eigen::Index r = rv; r < rows; ++r) y[r] += double(c[r]) * x[i];
   }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// The same loop on float32 weights with the wide vector units, compiled for them function by
+// function and picked at run time (the build itself targets baseline x86-64, SSE2): converting
+// the weights to double is exact, the sums run in double with fused multiply-adds. The paper
+// actor: 15.5 us against 26 us with the SSE2 kernel (bench_policy, AVX-512).
+// GCC 12's own AVX-512 headers trip -Wmaybe-uninitialized (GCC bug 105593).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// Per column pass: 8-row packets, then (AVX-512) one 4-row packet, then single rows.
+#define POISE_COLUMN_PASS(WIDTH, VEC, LOADW, SET1, FMA, LOADD, STORED, TAIL4)                            \
+  for (; i + 4 <= k; i += 4) {                                                                         \
+    const float *c0 = Wt + nz[i] * ld, *c1 = Wt + nz[i + 1] * ld, *c2 = Wt + nz[i + 2] * ld,           \
+                *c3 = Wt + nz[i + 3] * ld;                                                             \
+    const double s0 = x[i], s1 = x[i + 1], s2 = x[i + 2], s3 = x[i + 3];                               \
+    const VEC v0 = SET1(s0), v1 = SET1(s1), v2 = SET1(s2), v3 = SET1(s3);                              \
+    Eigen::Index r = 0;                                                                                \
+    for (; r + WIDTH <= rows; r += WIDTH) {                                                            \
+      VEC acc = FMA(LOADW(c0 + r), v0, LOADD(y + r));                                                  \
+      acc = FMA(LOADW(c1 + r), v1, acc);                                                               \
+      acc = FMA(LOADW(c2 + r), v2, acc);                                                               \
+      STORED(y + r, FMA(LOADW(c3 + r), v3, acc));                                                      \
+    }                                                                                                  \
+    TAIL4                                                                                              \
+    for (; r < rows; ++r) y[r] = y[r] + double(c0[r]) * s0 + double(c1[r]) * s1 + double(c2[r]) * s2 + double(c3[r]) * s3; \
+  }                                                                                                    \
+  for (; i < k; ++i) {                                                                                 \
+    const float* c0 = Wt + nz[i] * ld;                                                                 \
+    const double s0 = x[i];                                                                            \
+    Eigen::Index r = 0;                                                                                \
+    for (; r + WIDTH <= rows; r += WIDTH) STORED(y + r, FMA(LOADW(c0 + r), SET1(s0), LOADD(y + r)));   \
+    for (; r < rows; ++r) y[r] += double(c0[r]) * s0;                                                  \
+  }
+#define POISE_LOADW512(p) _mm512_cvtps_pd(_mm256_loadu_ps(p))
+#define POISE_LOADW256(p) _mm256_cvtps_pd(_mm_loadu_ps(p))
+// The 4-row remainder of an 8-row pass (AVX-512 includes AVX2's instructions).
+#define POISE_TAIL4                                                                                    \
+  if (r + 4 <= rows) {                                                                                 \
+    __m256d acc = _mm256_fmadd_pd(POISE_LOADW256(c0 + r), _mm256_set1_pd(s0), _mm256_loadu_pd(y + r)); \
+    acc = _mm256_fmadd_pd(POISE_LOADW256(c1 + r), _mm256_set1_pd(s1), acc);                            \
+    acc = _mm256_fmadd_pd(POISE_LOADW256(c2 + r), _mm256_set1_pd(s2), acc);                            \
+    _mm256_storeu_pd(y + r, _mm256_fmadd_pd(POISE_LOADW256(c3 + r), _mm256_set1_pd(s3), acc));         \
+    r += 4;                                                                                            \
+  }
+__attribute__((target("avx512f,avx2,fma"))) void accumulateAvx512(const float* Wt, Eigen::Index rows, const int* nz,
+                                                                   const double* x, int k, double* y) {
+  const Eigen::Index ld = rows;
+  int i = 0;
+  POISE_COLUMN_PASS(8, __m512d, POISE_LOADW512, _mm512_set1_pd, _mm512_fmadd_pd, _mm512_loadu_pd, _mm512_storeu_pd, POISE_TAIL4)
+}
+__attribute__((target("avx2,fma"))) void accumulateAvx2(const float* Wt, Eigen::Index rows, const int* nz, const double* x,
+                                                        int k, double* y) {
+  const Eigen::Index ld = rows;
+  int i = 0;
+  POISE_COLUMN_PASS(4, __m256d, POISE_LOADW256, _mm256_set1_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_storeu_pd, )
+}
+#undef POISE_TAIL4
+#undef POISE_COLUMN_PASS
+#undef POISE_LOADW512
+#undef POISE_LOADW256
+#undef POISE_WIDE_KERNEL
+#pragma GCC diagnostic pop
+#endif
+
+using FloatKernel = void (*)(const float*, Eigen::Index, const int*, const double*, int, double*);
+
+// Chosen once per process, so every forward pass of a process sums in the same order.
+FloatKernel floatKernel() {
+  static const FloatKernel kernel = [] {
+#if defined(__x86_64__) && defined(__GNUC__)
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) return static_cast<FloatKernel>(&accumulateAvx512);
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return static_cast<FloatKernel>(&accumulateAvx2);
+#endif
+    return static_cast<FloatKernel>(&accumulateColumns<float>);
+  }();
+  return kernel;
+}
+
+// W: double, or float when every weight of the layer is a float32 value (a LibTorch float32
+// network exported to this file always is): the paper actor's weights then take 1 MB, not 2, and
+// the wide-vector kernels above apply.
+template <typename W>
+void sparseLinear(const W* weights, Eigen::Index rows, Eigen::Index cols, const double* bias, double* x, int* nz,
+                  double* y) {
+  int k = 0;
+  for (int j = 0, n = static_cast<int>(cols); j < n; ++j) {  // branch-free compaction
+    const double v = x[j];
+    nz[k] = j;
+    x[k] = v;
+    k += v != 0.0;
+  }
+  std::copy_n(bias, rows, y);
+  if constexpr (std::is_same_v<W, float>) floatKernel()(weights, rows, nz, x, k, y);
+  else accumulateColumns(weights, rows, nz, x, k, y);
 }
 
 // Explicit loops for the activations: PyTorch propagates NaN through relu, and Eigen's
@@ -195,7 +296,7 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
       if (!allFinite(v)) return invalidArgument(name + ": " + field + " has a non-finite entry");
       return Status::Ok();
     };
-    Step s{l.kind, width, width, false, {}, {}};
+    Step s{l.kind, width, width, false, {}, {}, {}};
     switch (l.kind) {
       case LayerKind::kLinear: {
         if (l.weight.cols() != width) {
@@ -211,6 +312,8 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
         if (!allFinite(l.bias)) return invalidArgument(name + ": bias has a non-finite entry");
         s.out = static_cast<int>(l.weight.rows());
         s.sparse_input = i > 0 && (prev == LayerKind::kReLU || prev == LayerKind::kCReLU);
+        if ((l.weight.cast<float>().cast<double>().array() == l.weight.array()).all())
+          s.weight_f = l.weight.cast<float>();
         break;
       }
       case LayerKind::kBatchNorm: {
@@ -271,8 +374,14 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
     double* dst = s.kind == LayerKind::kLinear ? (cur == a ? b : a) : (cur ? cur : a);
     switch (s.kind) {
       case LayerKind::kLinear:
-        if (s.sparse_input) {
-          sparseLinear(l, cur, nz, dst);  // cur: ReLU/CReLU output, a workspace buffer
+        if (s.weight_f.size()) {
+          // The kernel compacts its input in place: the state is copied to the free buffer first
+          // (a dense input just has no zeros to skip); a workspace input is dead after this layer.
+          double* in = cur;
+          if (!in) in = std::copy_n(src, s.in, dst == a ? b : a) - s.in;
+          sparseLinear(s.weight_f.data(), l.weight.rows(), l.weight.cols(), l.bias.data(), in, nz, dst);
+        } else if (s.sparse_input) {  // cur: ReLU/CReLU output, a workspace buffer
+          sparseLinear(l.weight.data(), l.weight.rows(), l.weight.cols(), l.bias.data(), cur, nz, dst);
         } else {
           denseLinear(l, src, dst);
         }

@@ -120,6 +120,7 @@ class Policy {
     int in = 0, out = 0;
     bool sparse_input = false;     // kLinear fed by ReLU/CReLU: skip the zero inputs
     Eigen::VectorXd mul, add;      // kBatchNorm folded to y = x .* mul + add
+    Eigen::MatrixXf weight_f;      // kLinear: the weights as float32 when that is exact (else empty)
   };
   Policy() = default;
   void forward(const double* state, double* action, double* a, double* b, int* nz) const;

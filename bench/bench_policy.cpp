@@ -1,4 +1,5 @@
-// Benchmarks of the exported policy's Eigen forward pass, random weights: single-state act() for
+// Benchmarks of the exported policy's Eigen forward pass, random float32-valued weights (as every
+// policy exported from a LibTorch float32 network has): single-state act() for
 // the paper actor (52 -> Linear 400 BN CReLU -> Linear 300 BN CReLU -> Linear 13 Tanh Scale) and the
 // fast actor (52 -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale), and actBatch() over 256 states.
 #include <benchmark/benchmark.h>
@@ -26,7 +27,7 @@ poise::Layer linear(poise::Rng& rng, int in, int out) {
   const double b = 1.0 / std::sqrt(static_cast<double>(in));
   Eigen::MatrixXd w(out, in);
   for (int c = 0; c < in; ++c)
-    for (int r = 0; r < out; ++r) w(r, c) = rng.uniform(-b, b);
+    for (int r = 0; r < out; ++r) w(r, c) = static_cast<float>(rng.uniform(-b, b));
   return poise::Layer::linear(std::move(w), uniformVector(rng, out, -b, b));
 }
 

@@ -30,7 +30,9 @@ json reportJson(const EvalReport& r) {
           {"successful_stable_fraction", r.successful_stable_fraction},
           {"near_goal_stable_fraction", r.near_goal_stable_fraction},
           {"unsafe_trial_fraction", r.unsafe_trial_fraction},
-          {"mean_steps", r.mean_steps}};
+          {"mean_steps", r.mean_steps},
+          {"shield", r.shield},
+          {"shield_intervention_fraction", r.shield_intervention_fraction}};
 }
 
 std::string presetPath(const std::string& preset) {
@@ -83,7 +85,7 @@ int learnCommand(int argc, char** argv) {
 }
 
 int evalCommand(int argc, char** argv) {
-  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out"}, {"--table"}, {"--json"});
+  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out"}, {"--table"}, {"--json", "--shield"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
   if (!model.ok()) return fail("eval", model.status());
@@ -95,6 +97,7 @@ int evalCommand(int argc, char** argv) {
   EvalOptions opt;
   opt.trials = *trials;
   opt.seed = static_cast<uint64_t>(*seed);
+  opt.shield = flags.has("--shield");
 
   if (!flags.all("--table").empty()) {
     // Paper Table I: several training seeds (run folders), min / max / mean success per checkpoint.

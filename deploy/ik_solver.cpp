@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "actor/safety_shield.h"
 #include "common/kinematics.h"
 #include "common/self_collision.h"
 
@@ -469,6 +470,7 @@ void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const Robo
   std::vector<Eigen::VectorXd> pq{at.env.q()};
   Eigen::VectorXd act(n);
   Policy::Workspace ws;
+  SafetyShield shield;
   // `run` may end one unsafe step past the rollout: only the configurations before it are kept,
   // and execute() replays them.
   ReachEnv run = at.env;
@@ -476,6 +478,7 @@ void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const Robo
   int since_best = 0;
   for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < o.patience && !pastDeadline(o); ++k) {
     policy.act(run.state(), act, ws);
+    if (o.policy_shield && !shield.filter(run, act).safe) break;
     const StepResult r = run.step(act);
     if (!safeStep(r)) break;
     pq.push_back(run.q());

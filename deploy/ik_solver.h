@@ -1,5 +1,6 @@
 // IkSolver: stable, precise inverse kinematics for one hand. Method (docs/ik_solver.md):
-//   1. optional: the learned policy's rollout while its steps are safe, then braking to rest;
+//   1. optional: the learned policy's rollout (through the safety shield) while its steps are
+//      safe, then braking to rest;
 //   2. refinement: a static path of small QP steps (hand task, joint limits, the CoM projection
 //      kept inside the support polygon with a margin via the CoM Jacobian, near capsule pairs kept
 //      apart via their distance gradients), each point checked exactly; the path is then
@@ -59,6 +60,9 @@ struct IkOptions {
   // the tolerance); the time to execute that motion's check comes on top. Default: none.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   double policy_handover = 0.05;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
+  // The policy's actions pass through SafetyShield (actor/safety_shield.h): a proposal that would
+  // tip the ZMP over is scaled down instead of ending the policy stage.
+  bool policy_shield = true;
 };
 
 enum class IkStatus { kReached, kNotReached };

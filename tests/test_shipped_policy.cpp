@@ -1,5 +1,7 @@
 // The shipped policy: loads against the default robot, and `poise eval` reproduces its committed
-// report (same seed, same trials: the evaluation is deterministic, so within rounding).
+// reports, raw and through the safety shield (same seed, same trials: the evaluation is
+// deterministic, so within rounding; the tolerance absorbs a trial or two flipping when a
+// compiler or vector width changes the last bits of the dynamics).
 #include <nlohmann/json.hpp>
 
 #include <fstream>
@@ -10,10 +12,11 @@
 namespace poise {
 namespace {
 
-TEST(ShippedPolicy, ReproducesItsCommittedReport) {
+// Evaluates the shipped policy as its committed report says (trials, seed, shield) and compares.
+void expectReproduces(const std::string& report_name, EvalReport* out = nullptr) {
   const std::string dir = POISE_MODELS_DIR;
-  std::ifstream in(dir + "/poise_fast_policy.eval.json");
-  ASSERT_TRUE(in) << "missing " << dir << "/poise_fast_policy.eval.json";
+  std::ifstream in(dir + "/" + report_name);
+  ASSERT_TRUE(in) << "missing " << dir << "/" << report_name;
   const nlohmann::json report = nlohmann::json::parse(in);
   auto model = test::defaultRobot();
   ASSERT_TRUE(model);
@@ -22,6 +25,7 @@ TEST(ShippedPolicy, ReproducesItsCommittedReport) {
   EvalOptions opt;
   opt.trials = report["trials"].get<int>();
   opt.seed = report["seed"].get<uint64_t>();
+  opt.shield = report.value("shield", false);
   auto rep = evaluatePolicy(*policy, model, EnvConfig{}, opt);
   ASSERT_TRUE(rep.ok()) << rep.status().message();
   EXPECT_NEAR(rep->success_rate[0], report["success_rate"]["0.01"].get<double>(), 0.02);
@@ -29,6 +33,21 @@ TEST(ShippedPolicy, ReproducesItsCommittedReport) {
   EXPECT_NEAR(rep->success_rate[2], report["success_rate"]["0.05"].get<double>(), 0.02);
   EXPECT_NEAR(rep->mean_final_error, report["mean_final_error_m"].get<double>(), 0.005);
   EXPECT_NEAR(rep->stable_fraction, report["stable_fraction"].get<double>(), 0.005);
+  if (out) *out = *rep;
+}
+
+TEST(ShippedPolicy, ReproducesItsCommittedReport) { expectReproduces("poise_fast_policy.eval.json"); }
+
+// Through the safety shield (actor/safety_shield.h): its own committed report, and fewer unsafe
+// trials and more successes than the raw policy on the same trials.
+TEST(ShippedPolicy, ShieldedReportReproducesAndBeatsTheRawPolicy) {
+  EvalReport raw, shielded;
+  expectReproduces("poise_fast_policy.eval.json", &raw);
+  expectReproduces("poise_fast_policy.shielded.eval.json", &shielded);
+  EXPECT_TRUE(shielded.shield);
+  EXPECT_LT(shielded.unsafe_trial_fraction, raw.unsafe_trial_fraction);
+  EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
+  EXPECT_GT(shielded.shield_intervention_fraction, 0.0);
 }
 
 TEST(ShippedPolicy, CorruptCopyIsRejected) {
