@@ -2,7 +2,8 @@
 # The main job, all on this machine: installs what is missing, builds, prints the default robot's
 # summary, trains through the distributed service for a few minutes (poise-replay, poise-learner
 # and two poise-actor processes over DDS on loopback, `poise train`), evaluates the shipped policy
-# (paper Table I measure, reproduces models/poise_fast_policy.eval.json), and serves one IK query
+# (paper Table I measure, reproduces models/poise_fast_policy.eval.json; then through the safety
+# shield, reproducing models/poise_fast_policy.shielded.eval.json), and serves one IK query
 # through poise-ik-server with the `poise ik` client.
 # TRAIN_MINUTES (default 3) sets the length of the training run.
 set -euo pipefail
@@ -27,6 +28,8 @@ if e.get('available'):
 "
 
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7
+echo "through the safety shield:"
+$BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7 --shield
 
 # The IK service: a real server on a free loopback port, one query, then a clean stop.
 port_file=$(mktemp)
