@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   binder.bind("actor.stats_path", &actor.stats_path);
   binder.bind("actor.log_every_s", &actor.log_every_s);
   binder.bind("actor.max_steps_per_s", &actor.max_steps_per_s);
+  binder.bind("actor.shield", &actor.shield);
   for (int i = 1; i < argc; ++i) {
     std::string flag = argv[i], value;
     const size_t eq = flag.find('=');

@@ -176,6 +176,7 @@ Status ActorProcess::publishBatch() {
   ++sequence_number_;
   ++published_batches_;
   published_transitions_ += static_cast<uint64_t>(rows_.count);
+  counterfactuals_published_ = counterfactuals_;  // every counterfactual so far was in this or an earlier batch
   if (!matched) {
     ++unmatched_batches_;
     unmatched_transitions_ += static_cast<uint64_t>(rows_.count);
@@ -187,9 +188,21 @@ Status ActorProcess::publishBatch() {
 void ActorProcess::actLoop() {
   const int S = state_size_, A = action_size_;
   const double bound = envs_[0].actionBound();
-  Eigen::VectorXd state(S), action(A);
+  Eigen::VectorXd state(S), action(A), raw_action(A);
   std::vector<float> s(S), s2(S), act(A), achieved(3);
   Policy::Workspace ws;
+  SafetyShield shield;
+  // The unchanged action's outcome as a row of its own: a one-step episode with its own key
+  // (top bit set), so hindsight relabeling never mixes it into the real episode.
+  auto appendCounterfactual = [&](const Eigen::VectorXd& st, const Eigen::VectorXd& a, const ShieldRawOutcome& raw, uint64_t v) {
+    std::vector<float> cs(S), cs2(S), ca(A), cg(3);
+    for (int k = 0; k < S; ++k) cs[k] = static_cast<float>(st[k]), cs2[k] = static_cast<float>(raw.next_state[k]);
+    for (int k = 0; k < A; ++k) ca[k] = static_cast<float>(a[k]);
+    for (int k = 0; k < 3; ++k) cg[k] = static_cast<float>(raw.p_W_hand[k]);
+    const TransitionView tv{cs.data(), ca.data(), static_cast<float>(raw.result.reward), cs2.data(), raw.result.done, cg.data(),
+                            raw.result.stable && raw.result.collision_free, config_.id, (uint64_t{1} << 63) | counterfactuals_++, 1u, v};
+    rows_.append(tv);
+  };
   const auto pace = config_.max_steps_per_s > 0
                         ? std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(envs_.size() / config_.max_steps_per_s))
                         : Clock::duration::zero();
@@ -206,6 +219,12 @@ void ActorProcess::actLoop() {
         noise_->perturb(action, bound, t);
       } else {
         for (int a = 0; a < A; ++a) action[a] = random_actions_.uniform(-bound, bound);
+      }
+      if (config_.shield) {
+        for (int a = 0; a < A; ++a) action[a] = std::clamp(action[a], -bound, bound);  // the shield scales what the env would take
+        raw_action = action;
+        shield.filter(env, action);
+        if (const ShieldRawOutcome* raw = shield.rawOutcome()) appendCounterfactual(state, raw_action, *raw, version);
       }
       const StepResult r = env.step(action);
       for (int k = 0; k < S; ++k) {
@@ -344,6 +363,8 @@ std::string ActorProcess::statsJson() const {
   j["weights_rejected"] = nlohmann::json::object();
   for (const auto& [reason, n] : weights_rejected_) j["weights_rejected"][reason] = n;
   j["sigma"] = sigma_;
+  j["shield"] = config_.shield;
+  j["counterfactual_transitions"] = counterfactuals_published_;
   char fp[24];
   std::snprintf(fp, sizeof fp, "0x%016llx", static_cast<unsigned long long>(fingerprint_));
   j["fingerprint"] = fp;

@@ -43,6 +43,7 @@
 
 #include "actor/exploration.h"
 #include "actor/policy.h"
+#include "actor/safety_shield.h"
 #include "common/environment.h"
 #include "common/robot_model.h"
 #include "proto/dds_transport.h"
@@ -61,6 +62,10 @@ struct ActorConfig {
   double stats_every_s = 1.0;
   double log_every_s = 0;         // > 0: print steps/s to stderr this often
   double max_steps_per_s = 0;     // > 0: throttle the acting thread (tests, shared machines)
+  // Act through SafetyShield (actor/safety_shield.h): the executed action is the filtered one, and
+  // when the shield changed it, the unchanged action's previewed outcome (unsafe, penalised) is
+  // published too, as a one-step episode of its own (hindsight relabels it with its own goal).
+  bool shield = false;
 
   Status validate() const;
 };
@@ -115,13 +120,13 @@ class ActorProcess {
 
   // Owned by the acting thread (and by stop() after it joined).
   wire::TransitionRows rows_;
-  uint64_t sequence_number_ = 0, episodes_started_ = 0;
+  uint64_t sequence_number_ = 0, episodes_started_ = 0, counterfactuals_ = 0;
   std::vector<uint64_t> env_episode_;
 
   mutable std::mutex stats_mutex_;             // guards everything below
   std::atomic<uint64_t> steps_{0};              // written by the acting thread only
   uint64_t episodes_ = 0, published_batches_ = 0, published_transitions_ = 0, unmatched_batches_ = 0, unmatched_transitions_ = 0,
-           write_timeouts_ = 0, flow_waits_ = 0;
+           write_timeouts_ = 0, flow_waits_ = 0, counterfactuals_published_ = 0;
   double flow_wait_s_ = 0;                     // finished waits; a wait in progress counts from held_since_
   bool holding_ = false;
   std::chrono::steady_clock::time_point held_since_;

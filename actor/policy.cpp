@@ -18,6 +18,8 @@
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
+#elif defined(__SSE2__)
+#include <emmintrin.h>
 #endif
 
 namespace poise {
@@ -110,64 +112,79 @@ void accumulateColumns(const W* Wt, Eigen::Index rows, const int* nz, const doub
 
 #if defined(__x86_64__) && defined(__GNUC__)
 // The same loop on float32 weights with the wide vector units, compiled for them function by
-// function and picked at run time (the build itself targets baseline x86-64, SSE2): converting
-// the weights to double is exact, the sums run in double with fused multiply-adds. The paper
-// actor: 15.5 us against 26 us with the SSE2 kernel (bench_policy, AVX-512).
+// function and picked at run time (the build itself targets baseline x86-64, SSE2).
 // GCC 12's own AVX-512 headers trip -Wmaybe-uninitialized (GCC bug 105593).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-// Per column pass: 8-row packets, then (AVX-512) one 4-row packet, then single rows.
-#define POISE_COLUMN_PASS(WIDTH, VEC, LOADW, SET1, FMA, LOADD, STORED, TAIL4)                            \
-  for (; i + 4 <= k; i += 4) {                                                                         \
-    const float *c0 = Wt + nz[i] * ld, *c1 = Wt + nz[i + 1] * ld, *c2 = Wt + nz[i + 2] * ld,           \
-                *c3 = Wt + nz[i + 3] * ld;                                                             \
-    const double s0 = x[i], s1 = x[i + 1], s2 = x[i + 2], s3 = x[i + 3];                               \
-    const VEC v0 = SET1(s0), v1 = SET1(s1), v2 = SET1(s2), v3 = SET1(s3);                              \
-    Eigen::Index r = 0;                                                                                \
-    for (; r + WIDTH <= rows; r += WIDTH) {                                                            \
-      VEC acc = FMA(LOADW(c0 + r), v0, LOADD(y + r));                                                  \
-      acc = FMA(LOADW(c1 + r), v1, acc);                                                               \
-      acc = FMA(LOADW(c2 + r), v2, acc);                                                               \
-      STORED(y + r, FMA(LOADW(c3 + r), v3, acc));                                                      \
-    }                                                                                                  \
-    TAIL4                                                                                              \
-    for (; r < rows; ++r) y[r] = y[r] + double(c0[r]) * s0 + double(c1[r]) * s1 + double(c2[r]) * s2 + double(c3[r]) * s3; \
-  }                                                                                                    \
-  for (; i < k; ++i) {                                                                                 \
-    const float* c0 = Wt + nz[i] * ld;                                                                 \
-    const double s0 = x[i];                                                                            \
-    Eigen::Index r = 0;                                                                                \
-    for (; r + WIDTH <= rows; r += WIDTH) STORED(y + r, FMA(LOADW(c0 + r), SET1(s0), LOADD(y + r)));   \
-    for (; r < rows; ++r) y[r] += double(c0[r]) * s0;                                                  \
-  }
-#define POISE_LOADW512(p) _mm512_cvtps_pd(_mm256_loadu_ps(p))
-#define POISE_LOADW256(p) _mm256_cvtps_pd(_mm_loadu_ps(p))
-// The 4-row remainder of an 8-row pass (AVX-512 includes AVX2's instructions).
-#define POISE_TAIL4                                                                                    \
-  if (r + 4 <= rows) {                                                                                 \
-    __m256d acc = _mm256_fmadd_pd(POISE_LOADW256(c0 + r), _mm256_set1_pd(s0), _mm256_loadu_pd(y + r)); \
-    acc = _mm256_fmadd_pd(POISE_LOADW256(c1 + r), _mm256_set1_pd(s1), acc);                            \
-    acc = _mm256_fmadd_pd(POISE_LOADW256(c2 + r), _mm256_set1_pd(s2), acc);                            \
-    _mm256_storeu_pd(y + r, _mm256_fmadd_pd(POISE_LOADW256(c3 + r), _mm256_set1_pd(s3), acc));         \
-    r += 4;                                                                                            \
-  }
+// AVX-512: four columns' products are summed in float32, 16 rows per instruction (the weights
+// are float32 already; the activation is rounded to float32 for the product), and that partial
+// sum is added to y in double. Half the instructions of converting every weight to double; the
+// result stays within ~1e-7 relative of the all-double sum.
 __attribute__((target("avx512f,avx2,fma"))) void accumulateAvx512(const float* Wt, Eigen::Index rows, const int* nz,
                                                                    const double* x, int k, double* y) {
   const Eigen::Index ld = rows;
   int i = 0;
-  POISE_COLUMN_PASS(8, __m512d, POISE_LOADW512, _mm512_set1_pd, _mm512_fmadd_pd, _mm512_loadu_pd, _mm512_storeu_pd, POISE_TAIL4)
+  for (; i + 4 <= k; i += 4) {
+    const float *c0 = Wt + nz[i] * ld, *c1 = Wt + nz[i + 1] * ld, *c2 = Wt + nz[i + 2] * ld, *c3 = Wt + nz[i + 3] * ld;
+    const float f0 = static_cast<float>(x[i]), f1 = static_cast<float>(x[i + 1]), f2 = static_cast<float>(x[i + 2]),
+                f3 = static_cast<float>(x[i + 3]);
+    const __m512 v0 = _mm512_set1_ps(f0), v1 = _mm512_set1_ps(f1), v2 = _mm512_set1_ps(f2), v3 = _mm512_set1_ps(f3);
+    Eigen::Index r = 0;
+    for (; r + 16 <= rows; r += 16) {
+      __m512 p = _mm512_mul_ps(_mm512_loadu_ps(c0 + r), v0);
+      p = _mm512_fmadd_ps(_mm512_loadu_ps(c1 + r), v1, p);
+      p = _mm512_fmadd_ps(_mm512_loadu_ps(c2 + r), v2, p);
+      p = _mm512_fmadd_ps(_mm512_loadu_ps(c3 + r), v3, p);
+      const __m512d lo = _mm512_cvtps_pd(_mm512_castps512_ps256(p));
+      const __m512d hi = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(p), 1)));
+      _mm512_storeu_pd(y + r, _mm512_add_pd(_mm512_loadu_pd(y + r), lo));
+      _mm512_storeu_pd(y + r + 8, _mm512_add_pd(_mm512_loadu_pd(y + r + 8), hi));
+    }
+    if (r + 8 <= rows) {
+      const __m256 w0 = _mm256_set1_ps(f0), w1 = _mm256_set1_ps(f1), w2 = _mm256_set1_ps(f2), w3 = _mm256_set1_ps(f3);
+      __m256 p = _mm256_mul_ps(_mm256_loadu_ps(c0 + r), w0);
+      p = _mm256_fmadd_ps(_mm256_loadu_ps(c1 + r), w1, p);
+      p = _mm256_fmadd_ps(_mm256_loadu_ps(c2 + r), w2, p);
+      p = _mm256_fmadd_ps(_mm256_loadu_ps(c3 + r), w3, p);
+      _mm512_storeu_pd(y + r, _mm512_add_pd(_mm512_loadu_pd(y + r), _mm512_cvtps_pd(p)));
+      r += 8;
+    }
+    for (; r < rows; ++r) y[r] += static_cast<double>(c0[r] * f0 + c1[r] * f1 + c2[r] * f2 + c3[r] * f3);
+  }
+  for (; i < k; ++i) {
+    const float* c = Wt + nz[i] * ld;
+    const double s0 = x[i];
+    for (Eigen::Index r = 0; r < rows; ++r) y[r] += double(c[r]) * s0;
+  }
 }
+__attribute__((target("avx2,fma"))) inline __m256d widen4(const float* p) { return _mm256_cvtps_pd(_mm_loadu_ps(p)); }
+
+// AVX2 + FMA: each float32 weight widened to double (exact), four columns per pass, sums in double.
 __attribute__((target("avx2,fma"))) void accumulateAvx2(const float* Wt, Eigen::Index rows, const int* nz, const double* x,
                                                         int k, double* y) {
   const Eigen::Index ld = rows;
   int i = 0;
-  POISE_COLUMN_PASS(4, __m256d, POISE_LOADW256, _mm256_set1_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_storeu_pd, )
+  for (; i + 4 <= k; i += 4) {
+    const float *c0 = Wt + nz[i] * ld, *c1 = Wt + nz[i + 1] * ld, *c2 = Wt + nz[i + 2] * ld, *c3 = Wt + nz[i + 3] * ld;
+    const double s0 = x[i], s1 = x[i + 1], s2 = x[i + 2], s3 = x[i + 3];
+    const __m256d v0 = _mm256_set1_pd(s0), v1 = _mm256_set1_pd(s1), v2 = _mm256_set1_pd(s2), v3 = _mm256_set1_pd(s3);
+    Eigen::Index r = 0;
+    for (; r + 4 <= rows; r += 4) {
+      __m256d acc = _mm256_fmadd_pd(widen4(c0 + r), v0, _mm256_loadu_pd(y + r));
+      acc = _mm256_fmadd_pd(widen4(c1 + r), v1, acc);
+      acc = _mm256_fmadd_pd(widen4(c2 + r), v2, acc);
+      _mm256_storeu_pd(y + r, _mm256_fmadd_pd(widen4(c3 + r), v3, acc));
+    }
+    for (; r < rows; ++r) y[r] = y[r] + double(c0[r]) * s0 + double(c1[r]) * s1 + double(c2[r]) * s2 + double(c3[r]) * s3;
+  }
+  for (; i < k; ++i) {
+    const float* c = Wt + nz[i] * ld;
+    const __m256d v = _mm256_set1_pd(x[i]);
+    Eigen::Index r = 0;
+    for (; r + 4 <= rows; r += 4) _mm256_storeu_pd(y + r, _mm256_fmadd_pd(widen4(c + r), v, _mm256_loadu_pd(y + r)));
+    for (; r < rows; ++r) y[r] += double(c[r]) * x[i];
+  }
 }
-#undef POISE_TAIL4
-#undef POISE_COLUMN_PASS
-#undef POISE_LOADW512
-#undef POISE_LOADW256
-#undef POISE_WIDE_KERNEL
 #pragma GCC diagnostic pop
 #endif
 
@@ -207,6 +224,21 @@ void sparseLinear(const W* weights, Eigen::Index rows, Eigen::Index cols, const 
 // Explicit loops for the activations: PyTorch propagates NaN through relu, and Eigen's
 // vectorised max does not promise to.
 inline double reluNaN(double v) { return v < 0.0 ? 0.0 : v; }  // NaN < 0 is false: NaN passes
+
+// y[j] = reluNaN(sign * x[j]), branch-free: the signs of a layer's pre-activations are random, so
+// a branch per entry mispredicts half the time (it was 45% of the paper actor's forward pass).
+// SSE2's max returns its second operand when either is NaN, and for 0 vs -0, exactly reluNaN.
+// y == x is allowed.
+inline void reluInto(const double* x, double* y, int n, bool negate) {
+#if defined(__SSE2__)
+  const __m128d zero = _mm_setzero_pd(), sign = _mm_set1_pd(negate ? -0.0 : 0.0);
+  int j = 0;
+  for (; j + 2 <= n; j += 2) _mm_storeu_pd(y + j, _mm_max_pd(zero, _mm_xor_pd(_mm_loadu_pd(x + j), sign)));
+  for (; j < n; ++j) y[j] = _mm_cvtsd_f64(_mm_max_sd(zero, _mm_xor_pd(_mm_set_sd(x[j]), sign)));
+#else
+  for (int j = 0; j < n; ++j) y[j] = reluNaN(negate ? -x[j] : x[j]);
+#endif
+}
 
 }  // namespace
 
@@ -392,12 +424,12 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
         break;
       }
       case LayerKind::kReLU:
-        for (int j = 0; j < s.in; ++j) dst[j] = reluNaN(src[j]);
+        reluInto(src, dst, s.in, false);
         break;
       case LayerKind::kCReLU:
         // Negative half first so an in-place pass still reads the original values.
-        for (int j = 0; j < s.in; ++j) dst[s.in + j] = reluNaN(-src[j]);
-        for (int j = 0; j < s.in; ++j) dst[j] = reluNaN(src[j]);
+        reluInto(src, dst + s.in, s.in, true);
+        reluInto(src, dst, s.in, false);
         break;
       case LayerKind::kTanh:
         for (int j = 0; j < s.in; ++j) dst[j] = std::tanh(src[j]);

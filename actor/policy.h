@@ -1,5 +1,6 @@
-// Policy: an exported actor network (a feed-forward sequence of layers) and its forward pass in
-// double precision with plain Eigen. No LibTorch: this is what the deployed solver links.
+// Policy: an exported actor network (a feed-forward sequence of layers) and its forward pass with
+// Eigen and hand-vectorised kernels, activations in double. No LibTorch: this is what the
+// deployed solver links.
 //
 // Contract:
 // - A Policy is immutable after fromLayers()/loadPolicy(); share it read-only between threads
@@ -12,6 +13,12 @@
 //   BatchNorm1d in eval mode with running statistics; CReLU is cat(relu(x), relu(-x)).
 // - act() and actBatch() agree bit for bit: the batch runs the same per-sample kernels. Results
 //   match a LibTorch float64 forward to rounding (summation order differs), not bit for bit.
+// - A Linear layer whose weights are all float32 values (every export of a LibTorch float32
+//   network) runs on float32 copies of them with the widest vector unit the CPU has, picked once
+//   per process: AVX2 + FMA widens each weight to double (exact); AVX-512 sums the products of
+//   four columns in float32 before adding them to the double accumulator (~1e-7 relative, far
+//   inside float32 training's own rounding); other CPUs use the SSE2 double kernel. Results may
+//   therefore differ in the last bits between machines, never between calls on one machine.
 // - Non-finite states give unspecified (typically NaN) actions; callers validate their inputs.
 //
 // File format, version 1 (all integers and floats little-endian; float64 is IEEE-754 binary64):

@@ -10,13 +10,21 @@ ShieldResult SafetyShield::filter(const ReachEnv& env, Eigen::VectorXd& action) 
   // No safe candidate: the collision-free one with the largest ZMP margin, so that a robot already
   // outside (where holding stays unsafe) moves back towards the polygon rather than freezing.
   double best_scale = 0.0, best_margin = -std::numeric_limits<double>::infinity();
+  raw_valid_ = false;
   auto preview = [&](double s) {
     if (scratch_) *scratch_ = env;  // copy-assignment reuses the scratch's buffers
     else scratch_.emplace(env);
     candidate_ = s * action;
     const StepResult r = scratch_->step(candidate_);
     if (r.collision_free && r.margin > best_margin) best_margin = r.margin, best_scale = s;
-    return r.stable && r.collision_free;
+    const bool safe = r.stable && r.collision_free;
+    if (s == 1.0 && !safe) {
+      raw_.result = r;
+      raw_.next_state = scratch_->state();
+      raw_.p_W_hand = scratch_->handPosition();
+      raw_valid_ = true;
+    }
+    return safe;
   };
   for (double s : scales_)
     if (preview(s)) {

@@ -30,16 +30,29 @@ struct ShieldResult {
   bool safe = true;    // the previewed step is stable and collision-free
 };
 
+// What the unchanged action would have done, from the preview: a real simulated transition.
+// Training stores it beside the executed one (actor.shield), so the critic learns that the
+// proposal was unsafe even though the robot never took it.
+struct ShieldRawOutcome {
+  StepResult result;
+  Eigen::VectorXd next_state;
+  Eigen::Vector3d p_W_hand = Eigen::Vector3d::Zero();
+};
+
 class SafetyShield {
  public:
   explicit SafetyShield(std::vector<double> scales = {1.0, 0.5, 0.25});
   ShieldResult filter(const ReachEnv& env, Eigen::VectorXd& action);
   long interventions() const { return interventions_; }  // calls that changed the action
+  // The unchanged action's previewed outcome when the last filter() changed it; null otherwise.
+  const ShieldRawOutcome* rawOutcome() const { return raw_valid_ ? &raw_ : nullptr; }
 
  private:
   std::vector<double> scales_;
   std::optional<ReachEnv> scratch_;
   Eigen::VectorXd candidate_;
+  ShieldRawOutcome raw_;
+  bool raw_valid_ = false;
   long interventions_ = 0;
 };
 

@@ -187,6 +187,7 @@ Status LearnerProcess::evaluate(uint64_t env_steps) {
   const Policy policy = agent_->exportPolicy(meta_);
   EvalOptions eo;
   eo.trials = train_.eval_trials;
+  eo.shield = train_.eval_shield;
   eo.seed = train_.eval_seed;
   auto rep = evaluatePolicy(policy, model_, train_.env, eo);
   if (!rep.ok()) return rep.status();

@@ -33,6 +33,7 @@ void TrainConfig::bind(ConfigBinder& b) {
   b.bind("train.weights_every", &weights_every);
   b.bind("train.eval_every", &eval_every);
   b.bind("train.eval_trials", &eval_trials);
+  b.bind("train.eval_shield", &eval_shield);
   b.bind("train.eval_seed", &eval_seed);
   b.bind("train.checkpoint_every", &checkpoint_every);
   b.bind("train.max_minutes", &max_minutes);
@@ -139,6 +140,7 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg) {
     const Policy p = exportNow();
     EvalOptions eo;
     eo.trials = cfg.eval_trials;
+    eo.shield = cfg.eval_shield;
     eo.seed = cfg.eval_seed;
     auto rep = evaluatePolicy(p, *model, cfg.env, eo);
     if (!rep.ok()) return rep.status();

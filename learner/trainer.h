@@ -35,6 +35,7 @@ struct TrainConfig {
   int weights_every = 100;          // updates between refreshes of the acting policy
   int eval_every = 25000;           // env steps
   int eval_trials = 100;
+  bool eval_shield = false;   // evaluations act through SafetyShield (for policies trained with actor.shield)
   uint64_t eval_seed = 20240;
   int checkpoint_every = 50000;     // env steps
   double max_minutes = 0.0;         // 0 = no limit

@@ -346,6 +346,51 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
   EXPECT_GT(aj["published_batches"].get<uint64_t>(), 0u);
 }
 
+// actor.shield: the actor acts through the safety shield and, where it changed an action, also
+// publishes the unchanged action's previewed outcome as a one-step episode of its own (top bit of
+// the episode key set), unsafe, so the critic learns the proposal was bad. Read straight off DDS.
+TEST_F(DdsIntegration, ShieldedActorPublishesCounterfactualRows) {
+  const uint32_t dom = domain(3);
+  auto participant = dds::Participant::create(dom);
+  ASSERT_TRUE(participant.ok()) << participant.status().message();
+  auto reader = dds::Reader::create<poise_wire_TransitionBatch>(**participant);
+  ASSERT_TRUE(reader.ok()) << reader.status().message();
+  Child actor("poise-actor", {"--id", "3", "--domain", std::to_string(dom), "--stats", path("actor.json"), "--max-steps-per-s", "4000",
+                              "--set", "actor.shield=true"},
+              path("actor.log"));
+  const wire::TransitionShape shape{fingerprint_, ReplayDims{S_, A_, 3}};
+  uint64_t rows = 0, counterfactual = 0, counterfactual_unsafe = 0, counterfactual_one_step = 0, real_unsafe = 0;
+  const auto until = std::chrono::steady_clock::now() + seconds(20);
+  while ((counterfactual < 20 || rows < 2000) && std::chrono::steady_clock::now() < until) {
+    auto taken = (*reader)->takeEach<poise_wire_TransitionBatch>(milliseconds(200), 16, [&](const poise_wire_TransitionBatch& msg) {
+      auto views = wire::transitionsFromWire(msg, shape);
+      ASSERT_TRUE(views.ok()) << views.status().message();
+      for (const TransitionView& v : *views) {
+        ++rows;
+        if (v.episode >> 63) {
+          ++counterfactual;
+          counterfactual_unsafe += !v.safe;
+          counterfactual_one_step += v.step == 1;
+        } else {
+          real_unsafe += !v.safe;
+        }
+      }
+    });
+    ASSERT_TRUE(taken.ok()) << taken.status().message();
+  }
+  EXPECT_EQ(actor.stop(), 0) << actor.log();
+  // Warm-up acts at random, full scale: many proposals would tip the ZMP over.
+  EXPECT_GE(counterfactual, 20u) << rows << " rows; " << actor.log();
+  EXPECT_EQ(counterfactual_unsafe, counterfactual);
+  EXPECT_EQ(counterfactual_one_step, counterfactual);
+  // The shield takes out most unsafe steps: far fewer executed steps are unsafe than proposals.
+  EXPECT_LT(real_unsafe, counterfactual) << rows << " rows";
+  const nlohmann::json aj = readJson(path("actor.json"));
+  ASSERT_FALSE(aj.is_null());
+  EXPECT_TRUE(aj["shield"].get<bool>());
+  EXPECT_GE(aj["counterfactual_transitions"].get<uint64_t>(), counterfactual);
+}
+
 // The whole loop: actors -> replay -> learner (sample requests) -> weights -> actors, with
 // prioritized replay (TD errors back to the replay) and the rate limiter on. Tiny networks and a
 // low warm-up so it runs on a loaded machine.

@@ -252,6 +252,35 @@ TEST(Policy, KernelsMatchANaiveDenseForward) {
   }
 }
 
+// The same networks with float32-valued weights, as every LibTorch export has: they run on the
+// float32 kernels (AVX-512 sums four products in float32), which stay within 1e-6 of the double
+// reference, and act() still equals actBatch() bit for bit.
+Policy withFloat32Weights(const Policy& p) {
+  std::vector<Layer> layers = p.layers();
+  for (Layer& l : layers)
+    if (l.kind == LayerKind::kLinear) l.weight = l.weight.cast<float>().cast<double>();
+  auto out = Policy::fromLayers(p.meta(), std::move(layers));
+  EXPECT_TRUE(out.ok()) << out.status().message();
+  return *out;
+}
+
+TEST(Policy, Float32WeightKernelsMatchANaiveDenseForward) {
+  for (const Policy& p : {withFloat32Weights(paperActor(13)), withFloat32Weights(fastActor(14))}) {
+    Rng rng(6);
+    Eigen::MatrixXd states(20, p.stateSize());
+    for (int trial = 0; trial < 20; ++trial) {
+      const Eigen::VectorXd x = randomVector(rng, p.stateSize(), -1, 1);
+      states.row(trial) = x.transpose();
+      const Eigen::VectorXd ref = referenceForward(p, x);
+      const Eigen::VectorXd y = p.act(x);
+      EXPECT_LE((y - ref).cwiseAbs().maxCoeff(), 1e-6) << p.meta().preset << " trial " << trial;
+      EXPECT_TRUE(y.allFinite());
+    }
+    const Eigen::MatrixXd batch = p.actBatch(states);
+    for (int trial = 0; trial < 20; ++trial) EXPECT_EQ(Eigen::VectorXd(batch.row(trial).transpose()), p.act(states.row(trial).transpose()));
+  }
+}
+
 TEST(Policy, ActEqualsActBatchRowWise) {
   for (const Policy& p : {paperActor(21), fastActor(22)}) {
     Rng rng(6);

@@ -1,6 +1,7 @@
 // SafetyShield properties: it never changes the environment it previews; a safe action passes
 // unchanged; from rest (a statically stable start) every filtered step is safe, however violent the
-// proposal; the filtered action is the proposal times the reported scale.
+// proposal; the filtered action is the proposal times the reported scale; the raw outcome kept
+// for training is the unchanged action's real step.
 #include "actor/safety_shield.h"
 #include "tests/test_support.h"
 
@@ -64,6 +65,32 @@ TEST(SafetyShield, FromRestEveryFilteredStepIsSafeAndSafeActionsPass) {
   EXPECT_GT(raw_unsafe, 10);
   EXPECT_GT(passed, 10);
   EXPECT_EQ(shield.interventions(), raw_unsafe);
+}
+
+// The raw outcome training stores as a counterfactual: present exactly when the action was
+// changed, and equal to what the environment does with the unchanged action.
+TEST(SafetyShield, RawOutcomeIsTheUnchangedActionsRealStep) {
+  ReachEnv env(test::defaultRobot(), config(13));
+  Rng rng(8);
+  SafetyShield shield;
+  int changed = 0;
+  for (int e = 0; e < 100; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    const Eigen::VectorXd raw = bangBang(rng, env.actionSize(), env.actionBound());
+    Eigen::VectorXd a = raw;
+    const ShieldResult sr = shield.filter(env, a);
+    const ShieldRawOutcome* out = shield.rawOutcome();
+    ASSERT_EQ(out != nullptr, sr.scale != 1.0);
+    if (!out) continue;
+    ++changed;
+    ReachEnv probe = env;
+    const StepResult r = probe.step(raw);
+    EXPECT_FALSE(out->result.stable && out->result.collision_free);
+    EXPECT_EQ(out->result.reward, r.reward);
+    EXPECT_EQ(out->next_state, probe.state());
+    EXPECT_EQ(out->p_W_hand, probe.handPosition());
+  }
+  EXPECT_GT(changed, 5);
 }
 
 }  // namespace
