@@ -1,5 +1,7 @@
 // Learner update rate (one critic + actor update with soft target updates) for the paper preset's
-// networks at batch 64 and 256, one LibTorch thread, OpenBLAS; and the fast preset's networks.
+// networks at batch 64 and 256, OpenBLAS, with one LibTorch thread (the service's learner beside
+// actors) and with two (this machine's cores, the learner alone); and the fast preset's networks.
+// Arguments: batch size, LibTorch threads.
 #include <benchmark/benchmark.h>
 
 #include "learner/agent.h"
@@ -25,7 +27,7 @@ poise::SampleBatch batchOf(int B, int S, int A) {
 
 void runUpdates(benchmark::State& state, poise::LearnerConfig c, int S) {
   poise::tuneMallocForTraining();
-  torch::set_num_threads(1);
+  torch::set_num_threads(static_cast<int>(state.range(1)));
   c.batch_size = static_cast<int>(state.range(0));
   poise::Agent agent(S, 13, 0.05, c);
   const poise::SampleBatch b = batchOf(c.batch_size, S, 13);
@@ -35,7 +37,7 @@ void runUpdates(benchmark::State& state, poise::LearnerConfig c, int S) {
 }
 
 void BM_PaperUpdate(benchmark::State& state) { runUpdates(state, poise::LearnerConfig{}, 20); }
-BENCHMARK(BM_PaperUpdate)->Arg(64)->Arg(256)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_PaperUpdate)->ArgsProduct({{64, 256}, {1, 2}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 void BM_FastUpdate(benchmark::State& state) {
   poise::LearnerConfig c;
@@ -47,7 +49,7 @@ void BM_FastUpdate(benchmark::State& state) {
   c.target_noise = 0.2;
   runUpdates(state, c, 52);
 }
-BENCHMARK(BM_FastUpdate)->Arg(64)->Arg(256)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_FastUpdate)->ArgsProduct({{64, 256}, {1, 2}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace
 
