@@ -101,9 +101,12 @@ int evalCommand(int argc, char** argv) {
 
   if (!flags.all("--table").empty()) {
     // Paper Table I: several training seeds (run folders), min / max / mean success per checkpoint.
+    // Checkpoints are grouped by env steps rounded to the nearest 1,000: the service's learner
+    // evaluates at the replay's count, a few dozen steps past each mark.
     std::map<int64_t, std::vector<std::array<double, 3>>> by_steps;
     for (const std::string& dir : flags.all("--table"))
-      for (const auto& [steps, path] : runCheckpoints(dir)) {
+      for (const auto& [exact_steps, path] : runCheckpoints(dir)) {
+        const int64_t steps = (exact_steps + 500) / 1000 * 1000;
         auto p = loadPolicy(path, (*model)->fingerprint);
         if (!p.ok()) return fail("eval", p.status());
         auto rep = evaluatePolicy(*p, *model, EnvConfig{}, opt);

@@ -1,8 +1,11 @@
-// `poise robot` end to end as a process: JSON fields, overrides, and clear errors with exit code 2.
+// `poise robot` end to end as a process: JSON fields, overrides, and clear errors with exit code 2;
+// `poise eval --table` (paper Table I layout) over several run folders.
 #include <nlohmann/json.hpp>
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 
 #include "tests/test_support.h"
@@ -66,6 +69,39 @@ TEST(Cli, BadInputGivesOneLineAndExitTwo) {
     EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
   }
+}
+
+// `poise eval --table`: checkpoints of several runs at nearly the same env steps (the service's
+// learner evaluates a few dozen steps past each mark) share a row; min / max / mean over seeds.
+TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::path(::testing::TempDir()) / "poise_table";
+  fs::remove_all(root);
+  const std::string policy = std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin";
+  const std::pair<const char*, const char*> runs[] = {{"a", "policy_25012.bin"}, {"b", "policy_24990.bin"}, {"c", "policy_25000.bin"}};
+  std::string args = "eval --trials 20 --seed 3 --out " + (root / "table.json").string();
+  for (const auto& [run_dir, name] : runs) {
+    fs::create_directories(root / run_dir);
+    fs::copy_file(policy, root / run_dir / name);
+    args += " --table " + (root / run_dir).string();
+  }
+  fs::create_directories(root / "c");
+  fs::copy_file(policy, root / "c" / "policy_50031.bin");
+  const ProcResult r = run(args);
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream in(root / "table.json");
+  const nlohmann::json rows = nlohmann::json::parse(in);
+  ASSERT_EQ(rows.size(), 2u) << rows.dump();
+  EXPECT_EQ(rows[0]["env_steps"].get<int64_t>(), 25000);
+  EXPECT_EQ(rows[0]["seeds"].get<int>(), 3);
+  EXPECT_EQ(rows[1]["env_steps"].get<int64_t>(), 50000);
+  EXPECT_EQ(rows[1]["seeds"].get<int>(), 1);
+  // The same policy in every run: min = max = mean.
+  for (const char* tol : {"0.01", "0.02", "0.05"}) {
+    EXPECT_EQ(rows[0][tol]["min"].get<double>(), rows[0][tol]["max"].get<double>());
+    EXPECT_DOUBLE_EQ(rows[0][tol]["mean"].get<double>(), rows[0][tol]["min"].get<double>());
+  }
+  fs::remove_all(root);
 }
 
 TEST(Cli, PoppyRobot) {
