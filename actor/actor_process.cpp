@@ -191,7 +191,7 @@ void ActorProcess::actLoop() {
   Eigen::VectorXd state(S), action(A), raw_action(A);
   std::vector<float> s(S), s2(S), act(A), achieved(3);
   Policy::Workspace ws;
-  SafetyShield shield;
+  std::vector<SafetyShield> shields(envs_.size());  // one per environment: each keeps its own stopping plan
   // The unchanged action's outcome as a row of its own: a one-step episode with its own key
   // (top bit set), so hindsight relabeling never mixes it into the real episode.
   auto appendCounterfactual = [&](const Eigen::VectorXd& st, const Eigen::VectorXd& a, const ShieldRawOutcome& raw, uint64_t v) {
@@ -223,8 +223,8 @@ void ActorProcess::actLoop() {
       if (config_.shield) {
         for (int a = 0; a < A; ++a) action[a] = std::clamp(action[a], -bound, bound);  // the shield scales what the env would take
         raw_action = action;
-        shield.filter(env, action);
-        if (const ShieldRawOutcome* raw = shield.rawOutcome()) appendCounterfactual(state, raw_action, *raw, version);
+        shields[i].filter(env, action);
+        if (const ShieldRawOutcome* raw = shields[i].rawOutcome()) appendCounterfactual(state, raw_action, *raw, version);
       }
       const StepResult r = env.step(action);
       for (int k = 0; k < S; ++k) {

@@ -470,7 +470,10 @@ void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const Robo
   std::vector<Eigen::VectorXd> pq{at.env.q()};
   Eigen::VectorXd act(n);
   Policy::Workspace ws;
-  SafetyShield shield;
+  // One-step shield, without its stopping plan: this stage brakes and checks its own rollout
+  // (execute() below). With the plan the stage cost 497 against 388 us at p50 (bench_ik (b)),
+  // for the same 100% at 1 mm.
+  SafetyShield shield({1.0, 0.5, 0.25}, 0);
   // `run` may end one unsafe step past the rollout: only the configurations before it are kept,
   // and execute() replays them.
   ReachEnv run = at.env;

@@ -60,8 +60,9 @@ struct IkOptions {
   // the tolerance); the time to execute that motion's check comes on top. Default: none.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   double policy_handover = 0.05;   // m: the policy stage ends once the hand is this close (the refinement is more precise)
-  // The policy's actions pass through SafetyShield (actor/safety_shield.h): a proposal that would
-  // tip the ZMP over is scaled down instead of ending the policy stage.
+  // The policy's actions pass through SafetyShield (actor/safety_shield.h, one-step, without the
+  // stopping plan: the stage brakes and checks its rollout itself): a proposal that would tip the
+  // ZMP over is scaled down instead of ending the policy stage.
   bool policy_shield = true;
 };
 

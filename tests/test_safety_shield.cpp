@@ -1,7 +1,8 @@
-// SafetyShield properties: it never changes the environment it previews; a safe action passes
-// unchanged; from rest (a statically stable start) every filtered step is safe, however violent the
-// proposal; the filtered action is the proposal times the reported scale; the raw outcome kept
-// for training is the unchanged action's real step.
+// SafetyShield properties: it never changes the environment it previews; as a one-step filter a
+// safe action passes unchanged and from rest every filtered step is safe, however violent the
+// proposal; with braking, every accepted step leaves a safe way to stop, so whole episodes of
+// violent proposals stay safe; the filtered action is the proposal times the reported scale; the
+// raw outcome kept for training is the unchanged action's real step.
 #include "actor/safety_shield.h"
 #include "tests/test_support.h"
 
@@ -37,10 +38,12 @@ TEST(SafetyShield, PreviewLeavesTheEnvironmentUnchanged) {
   }
 }
 
-TEST(SafetyShield, FromRestEveryFilteredStepIsSafeAndSafeActionsPass) {
+// Without the braking check (brake_steps 0) the shield is the plain one-step filter: a safe action
+// passes unchanged, and from rest (a statically stable start) every filtered step is safe.
+TEST(SafetyShield, OneStepFromRestEveryFilteredStepIsSafeAndSafeActionsPass) {
   ReachEnv env(test::defaultRobot(), config(12));
   Rng rng(5);
-  SafetyShield shield;
+  SafetyShield shield({1.0, 0.5, 0.25}, 0);
   int raw_unsafe = 0, passed = 0;
   for (int e = 0; e < 200; ++e) {
     ASSERT_TRUE(env.reset().ok());
@@ -67,30 +70,64 @@ TEST(SafetyShield, FromRestEveryFilteredStepIsSafeAndSafeActionsPass) {
   EXPECT_EQ(shield.interventions(), raw_unsafe);
 }
 
+// With the braking check (default: half the velocity, then hold) every accepted step leaves a safe
+// way to stop (replayed on a copy: the step, half its velocity, a hold), and when no candidate
+// passes the shield follows that plan: whole episodes of violent proposals never make an unsafe step.
+TEST(SafetyShield, AcceptedStepsLeaveASafeWayToStop) {
+  ReachEnv env(test::defaultRobot(), config(14));
+  Rng rng(9);
+  SafetyShield shield;
+  int accepted_moves = 0, unsafe_steps = 0, braking = 0;
+  for (int e = 0; e < 20; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    for (int k = 0; k < 30; ++k) {
+      Eigen::VectorXd a = bangBang(rng, env.actionSize(), env.actionBound());
+      const Eigen::VectorXd raw = a;
+      const ShieldResult sr = shield.filter(env, a);
+      ASSERT_TRUE(sr.safe) << "episode " << e << " step " << k;  // from a state the shield led to, it can always stop
+      braking += sr.braking;
+      if (sr.scale > 0.0) {
+        ++accepted_moves;
+        ReachEnv probe = env;
+        const StepResult r1 = probe.step(a), r2 = probe.step(0.5 * a), r3 = probe.step(Eigen::VectorXd::Zero(a.size()));
+        EXPECT_TRUE(r1.stable && r1.collision_free && r2.stable && r2.collision_free && r3.stable && r3.collision_free);
+        EXPECT_TRUE(a.isApprox(sr.scale * raw));
+      }
+      const StepResult r = env.step(a);
+      unsafe_steps += !(r.stable && r.collision_free);
+    }
+  }
+  EXPECT_EQ(unsafe_steps, 0);
+  EXPECT_GT(accepted_moves, 50);
+  EXPECT_GT(braking, 0);  // the stopping plan was needed (a hold alone is not always safe after motion)
+}
+
 // The raw outcome training stores as a counterfactual: present exactly when the action was
 // changed, and equal to what the environment does with the unchanged action.
 TEST(SafetyShield, RawOutcomeIsTheUnchangedActionsRealStep) {
   ReachEnv env(test::defaultRobot(), config(13));
   Rng rng(8);
   SafetyShield shield;
-  int changed = 0;
+  int unsafe = 0;
   for (int e = 0; e < 100; ++e) {
     ASSERT_TRUE(env.reset().ok());
     const Eigen::VectorXd raw = bangBang(rng, env.actionSize(), env.actionBound());
+    ReachEnv probe = env;
+    const StepResult r = probe.step(raw);
+    const bool raw_safe = r.stable && r.collision_free;
     Eigen::VectorXd a = raw;
     const ShieldResult sr = shield.filter(env, a);
     const ShieldRawOutcome* out = shield.rawOutcome();
-    ASSERT_EQ(out != nullptr, sr.scale != 1.0);
+    ASSERT_EQ(out != nullptr, !raw_safe);
     if (!out) continue;
-    ++changed;
-    ReachEnv probe = env;
-    const StepResult r = probe.step(raw);
+    ++unsafe;
+    EXPECT_NE(sr.scale, 1.0);
     EXPECT_FALSE(out->result.stable && out->result.collision_free);
     EXPECT_EQ(out->result.reward, r.reward);
     EXPECT_EQ(out->next_state, probe.state());
     EXPECT_EQ(out->p_W_hand, probe.handPosition());
   }
-  EXPECT_GT(changed, 5);
+  EXPECT_GT(unsafe, 5);
 }
 
 }  // namespace
