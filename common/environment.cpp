@@ -76,8 +76,6 @@ void ReachEnv::loadConfiguration(const Eigen::VectorXd& q_act) {
   forwardKinematics(*model_, data_, q_full_);
 }
 
-void ReachEnv::comJacobian(Eigen::Ref<Eigen::MatrixXd> J_W_com) { poise::comJacobian(*model_, data_, J_W_com); }
-
 bool ReachEnv::isRestingStable(const Eigen::VectorXd& q_act) {
   loadConfiguration(q_act);
   return polygon_.signedDistance(staticZmp(data_)) >= config_.stability_margin &&

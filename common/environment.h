@@ -97,10 +97,6 @@ class ReachEnv {
   int hand() const { return hand_; }
   Rng& rng() { return rng_; }
 
-  // d com_W / d q_actuated (3 x numActuated) at the current configuration, and the CoM itself.
-  void comJacobian(Eigen::Ref<Eigen::MatrixXd> J_W_com);
-  const Eigen::Vector3d& com() const { return data_.com_W; }
-
   // Draws a uniformly random actuated configuration that is statically stable and collision-free.
   Status sampleRestingConfiguration(Eigen::VectorXd* q_act);
   // Static checks of one actuated configuration (leaves data_ at q; call reset after).
