@@ -492,8 +492,10 @@ TEST_F(DdsIntegration, RateLimiterHoldsActorsBackWhenNoOneSamples) {
   ASSERT_FALSE(aj.is_null()) << actor.log();
   EXPECT_GT(aj["flow_wait_s"].get<double>(), 2.0) << aj.dump() << actor.log();
   // Held, not acting: the actor's steps stay near the bound (what it published before it heard
-  // admit = 0 waits staged in the replay).
-  EXPECT_LT(aj["steps"].get<uint64_t>(), 1500u + 64 * 64) << aj.dump();
+  // admit = 0 waits staged in the replay). Batches published before the replay was discovered
+  // reached no one and are not counted (a loaded machine starts the replay late: 6,144 such rows
+  // were seen in one CI run).
+  EXPECT_LT(aj["steps"].get<uint64_t>() - aj["unmatched_transitions"].get<uint64_t>(), 1500u + 64 * 64) << aj.dump();
   const auto held = readJson(path("replay.json"));
   ASSERT_FALSE(held.is_null());
   const uint64_t inserted = held["rate_limiter"]["inserted"].get<uint64_t>();
