@@ -194,8 +194,8 @@ void ActorProcess::actLoop() {
   std::vector<SafetyShield> shields(envs_.size());  // one per environment: each keeps its own stopping plan
   // The unchanged action's outcome as a row of its own: a one-step episode with its own key
   // (top bit set), so hindsight relabeling never mixes it into the real episode.
+  std::vector<float> cs(S), cs2(S), ca(A), cg(3);  // its rows, reused: this runs on the acting thread's hot path
   auto appendCounterfactual = [&](const Eigen::VectorXd& st, const Eigen::VectorXd& a, const ShieldRawOutcome& raw, uint64_t v) {
-    std::vector<float> cs(S), cs2(S), ca(A), cg(3);
     for (int k = 0; k < S; ++k) cs[k] = static_cast<float>(st[k]), cs2[k] = static_cast<float>(raw.next_state[k]);
     for (int k = 0; k < A; ++k) ca[k] = static_cast<float>(a[k]);
     for (int k = 0; k < 3; ++k) cg[k] = static_cast<float>(raw.p_W_hand[k]);
