@@ -3,9 +3,11 @@
 // stop, 1 on a runtime failure, 2 on bad input.
 #include <cstdio>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "actor/actor_process.h"
+#include "common/cli_flags.h"
 #include "common/config.h"
 #include "common/robot_model.h"
 #include "proto/shutdown_signal.h"
@@ -15,7 +17,8 @@ namespace {
 const char* kUsage =
     "usage: poise-actor [--id N] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
     "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
-    "                   [--env-state extended|paper] [--config YAML] [--set key=value]...\n"
+    "                   [--env-state paper|extended|precise] [--config YAML] [--set key=value]...\n"
+    "--set is applied after the other flags and the --config file\n"
     "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps), actor.*\n"
     "--config takes a training preset (configs/*.yaml): its env.*, noise.* and actor.* keys apply, the rest is skipped\n";
 
@@ -47,35 +50,20 @@ int main(int argc, char** argv) {
   binder.bind("actor.log_every_s", &actor.log_every_s);
   binder.bind("actor.max_steps_per_s", &actor.max_steps_per_s);
   binder.bind("actor.shield", &actor.shield);
-  for (int i = 1; i < argc; ++i) {
-    std::string flag = argv[i], value;
-    const size_t eq = flag.find('=');
-    if (flag == "--help" || flag == "-h") {
-      std::fprintf(stdout, "%s", kUsage);
-      return 0;
-    } else if (flag.rfind("--", 0) == 0 && eq != std::string::npos) {
-      value = flag.substr(eq + 1);
-      flag = flag.substr(0, eq);
-    } else if (i + 1 < argc) {
-      value = argv[++i];
-    } else {
-      return usage(flag + ": missing value");
-    }
-    if (flag == "--robot") robot_path = value;
-    else if (flag == "--config") config_path = value;
-    else if (flag == "--set") overrides.push_back(value);
-    else if (flag == "--env-state") overrides.push_back("env.state=" + value);
-    else if (flag == "--id") overrides.push_back("actor.id=" + value);
-    else if (flag == "--domain") overrides.push_back("actor.domain=" + value);
-    else if (flag == "--envs") overrides.push_back("actor.envs=" + value);
-    else if (flag == "--batch") overrides.push_back("actor.batch=" + value);
-    else if (flag == "--seed") overrides.push_back("actor.seed=" + value);
-    else if (flag == "--policy") overrides.push_back("actor.policy=" + value);
-    else if (flag == "--stats") overrides.push_back("actor.stats_path=" + value);
-    else if (flag == "--steps-per-second-log") overrides.push_back("actor.log_every_s=" + value);
-    else if (flag == "--max-steps-per-s") overrides.push_back("actor.max_steps_per_s=" + value);
-    else return usage("unknown flag " + flag);
+  if (cli::wantsHelp(argc, argv)) {
+    std::fprintf(stdout, "%s", kUsage);
+    return 0;
   }
+  const std::vector<std::pair<std::string, std::string>> aliases = {
+      {"--env-state", "env.state"}, {"--id", "actor.id"},         {"--domain", "actor.domain"},
+      {"--envs", "actor.envs"},     {"--batch", "actor.batch"},   {"--seed", "actor.seed"},
+      {"--policy", "actor.policy"}, {"--stats", "actor.stats_path"}, {"--steps-per-second-log", "actor.log_every_s"},
+      {"--max-steps-per-s", "actor.max_steps_per_s"}};
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config"}, aliases);
+  if (!args.ok()) return usage(args.status().message());
+  robot_path = args->flags.get("--robot");
+  config_path = args->flags.get("--config");
+  overrides = args->assignments;
   if (!config_path.empty()) {
     const Status st = binder.loadYamlFile(config_path, {"env", "noise", "actor"});
     if (!st.ok()) return usage(st.message());

@@ -2,6 +2,7 @@
 # no LibTorch, DDS or gRPC here, so every process can link it cheaply.
 add_library(poise_common STATIC
   atomic_file.cpp
+  cli_flags.cpp
   config.cpp
   robot_model.cpp
   kinematics.cpp

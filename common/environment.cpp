@@ -26,7 +26,8 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
 }
 
 Status EnvConfig::validate() const {
-  if (state != "paper" && state != "extended") return invalidArgument("env.state: expected 'paper' or 'extended', got '" + state + "'");
+  if (state != "paper" && state != "extended" && state != "precise")
+    return invalidArgument("env.state: expected 'paper', 'extended' or 'precise', got '" + state + "'");
   if (max_steps <= 0) return invalidArgument("env.max_steps: must be > 0");
   if (!(action_bound > 0.0 && action_bound < 1.0)) return invalidArgument("env.action_bound: must be in (0, 1) rad per step");
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
@@ -45,14 +46,20 @@ double ReachEnv::rewardOf(const EnvConfig& c, bool safe, double distance, double
   return c.unsafe_penalty == "add" ? shaped - c.kappa : -c.kappa;
 }
 
-int ReachEnv::stateSizeFor(const std::string& layout, int n) { return layout == "paper" ? n + 7 : 7 * n + 13; }
+int ReachEnv::stateSizeFor(const std::string& layout, int n) {
+  if (layout == "paper") return n + 7;
+  return layout == "precise" ? 8 * n + 17 : 7 * n + 13;
+}
+
+bool ReachEnv::layoutHasGoalTerms(const std::string& layout) { return layout == "extended" || layout == "precise"; }
 
 ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
     : model_(std::move(model)), config_(config), data_(*model_), zmp_(*model_), rng_(config.seed) {
   POISE_DEMAND(config_.validate().ok());
   hand_ = model_->findEndEffector(config_.hand);
   POISE_DEMAND(hand_ >= 0);
-  extended_ = config_.state == "extended";
+  extended_ = layoutHasGoalTerms(config_.state);
+  precise_ = config_.state == "precise";
   state_size_ = stateSizeFor(config_.state, model_->numActuated());
   state_ = Eigen::VectorXd::Zero(state_size_);
   J_W_hand_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
@@ -175,6 +182,18 @@ void ReachEnv::computeState(bool done) {
   endEffectorJacobian(*model_, data_, hand_, J_W_hand_);
   state_.segment(3 * n + 13, n) = J_W_hand_.transpose() * (p_W_goal_ - hand);
   for (int r = 0; r < 3; ++r) state_.segment(4 * n + 13 + r * n, n) = J_W_hand_.row(r).transpose();
+  if (precise_) writePrecisionTerms(n, state_.data());
+}
+
+template <typename T>
+void ReachEnv::writePrecisionTerms(int n, T* s) {
+  double d2 = 0.0;
+  for (int k = 0; k < 3; ++k) d2 += static_cast<double>(s[n + 7 + k]) * s[n + 7 + k];
+  const double d = std::sqrt(d2);
+  const double shrink = 1.0 / (d + kPrecisionScale);
+  for (int k = 0; k < 3; ++k) s[7 * n + 13 + k] = static_cast<T>(shrink * s[n + 7 + k]);
+  s[7 * n + 16] = static_cast<T>(std::log((d + 1e-3) / kPrecisionScale));
+  for (int a = 0; a < n; ++a) s[7 * n + 17 + a] = static_cast<T>(shrink * s[3 * n + 13 + a]);  // J^T u
 }
 
 }  // namespace poise
@@ -183,7 +202,7 @@ namespace poise {
 
 void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float* reward, float* terminal, const float* goal,
                            bool safe) {
-  POISE_DEMAND(c.state == "extended");
+  POISE_DEMAND(layoutHasGoalTerms(c.state));
   double dist2 = 0.0, motion2 = 0.0;
   for (int k = 0; k < 3; ++k) {
     s[n + 3 + k] = s2[n + 3 + k] = goal[k];
@@ -198,6 +217,8 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
       for (int r = 0; r < 3; ++r) v += static_cast<double>(x[4 * n + 13 + r * n + a]) * x[n + 7 + r];
       x[3 * n + 13 + a] = static_cast<float>(v);
     }
+  if (c.state == "precise")
+    for (float* x : {s, s2}) writePrecisionTerms(n, x);
   const double dist = std::sqrt(dist2);
   double r = rewardOf(c, safe, dist, std::sqrt(motion2));
   const bool reached = safe && dist < c.reach_threshold;

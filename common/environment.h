@@ -15,8 +15,13 @@
 //   extended: paper + [p_W_goal - p_W_hand (3), zmp_W (2), margin (1),
 //                      q - q_start (n), q - q_prev (n),
 //                      J_W_hand^T (p_W_goal - p_W_hand) (n), J_W_hand (3n, row-major)] = 7n + 13
+//   precise:  extended + [u = e / (|e| + 1 cm) (3), log((|e| + 1 mm) / 1 cm) (1),
+//                         J_W_hand^T u (n)], e = p_W_goal - p_W_hand             = 8n + 17
 // The Jacobian terms give the critic the local map from joint steps to hand motion, which it
 // otherwise has to learn from data (the action moves the hand by J a, centimetres at most).
+// The precise terms keep the direction to the goal and its distance readable near the goal: the
+// normalised extended terms shrink with the error, so at 1 cm they are ~1/30 of their spread and
+// the policy cannot tell 0.8 cm from 1.5 cm (where the shipped policy dithers).
 // One environment per thread; deterministic for a given seed.
 #pragma once
 
@@ -33,7 +38,7 @@ namespace poise {
 
 struct EnvConfig {
   std::string hand = "right";     // end effector the goal refers to
-  std::string state = "extended"; // "paper" or "extended" (layout above)
+  std::string state = "extended"; // "paper", "extended" or "precise" (layouts above)
   int max_steps = 150;
   double action_bound = 0.05;     // rad per control period
   double control_period = 0.1;    // s, for the dynamic ZMP
@@ -103,10 +108,13 @@ class ReachEnv {
   bool isRestingStable(const Eigen::VectorXd& q_act);
 
   static int stateSizeFor(const std::string& layout, int num_actuated);
+  // Layouts carrying goal - hand, q - q_start and J (so hindsight can relabel them).
+  static bool layoutHasGoalTerms(const std::string& layout);
+  static constexpr double kPrecisionScale = 0.01;  // m: the distance below which the precise terms shrink
   // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start||.
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
 
-  // Hindsight relabeling of one stored transition (extended layout only): writes `goal` into the
+  // Hindsight relabeling of one stored transition (extended and precise layouts): writes `goal` into the
   // goal entries of state and next_state and recomputes reward and terminal as step() would have.
   // `safe` is whether the step was stable and collision-free.
   static void relabelGoal(const EnvConfig& config, int num_actuated, float* state, float* next_state, float* reward,
@@ -117,12 +125,15 @@ class ReachEnv {
 
  private:
   void computeState(bool done);
+  template <typename T>
+  static void writePrecisionTerms(int num_actuated, T* state);  // from the extended terms already in state
   void loadConfiguration(const Eigen::VectorXd& q_act);
 
   RobotModelPtr model_;
   EnvConfig config_;
   int hand_ = 0;
   bool extended_ = true;
+  bool precise_ = false;
   int state_size_ = 0;
   KinematicsData data_;
   ZmpEstimator zmp_;

@@ -1,4 +1,4 @@
-add_executable(poise poise_cli.cpp cli_robot.cpp cli_learn.cpp cli_util.cpp cli_train.cpp launcher.cpp)
+add_executable(poise poise_cli.cpp cli_robot.cpp cli_learn.cpp cli_train.cpp launcher.cpp)
 target_link_libraries(poise PRIVATE poise_common poise_learner nlohmann_json::nlohmann_json)
 
 # poise_ik: the IK solver (policy rollout + safe refinement), usable without gRPC.
@@ -55,7 +55,7 @@ target_link_libraries(poise_ik_convert PUBLIC poise_ik poise_ik_proto)
 # poise_ik_server: the service, hot reload (file watch, DDS weights topic), health, reflection.
 add_library(poise_ik_server STATIC ik_server.cpp)
 target_link_libraries(poise_ik_server PUBLIC poise_ik_convert poise_dds gRPC::grpc++_reflection)
-add_executable(poise-ik-server ik_server_main.cpp cli_util.cpp)
+add_executable(poise-ik-server ik_server_main.cpp)
 target_link_libraries(poise-ik-server PRIVATE poise_ik_server)
 
 # `poise ik`: the CLI client (the poise executable already links LibTorch; this adds only gRPC).

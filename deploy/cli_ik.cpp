@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 #include "deploy/ik_client.h"
 
 namespace poise::cli {

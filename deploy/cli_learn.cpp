@@ -5,7 +5,7 @@
 
 #include "actor/evaluation.h"
 #include "common/atomic_file.h"
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 #include "learner/trainer.h"
 
 namespace poise::cli {

@@ -7,7 +7,7 @@
 #include "common/self_collision.h"
 #include "common/support_polygon.h"
 #include "common/zmp.h"
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 
 namespace poise::cli {
 namespace {

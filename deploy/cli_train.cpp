@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <ctime>
 
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 #include "deploy/launcher.h"
 
 namespace poise::cli {

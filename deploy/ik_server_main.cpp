@@ -4,7 +4,7 @@
 #include <string>
 
 #include "common/atomic_file.h"
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 #include "deploy/ik_server.h"
 #include "proto/shutdown_signal.h"
 

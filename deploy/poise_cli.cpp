@@ -3,7 +3,7 @@
 #include <cstring>
 #include <string>
 
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 
 namespace poise::cli {
 int robotCommand(int argc, char** argv);

@@ -7,6 +7,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "common/cli_flags.h"
 #include "learner/learner_process.h"
 #include "proto/shutdown_signal.h"
 
@@ -23,16 +24,6 @@ int usage(const std::string& error) {
   return 2;
 }
 
-bool parseInt(const std::string& s, long long* out) {
-  try {
-    size_t pos = 0;
-    *out = std::stoll(s, &pos);
-    return pos == s.size();
-  } catch (...) {
-    return false;
-  }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -40,48 +31,40 @@ int main(int argc, char** argv) {
   std::string robot_path, preset;
   std::vector<std::string> overrides;
   LearnerProcessConfig config;
-  for (int i = 1; i < argc; ++i) {
-    std::string flag = argv[i], value;
-    const size_t eq = flag.find('=');
-    if (flag.rfind("--", 0) == 0 && eq != std::string::npos) {
-      value = flag.substr(eq + 1);
-      flag = flag.substr(0, eq);
-    } else if (flag == "--help" || flag == "-h") {
-      std::fprintf(stdout, "%s", kUsage);
-      return 0;
-    } else if (i + 1 < argc) {
-      value = argv[++i];
-    } else {
-      return usage(flag + ": missing value");
-    }
-    long long n = 0;
-    auto intFlag = [&](long long lo, long long hi, auto* dst) {
-      if (!parseInt(value, &n) || n < lo || n > hi)
-        return usage(flag + ": expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + value + "'");
-      *dst = static_cast<std::remove_pointer_t<decltype(dst)>>(n);
-      return 0;
-    };
-    int rc = 0;
-    if (flag == "--robot") robot_path = value;
-    else if (flag == "--preset") preset = value;
-    else if (flag == "--set") overrides.push_back(value);
-    else if (flag == "--out") config.out_dir = value;
-    else if (flag == "--stats") config.stats_path = value;
-    else if (flag == "--resume") config.resume = value;
-    else if (flag == "--domain") rc = intFlag(0, 232, &config.domain_id);
-    else if (flag == "--id") rc = intFlag(0, 1u << 30, &config.id);
-    else if (flag == "--publish-every") rc = intFlag(1, 1 << 30, &config.publish_every);
-    else if (flag == "--checkpoint-every") rc = intFlag(1, 1 << 30, &config.checkpoint_every);
-    else if (flag == "--prefetch") rc = intFlag(2, 64, &config.prefetch);
-    else if (flag == "--minutes") {
-      try {
-        config.max_minutes = std::stod(value);
-      } catch (...) {
-        return usage("--minutes: expected a number, got '" + value + "'");
-      }
-    } else return usage("unknown flag " + flag);
-    if (rc != 0) return rc;
+  if (cli::wantsHelp(argc, argv)) {
+    std::fprintf(stdout, "%s", kUsage);
+    return 0;
   }
+  auto args = cli::parseProcessFlags(argc, argv,
+                                     {"--robot", "--preset", "--out", "--stats", "--resume", "--domain", "--id", "--publish-every",
+                                      "--checkpoint-every", "--prefetch", "--minutes"},
+                                     {});
+  if (!args.ok()) return usage(args.status().message());
+  const cli::Flags& flags = args->flags;
+  robot_path = flags.get("--robot");
+  preset = flags.get("--preset");
+  overrides = args->assignments;
+  config.out_dir = flags.get("--out", config.out_dir);
+  config.stats_path = flags.get("--stats", config.stats_path);
+  config.resume = flags.get("--resume", config.resume);
+  // Integer flags with their ranges; the error names the flag.
+  const auto intFlag = [&](const std::string& flag, long long lo, long long hi, auto* dst) -> Status {
+    auto v = flags.getInt(flag, static_cast<int>(*dst));
+    if (!v.ok()) return v.status();
+    if (*v < lo || *v > hi)
+      return invalidArgument(flag + ": expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" +
+                             flags.get(flag) + "'");
+    *dst = static_cast<std::remove_pointer_t<decltype(dst)>>(*v);
+    return Status::Ok();
+  };
+  for (const Status& st : {intFlag("--domain", 0, 232, &config.domain_id), intFlag("--id", 0, 1 << 30, &config.id),
+                           intFlag("--publish-every", 1, 1 << 30, &config.publish_every),
+                           intFlag("--checkpoint-every", 1, 1 << 30, &config.checkpoint_every),
+                           intFlag("--prefetch", 2, 64, &config.prefetch)})
+    if (!st.ok()) return usage(st.message());
+  auto minutes = flags.getDouble("--minutes", config.max_minutes);
+  if (!minutes.ok()) return usage(minutes.status().message());
+  config.max_minutes = *minutes;
 
   // A bare preset name means configs/NAME.yaml.
   std::string preset_path = preset;

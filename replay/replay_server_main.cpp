@@ -6,8 +6,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "common/cli_flags.h"
 #include "common/config.h"
 #include "common/robot_model.h"
 #include "proto/shutdown_signal.h"
@@ -17,7 +19,8 @@ namespace {
 
 const char* kUsage =
     "usage: poise-replay [--robot CFG] [--domain N] [--config YAML] [--set key=value]...\n"
-    "                    [--env-state extended|paper] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
+    "                    [--env-state paper|extended|precise] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
+    "--set is applied after the other flags and the --config file\n"
     "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*, rate.*\n"
     "--config takes a training preset (configs/*.yaml); its env.* and replay.* sections apply, and the rate\n"
     "limiter defaults to the preset's ratio: rate.samples_per_insert = learner.batch_size * train.updates_per_step,\n"
@@ -36,34 +39,23 @@ int usage(const std::string& error) {
 
 int main(int argc, char** argv) {
   using namespace poise;
-  std::string robot_path, config_path, env_state;
+  std::string robot_path, config_path;
   std::vector<std::string> overrides;
   ReplayServerConfig server;
-  std::string snapshot_every;
-  for (int i = 1; i < argc; ++i) {
-    std::string flag = argv[i], value;
-    const size_t eq = flag.find('=');
-    if (flag.rfind("--", 0) == 0 && eq != std::string::npos) {
-      value = flag.substr(eq + 1);
-      flag = flag.substr(0, eq);
-    } else if (flag == "--help" || flag == "-h") {
-      std::fprintf(stdout, "%s", kUsage);
-      return 0;
-    } else if (i + 1 < argc) {
-      value = argv[++i];
-    } else {
-      return usage(flag + ": missing value");
-    }
-    if (flag == "--robot") robot_path = value;
-    else if (flag == "--config") config_path = value;
-    else if (flag == "--set") overrides.push_back(value);
-    else if (flag == "--env-state") env_state = value;
-    else if (flag == "--domain") overrides.push_back("server.domain=" + value);
-    else if (flag == "--snapshot") overrides.push_back("server.snapshot_path=" + value);
-    else if (flag == "--snapshot-every-s") overrides.push_back("server.snapshot_every_s=" + value);
-    else if (flag == "--stats") overrides.push_back("server.stats_path=" + value);
-    else return usage("unknown flag " + flag);
+  if (cli::wantsHelp(argc, argv)) {
+    std::fprintf(stdout, "%s", kUsage);
+    return 0;
   }
+  const std::vector<std::pair<std::string, std::string>> aliases = {{"--env-state", "env.state"},
+                                                                    {"--domain", "server.domain"},
+                                                                    {"--snapshot", "server.snapshot_path"},
+                                                                    {"--snapshot-every-s", "server.snapshot_every_s"},
+                                                                    {"--stats", "server.stats_path"}};
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config"}, aliases);
+  if (!args.ok()) return usage(args.status().message());
+  robot_path = args->flags.get("--robot");
+  config_path = args->flags.get("--config");
+  overrides = args->assignments;
 
   EnvConfig env;
   ReplayConfig replay;
@@ -85,7 +77,6 @@ int main(int argc, char** argv) {
         config_path, {"env", "replay", "server", "rate", "learner.batch_size", "train.updates_per_step", "train.warmup_steps"});
     if (!st.ok()) return usage(st.message());
   }
-  if (!env_state.empty()) overrides.push_back("env.state=" + env_state);
   for (const std::string& o : overrides) {
     const Status st = binder.setAssignment(o);
     if (!st.ok()) return usage(st.message());

@@ -1,6 +1,8 @@
-// ConfigBinder: YAML and key=value overrides set the bound fields; errors name the key.
+// ConfigBinder: YAML and key=value overrides set the bound fields; errors name the key. Process
+// flags (common/cli_flags.h): aliases become config assignments, --set comes last, errors name the flag.
 #include <fstream>
 
+#include "common/cli_flags.h"
 #include "common/environment.h"
 #include "tests/test_support.h"
 
@@ -35,6 +37,51 @@ TEST(Config, ErrorsNameTheKey) {
   const std::string path = ::testing::TempDir() + "/bad.yaml";
   std::ofstream(path) << "env:\n  kappa: [1, 2]\n";
   EXPECT_NE(b.loadYamlFile(path).message().find("env.kappa"), std::string::npos);
+}
+
+// argv as the processes get it.
+struct Argv {
+  explicit Argv(std::vector<std::string> a) : args(std::move(a)) {
+    for (std::string& s : args) ptrs.push_back(s.data());
+  }
+  int argc() const { return static_cast<int>(ptrs.size()); }
+  char** argv() { return ptrs.data(); }
+  std::vector<std::string> args;
+  std::vector<char*> ptrs;
+};
+
+TEST(CliFlags, AliasesBecomeAssignmentsAndSetComesLast) {
+  const std::vector<std::pair<std::string, std::string>> aliases = {{"--id", "actor.id"}, {"--env-state", "env.state"}};
+  Argv a({"poise-actor", "--set", "env.state=paper", "--env-state=precise", "--robot", "r.yaml", "--id", "3"});
+  auto parsed = cli::parseProcessFlags(a.argc(), a.argv(), {"--robot"}, aliases);
+  ASSERT_TRUE(parsed.ok()) << parsed.status().message();
+  EXPECT_EQ(parsed->flags.get("--robot"), "r.yaml");
+  EXPECT_EQ(parsed->assignments, (std::vector<std::string>{"actor.id=3", "env.state=precise", "env.state=paper"}));
+  // Applied in order, the explicit --set wins.
+  EnvConfig env;
+  ConfigBinder b;
+  env.bind(b);
+  for (const std::string& kv : parsed->assignments)
+    if (kv.rfind("env.", 0) == 0) ASSERT_TRUE(b.setAssignment(kv).ok());
+  EXPECT_EQ(env.state, "paper");
+}
+
+TEST(CliFlags, BadCommandLinesNameTheFlag) {
+  auto error = [](std::vector<std::string> args) {
+    args.insert(args.begin(), "poise-x");
+    Argv a(args);
+    auto parsed = cli::parseProcessFlags(a.argc(), a.argv(), {"--robot"}, {{"--id", "actor.id"}});
+    return parsed.ok() ? std::string() : parsed.status().message();
+  };
+  EXPECT_NE(error({"--bogus", "1"}).find("--bogus: unknown flag"), std::string::npos);
+  EXPECT_NE(error({"--robot"}).find("--robot: missing value"), std::string::npos);
+  EXPECT_NE(error({"--id", "1", "--id", "2"}).find("--id: given twice"), std::string::npos);
+  EXPECT_NE(error({"stray"}).find("unexpected argument stray"), std::string::npos);
+  EXPECT_EQ(error({"--set", "a=1", "--set", "b=2"}), "");
+  Argv help({"poise-x", "--robot", "r", "-h"});
+  EXPECT_TRUE(cli::wantsHelp(help.argc(), help.argv()));
+  Argv plain({"poise-x", "--robot", "r"});
+  EXPECT_FALSE(cli::wantsHelp(plain.argc(), plain.argv()));
 }
 
 }  // namespace

@@ -19,6 +19,60 @@ TEST(Environment, StateLayoutSizes) {
   const RobotModelPtr m = test::defaultRobot();
   EXPECT_EQ(ReachEnv(m, config(1, "paper")).stateSize(), 13 + 7);
   EXPECT_EQ(ReachEnv(m, config(1, "extended")).stateSize(), 7 * 13 + 13);
+  EXPECT_EQ(ReachEnv(m, config(1, "precise")).stateSize(), 8 * 13 + 17);
+  EXPECT_EQ(ReachEnv::stateSizeFor("precise", 13), 8 * 13 + 17);
+}
+
+// Hindsight relabeling must produce exactly the transition the environment would have produced
+// had the new goal been the goal: same states (every goal-dependent term) and the same reward.
+TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
+  const RobotModelPtr m = test::defaultRobot();
+  for (const std::string layout : {"extended", "precise"}) {
+    ReachEnv towards_old(m, config(3, layout));
+    ASSERT_TRUE(towards_old.reset().ok());
+    ReachEnv towards_new = towards_old;
+    ASSERT_TRUE(towards_new.reset().ok());  // another goal (and start): take its goal only
+    const Eigen::Vector3d new_goal = towards_new.goal();
+    ASSERT_TRUE(towards_new.resetTo(towards_old.qStart(), new_goal).ok());
+    const int n = m->numActuated();
+    Rng rng(5);
+    for (int t = 0; t < 6; ++t) {
+      Eigen::VectorXd a(n);
+      for (int k = 0; k < n; ++k) a[k] = rng.uniform(-0.02, 0.02);
+      std::vector<float> s(towards_old.state().data(), towards_old.state().data() + towards_old.stateSize());
+      const StepResult r_old = towards_old.step(a);
+      std::vector<float> s2(towards_old.state().data(), towards_old.state().data() + towards_old.stateSize());
+      const StepResult r_new = towards_new.step(a);
+      float reward = r_old.reward, terminal = 0.0f;
+      const float goal[3] = {float(new_goal[0]), float(new_goal[1]), float(new_goal[2])};
+      ReachEnv::relabelGoal(towards_old.config(), n, s.data(), s2.data(), &reward, &terminal, goal,
+                            r_old.stable && r_old.collision_free);
+      for (int i = 0; i < towards_new.stateSize(); ++i)
+        ASSERT_NEAR(s2[i], towards_new.state()[i], 2e-5 * (1.0 + std::abs(towards_new.state()[i])))
+            << layout << " step " << t << " entry " << i;
+      EXPECT_NEAR(reward, r_new.reward, 1e-4) << layout;
+      EXPECT_EQ(terminal, r_new.done ? 1.0f : 0.0f) << layout;
+    }
+  }
+}
+
+// The precise terms stay readable near the goal: the direction has unit scale at 1 cm and the
+// distance is a log, so 0.8 cm and 1.5 cm differ by far more than the raw error does.
+TEST(Environment, PreciseTermsResolveCentimetres) {
+  const RobotModelPtr m = test::defaultRobot();
+  ReachEnv env(m, config(4, "precise"));
+  ASSERT_TRUE(env.reset().ok());
+  const int n = m->numActuated();
+  const Eigen::Vector3d hand = env.handPosition();
+  auto state_at = [&](double d) {
+    EXPECT_TRUE(env.resetTo(env.qStart(), hand + Eigen::Vector3d(d, 0, 0)).ok());
+    return env.state();
+  };
+  const Eigen::VectorXd near = state_at(0.008), far = state_at(0.015);
+  EXPECT_NEAR(near[7 * n + 13], 0.008 / 0.018, 1e-9);
+  EXPECT_NEAR(far[7 * n + 13], 0.015 / 0.025, 1e-9);
+  EXPECT_NEAR(far[7 * n + 16] - near[7 * n + 16], std::log(0.016 / 0.009), 1e-9);
+  for (int a = 0; a < n; ++a) EXPECT_NEAR(near[7 * n + 17 + a], near[3 * n + 13 + a] / 0.018, 1e-9);
 }
 
 TEST(Environment, ResetIsStableCollisionFreeAndReachable) {

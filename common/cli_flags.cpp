@@ -1,4 +1,4 @@
-#include "deploy/cli_util.h"
+#include "common/cli_flags.h"
 
 #include <algorithm>
 #include <cerrno>
@@ -54,6 +54,30 @@ const std::vector<std::string>& Flags::all(const std::string& f) const {
   static const std::vector<std::string> kEmpty;
   auto it = values_.find(f);
   return it == values_.end() ? kEmpty : it->second;
+}
+
+std::vector<std::string> Flags::configAssignments(const std::vector<std::pair<std::string, std::string>>& aliases) const {
+  std::vector<std::string> out;
+  for (const auto& [flag, key] : aliases)
+    if (values_.count(flag)) out.push_back(key + "=" + get(flag));
+  return out;
+}
+
+Result<ProcessFlags> parseProcessFlags(int argc, char** argv, std::vector<std::string> plain,
+                                       const std::vector<std::pair<std::string, std::string>>& aliases) {
+  for (const auto& a : aliases) plain.push_back(a.first);
+  ProcessFlags out{Flags(std::move(plain), {"--set"}, {}), {}};
+  POISE_RETURN_IF_ERROR(out.flags.parse(argc, argv, 1));
+  if (!out.flags.positional().empty()) return invalidArgument("unexpected argument " + out.flags.positional().front());
+  out.assignments = out.flags.configAssignments(aliases);
+  for (const std::string& o : out.flags.all("--set")) out.assignments.push_back(o);
+  return out;
+}
+
+bool wantsHelp(int argc, char** argv, int first) {
+  for (int i = first; i < argc; ++i)
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") return true;
+  return false;
 }
 
 Result<double> parseFinite(const std::string& field, const std::string& text) {

@@ -1,8 +1,10 @@
-// Command-line helpers shared by the `poise` subcommands: a small flag parser whose errors name
-// the flag, and the one place that turns a Status into an exit code (2 = bad input).
+// Command-line flags for every executable (the `poise` subcommands, the service processes, the IK
+// server): a small parser whose errors name the flag, flags that stand for config keys, and the one
+// place that turns a Status into an exit code (2 = bad input). No I/O besides fail().
 #pragma once
 
 #include <map>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -25,6 +27,9 @@ class Flags {
   Result<double> getDouble(const std::string& f, double fallback) const;
   Result<int> getInt(const std::string& f, int fallback) const;
   const std::vector<std::string>& positional() const { return positional_; }
+  // "key=value" for each flag of `aliases` ({flag, config key}) that was given, in the order of
+  // `aliases`; a process appends its --set values after these, so an explicit --set wins.
+  std::vector<std::string> configAssignments(const std::vector<std::pair<std::string, std::string>>& aliases) const;
 
  private:
   std::vector<std::string> valued_, repeated_, switches_;
@@ -32,6 +37,20 @@ class Flags {
   std::map<std::string, bool> switch_set_;
   std::vector<std::string> positional_;
 };
+
+// A service process's command line: `plain` valued flags, flags that stand for config keys
+// ({flag, key}), and repeated --set key=value. `assignments` holds the aliases given (in the order
+// of `aliases`) and then the --set values, so an explicit --set wins. Positional arguments are
+// rejected.
+struct ProcessFlags {
+  Flags flags;
+  std::vector<std::string> assignments;
+};
+Result<ProcessFlags> parseProcessFlags(int argc, char** argv, std::vector<std::string> plain,
+                                       const std::vector<std::pair<std::string, std::string>>& aliases);
+
+// True when argv[first..] asks for help (--help or -h).
+bool wantsHelp(int argc, char** argv, int first = 1);
 
 // Parses a finite double; the error names `field`.
 Result<double> parseFinite(const std::string& field, const std::string& text);
