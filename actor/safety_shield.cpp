@@ -1,5 +1,6 @@
 #include "actor/safety_shield.h"
 
+#include <algorithm>
 #include <limits>
 
 namespace poise {
@@ -31,10 +32,14 @@ ShieldResult SafetyShield::filter(const ReachEnv& env, Eigen::VectorXd& action) 
     }
     if (!safe(r)) return false;
     next_q_ = scratch_->q();
-    // The step must leave a way to stop: slow down in brake_steps even decrements, then hold.
+    // The step must leave a way to stop: slow down in brake_steps even decrements, then hold
+    // twice. The first hold's ZMP still carries the deceleration; only the second is the static
+    // CoM, which then stays put (a plan whose rest was checked only while decelerating let one of
+    // 300 trials end on the edge, CoM 0.3 mm outside).
     next_plan_.clear();
-    for (int h = 1; h <= brake_steps_ + 1; ++h) {
-      next_plan_.push_back(candidate_ * (static_cast<double>(brake_steps_ + 1 - h) / (brake_steps_ + 1)));
+    for (int h = 1; h <= brake_steps_ + 2; ++h) {
+      const int left = std::max(brake_steps_ + 1 - h, 0);
+      next_plan_.push_back(candidate_ * (static_cast<double>(left) / (brake_steps_ + 1)));
       if (brake_steps_ > 0 && !safe(scratch_->step(next_plan_.back()))) return false;
     }
     return true;

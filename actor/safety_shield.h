@@ -5,9 +5,10 @@
 // often its very first step (a jump from rest whose acceleration swings the dynamic ZMP over the
 // edge of a start that is statically near it). The shield previews the step on a copy of the
 // environment and accepts it only if it is stable and collision-free AND the robot can still stop
-// afterwards: `brake_steps` steps of evenly decreasing velocity, then a hold, all safe (1 by
-// default: half the velocity, then rest). Otherwise it tries the action scaled by `scales`
-// (1/2, 1/4 by default) and finally 0 (hold): the first candidate that passes is taken. When none
+// afterwards: `brake_steps` steps of evenly decreasing velocity, then two holds (the second is the
+// first with no deceleration left in the ZMP: the static CoM, where the robot can stay), all safe
+// (1 by default: half the velocity, then rest). Otherwise it tries the action scaled by `scales`
+// (1/2 down to 1/16 by default) and finally 0 (hold): the first candidate that passes is taken. When none
 // passes, it follows the stopping plan checked with the last accepted step, so a robot that
 // started at rest and is only ever moved through the shield never makes an unsafe step. Without
 // the braking check the shield is myopic: it lets the robot build up speed towards the edge and
@@ -49,7 +50,9 @@ struct ShieldRawOutcome {
 
 class SafetyShield {
  public:
-  explicit SafetyShield(std::vector<double> scales = {1.0, 0.5, 0.25}, int brake_steps = 1);
+  // Scales down to 1/16: from a start near the polygon's edge only a creeping first step passes
+  // (1/8 and 1/16 added 5 of 300 held-out successes to {1, 1/2, 1/4} on the shipped policy).
+  explicit SafetyShield(std::vector<double> scales = {1.0, 0.5, 0.25, 0.125, 0.0625}, int brake_steps = 1);
   ShieldResult filter(const ReachEnv& env, Eigen::VectorXd& action);
   long interventions() const { return interventions_; }  // calls that changed the action
   // The unchanged action's previewed outcome when its step itself was unsafe; null otherwise

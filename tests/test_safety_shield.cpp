@@ -70,8 +70,9 @@ TEST(SafetyShield, OneStepFromRestEveryFilteredStepIsSafeAndSafeActionsPass) {
   EXPECT_EQ(shield.interventions(), raw_unsafe);
 }
 
-// With the braking check (default: half the velocity, then hold) every accepted step leaves a safe
-// way to stop (replayed on a copy: the step, half its velocity, a hold), and when no candidate
+// With the braking check (default: half the velocity, then two holds) every accepted step leaves a
+// safe way to stop (replayed on a copy: the step, half its velocity, then holds: the robot can stay
+// at rest there, since from the second hold on the ZMP is the static CoM), and when no candidate
 // passes the shield follows that plan: whole episodes of violent proposals never make an unsafe step.
 TEST(SafetyShield, AcceptedStepsLeaveASafeWayToStop) {
   ReachEnv env(test::defaultRobot(), config(14));
@@ -89,8 +90,12 @@ TEST(SafetyShield, AcceptedStepsLeaveASafeWayToStop) {
       if (sr.scale > 0.0) {
         ++accepted_moves;
         ReachEnv probe = env;
-        const StepResult r1 = probe.step(a), r2 = probe.step(0.5 * a), r3 = probe.step(Eigen::VectorXd::Zero(a.size()));
-        EXPECT_TRUE(r1.stable && r1.collision_free && r2.stable && r2.collision_free && r3.stable && r3.collision_free);
+        const StepResult r1 = probe.step(a), r2 = probe.step(0.5 * a);
+        EXPECT_TRUE(r1.stable && r1.collision_free && r2.stable && r2.collision_free);
+        for (int hold = 0; hold < 4; ++hold) {
+          const StepResult rh = probe.step(Eigen::VectorXd::Zero(a.size()));
+          EXPECT_TRUE(rh.stable && rh.collision_free) << "hold " << hold;
+        }
         EXPECT_TRUE(a.isApprox(sr.scale * raw));
       }
       const StepResult r = env.step(a);
