@@ -1,5 +1,6 @@
-// The shipped policy: loads against the default robot, and `poise eval` reproduces its committed
-// reports, raw and through the safety shield (same seed, same trials: the evaluation is
+// The shipped policies (the default, and the precise-layout one with the best Table I accuracy):
+// each loads against the default robot, and `poise eval` reproduces its committed reports, raw and
+// through the safety shield (same seed, same trials: the evaluation is
 // deterministic, so within rounding; the tolerance absorbs a trial or two flipping when a
 // compiler or vector width changes the last bits of the dynamics).
 #include <nlohmann/json.hpp>
@@ -12,15 +13,16 @@
 namespace poise {
 namespace {
 
-// Evaluates the shipped policy as its committed report says (trials, seed, shield) and compares.
-void expectReproduces(const std::string& report_name, EvalReport* out = nullptr) {
+// Evaluates a shipped policy as its committed report says (trials, seed, shield) and compares.
+void expectReproduces(const std::string& report_name, EvalReport* out = nullptr,
+                      const std::string& policy_name = "poise_fast_policy.bin") {
   const std::string dir = POISE_MODELS_DIR;
   std::ifstream in(dir + "/" + report_name);
   ASSERT_TRUE(in) << "missing " << dir << "/" << report_name;
   const nlohmann::json report = nlohmann::json::parse(in);
   auto model = test::defaultRobot();
   ASSERT_TRUE(model);
-  auto policy = loadPolicy(dir + "/poise_fast_policy.bin", model->fingerprint);
+  auto policy = loadPolicy(dir + "/" + policy_name, model->fingerprint);
   ASSERT_TRUE(policy.ok()) << policy.status().message();
   EvalOptions opt;
   opt.trials = report["trials"].get<int>();
@@ -48,6 +50,14 @@ TEST(ShippedPolicy, ShieldedReportReproducesAndBeatsTheRawPolicy) {
   EXPECT_LT(shielded.unsafe_trial_fraction, raw.unsafe_trial_fraction);
   EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
   EXPECT_GT(shielded.shield_intervention_fraction, 0.0);
+}
+
+TEST(ShippedPolicy, PreciseLayoutPolicyReproducesItsReports) {
+  EvalReport raw, shielded;
+  expectReproduces("poise_fast_precise_policy.eval.json", &raw, "poise_fast_precise_policy.bin");
+  expectReproduces("poise_fast_precise_policy.shielded.eval.json", &shielded, "poise_fast_precise_policy.bin");
+  EXPECT_EQ(shielded.unsafe_trial_fraction, 0.0);
+  EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
 }
 
 TEST(ShippedPolicy, CorruptCopyIsRejected) {
