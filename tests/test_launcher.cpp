@@ -126,7 +126,10 @@ class LauncherTest : public ::testing::Test {
 };
 
 TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
-  Launcher l(args("3000", "1", domain(0)), dir_ + "/launcher.log");
+  // 6,000 steps: about 2 s of acting once the rate limiter engages. With 3,000 the budget could run
+  // out within ~1 s, while an actor that had received weights was still held by flow control, so
+  // it ended without having acted on any (seen once under a parallel CI run).
+  Launcher l(args("6000", "1", domain(0)), dir_ + "/launcher.log");
   ASSERT_GT(l.pid, 0);
   ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher.log");
   ASSERT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
