@@ -105,6 +105,12 @@ Result<int> Flags::getInt(const std::string& f, int fallback) const {
   return static_cast<int>(x);
 }
 
+Result<int> Flags::getIntInRange(const std::string& f, int lo, int hi, int fallback) const {
+  auto v = getInt(f, fallback);
+  if (!v.ok() || !values_.count(f) || (*v >= lo && *v <= hi)) return v;
+  return invalidArgument(f + ": expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + get(f) + "'");
+}
+
 int fail(const std::string& cmd, const Status& st) {
   std::fprintf(stderr, "poise %s: error: %s\n", cmd.c_str(), st.message().c_str());
   return st.code() == StatusCode::kInternal ? kExitFailure : kExitBadInput;

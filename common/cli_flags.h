@@ -26,6 +26,8 @@ class Flags {
   const std::vector<std::string>& all(const std::string& f) const;
   Result<double> getDouble(const std::string& f, double fallback) const;
   Result<int> getInt(const std::string& f, int fallback) const;
+  // getInt, and the value must lie in [lo, hi]; the error names the flag and the range.
+  Result<int> getIntInRange(const std::string& f, int lo, int hi, int fallback) const;
   const std::vector<std::string>& positional() const { return positional_; }
   // "key=value" for each flag of `aliases` ({flag, config key}) that was given, in the order of
   // `aliases`; a process appends its --set values after these, so an explicit --set wins.

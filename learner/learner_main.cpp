@@ -47,13 +47,10 @@ int main(int argc, char** argv) {
   config.out_dir = flags.get("--out", config.out_dir);
   config.stats_path = flags.get("--stats", config.stats_path);
   config.resume = flags.get("--resume", config.resume);
-  // Integer flags with their ranges; the error names the flag.
-  const auto intFlag = [&](const std::string& flag, long long lo, long long hi, auto* dst) -> Status {
-    auto v = flags.getInt(flag, static_cast<int>(*dst));
+  // Integer flags with their ranges (cli::Flags names the flag and the range).
+  const auto intFlag = [&](const std::string& flag, int lo, int hi, auto* dst) -> Status {
+    auto v = flags.getIntInRange(flag, lo, hi, static_cast<int>(*dst));
     if (!v.ok()) return v.status();
-    if (*v < lo || *v > hi)
-      return invalidArgument(flag + ": expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" +
-                             flags.get(flag) + "'");
     *dst = static_cast<std::remove_pointer_t<decltype(dst)>>(*v);
     return Status::Ok();
   };

@@ -61,8 +61,11 @@ TEST(CliFlags, AliasesBecomeAssignmentsAndSetComesLast) {
   EnvConfig env;
   ConfigBinder b;
   env.bind(b);
-  for (const std::string& kv : parsed->assignments)
-    if (kv.rfind("env.", 0) == 0) ASSERT_TRUE(b.setAssignment(kv).ok());
+  for (const std::string& kv : parsed->assignments) {
+    if (kv.rfind("env.", 0) == 0) {
+      ASSERT_TRUE(b.setAssignment(kv).ok());
+    }
+  }
   EXPECT_EQ(env.state, "paper");
 }
 
@@ -78,6 +81,12 @@ TEST(CliFlags, BadCommandLinesNameTheFlag) {
   EXPECT_NE(error({"--id", "1", "--id", "2"}).find("--id: given twice"), std::string::npos);
   EXPECT_NE(error({"stray"}).find("unexpected argument stray"), std::string::npos);
   EXPECT_EQ(error({"--set", "a=1", "--set", "b=2"}), "");
+  Argv ranged({"poise-x", "--prefetch", "99"});
+  auto parsed = cli::parseProcessFlags(ranged.argc(), ranged.argv(), {"--prefetch"}, {});
+  ASSERT_TRUE(parsed.ok());
+  EXPECT_EQ(parsed->flags.getIntInRange("--prefetch", 2, 64, 8).status().message(),
+            "--prefetch: expected an integer in [2, 64], got '99'");
+  EXPECT_EQ(*parsed->flags.getIntInRange("--other", 2, 64, 8), 8);
   Argv help({"poise-x", "--robot", "r", "-h"});
   EXPECT_TRUE(cli::wantsHelp(help.argc(), help.argv()));
   Argv plain({"poise-x", "--robot", "r"});
