@@ -1,6 +1,9 @@
 #include "common/environment.h"
 
+#include <algorithm>
 #include <cmath>
+
+#include <Eigen/Cholesky>
 
 #include "common/self_collision.h"
 
@@ -26,8 +29,8 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
 }
 
 Status EnvConfig::validate() const {
-  if (state != "paper" && state != "extended" && state != "precise")
-    return invalidArgument("env.state: expected 'paper', 'extended' or 'precise', got '" + state + "'");
+  if (state != "paper" && state != "extended" && state != "precise" && state != "guided")
+    return invalidArgument("env.state: expected 'paper', 'extended', 'precise' or 'guided', got '" + state + "'");
   if (max_steps <= 0) return invalidArgument("env.max_steps: must be > 0");
   if (!(action_bound > 0.0 && action_bound < 1.0)) return invalidArgument("env.action_bound: must be in (0, 1) rad per step");
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
@@ -48,10 +51,13 @@ double ReachEnv::rewardOf(const EnvConfig& c, bool safe, double distance, double
 
 int ReachEnv::stateSizeFor(const std::string& layout, int n) {
   if (layout == "paper") return n + 7;
+  if (layout == "guided") return 11 * n + 17;
   return layout == "precise" ? 8 * n + 17 : 7 * n + 13;
 }
 
-bool ReachEnv::layoutHasGoalTerms(const std::string& layout) { return layout == "extended" || layout == "precise"; }
+bool ReachEnv::layoutHasGoalTerms(const std::string& layout) {
+  return layout == "extended" || layout == "precise" || layout == "guided";
+}
 
 ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
     : model_(std::move(model)), config_(config), data_(*model_), zmp_(*model_), rng_(config.seed) {
@@ -59,7 +65,8 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   hand_ = model_->findEndEffector(config_.hand);
   POISE_DEMAND(hand_ >= 0);
   extended_ = layoutHasGoalTerms(config_.state);
-  precise_ = config_.state == "precise";
+  guided_ = config_.state == "guided";
+  precise_ = config_.state == "precise" || guided_;
   state_size_ = stateSizeFor(config_.state, model_->numActuated());
   state_ = Eigen::VectorXd::Zero(state_size_);
   J_W_hand_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
@@ -183,6 +190,12 @@ void ReachEnv::computeState(bool done) {
   state_.segment(3 * n + 13, n) = J_W_hand_.transpose() * (p_W_goal_ - hand);
   for (int r = 0; r < 3; ++r) state_.segment(4 * n + 13 + r * n, n) = J_W_hand_.row(r).transpose();
   if (precise_) writePrecisionTerms(n, state_.data());
+  if (!guided_) return;
+  for (int a = 0; a < n; ++a) {
+    state_[8 * n + 17 + a] = std::clamp((upper_[a] - q_[a]) / kLimitZone, 0.0, 1.0);
+    state_[9 * n + 17 + a] = std::clamp((q_[a] - lower_[a]) / kLimitZone, 0.0, 1.0);
+  }
+  writeGuidanceTerms(n, state_.data());
 }
 
 template <typename T>
@@ -194,6 +207,37 @@ void ReachEnv::writePrecisionTerms(int n, T* s) {
   for (int k = 0; k < 3; ++k) s[7 * n + 13 + k] = static_cast<T>(shrink * s[n + 7 + k]);
   s[7 * n + 16] = static_cast<T>(std::log((d + 1e-3) / kPrecisionScale));
   for (int a = 0; a < n; ++a) s[7 * n + 17 + a] = static_cast<T>(shrink * s[3 * n + 13 + a]);  // J^T u
+}
+
+template <typename T>
+void ReachEnv::writeGuidanceTerms(int n, T* s) {
+  const T* J = s + 4 * n + 13;  // row-major 3 x n
+  const T* u = s + 7 * n + 13;
+  const T* room_up = s + 8 * n + 17;
+  const T* room_down = s + 9 * n + 17;
+  T* dq = s + 10 * n + 17;
+  // y = (J W J^T + damping^2 I)^-1 u; dq = W J^T y.
+  auto solve = [&](const auto& weight) {
+    Eigen::Matrix3d A = kDlsDamping * kDlsDamping * Eigen::Matrix3d::Identity();
+    for (int a = 0; a < n; ++a)
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) A(r, c) += weight(a) * J[r * n + a] * J[c * n + a];
+    return Eigen::Vector3d(A.llt().solve(Eigen::Vector3d(u[0], u[1], u[2])));
+  };
+  auto jt = [&](const Eigen::Vector3d& y, int a) { return J[a] * y[0] + J[n + a] * y[1] + J[2 * n + a] * y[2]; };
+  auto room = [&](int a, double direction) { return static_cast<double>(direction > 0 ? room_up[a] : room_down[a]); };
+  // Pass 1 unweighted; pass 2 weighted by each joint's room in the direction pass 1 moved it. A
+  // joint whose pass-2 step reverses is scaled by its room in the new direction, so no joint is
+  // pushed on into a limit it has reached.
+  const Eigen::Vector3d y1 = solve([](int) { return 1.0; });
+  double w[64];
+  POISE_DEMAND(n <= 64);
+  for (int a = 0; a < n; ++a) w[a] = room(a, jt(y1, a));
+  const Eigen::Vector3d y2 = solve([&](int a) { return w[a]; });
+  for (int a = 0; a < n; ++a) {
+    const double first = jt(y1, a), v = w[a] * jt(y2, a);
+    dq[a] = static_cast<T>((v > 0) != (first > 0) ? v * room(a, v) : v);
+  }
 }
 
 }  // namespace poise
@@ -217,8 +261,10 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
       for (int r = 0; r < 3; ++r) v += static_cast<double>(x[4 * n + 13 + r * n + a]) * x[n + 7 + r];
       x[3 * n + 13 + a] = static_cast<float>(v);
     }
-  if (c.state == "precise")
+  if (c.state == "precise" || c.state == "guided")
     for (float* x : {s, s2}) writePrecisionTerms(n, x);
+  if (c.state == "guided")
+    for (float* x : {s, s2}) writeGuidanceTerms(n, x);
   const double dist = std::sqrt(dist2);
   double r = rewardOf(c, safe, dist, std::sqrt(motion2));
   const bool reached = safe && dist < c.reach_threshold;

@@ -17,11 +17,21 @@
 //                      J_W_hand^T (p_W_goal - p_W_hand) (n), J_W_hand (3n, row-major)] = 7n + 13
 //   precise:  extended + [u = e / (|e| + 1 cm) (3), log((|e| + 1 mm) / 1 cm) (1),
 //                         J_W_hand^T u (n)], e = p_W_goal - p_W_hand             = 8n + 17
+//   guided:   precise + [room_up (n), room_down (n), dq_dls (n)]                   = 11n + 17
+//             room = distance to the upper / lower joint limit over 0.2 rad, clipped to [0, 1];
+//             dq_dls = W J^T (J W J^T + (0.1 m)^2 I)^-1 u, the damped least-squares joint step
+//             towards the goal, with W the room in the direction a first, unweighted pass moves
+//             each joint (so joints run down against a limit stop pulling the solution); a joint
+//             the weighted pass reverses is scaled by its room in the new direction.
 // The Jacobian terms give the critic the local map from joint steps to hand motion, which it
 // otherwise has to learn from data (the action moves the hand by J a, centimetres at most).
 // The precise terms keep the direction to the goal and its distance readable near the goal: the
 // normalised extended terms shrink with the error, so at 1 cm they are ~1/30 of their spread and
 // the policy cannot tell 0.8 cm from 1.5 cm (where the shipped policy dithers).
+// The guided terms hand the policy the classical IK step: J^T u is a gradient that stalls against
+// joint limits, and a greedy limit-weighted DLS controller reaches 293 of the 300 held-out goals
+// (ignoring safety) where the precise policy reaches ~80%; what is left to learn is the speed
+// profile that keeps the ZMP inside and the detours around collisions (docs/learning.md).
 // One environment per thread; deterministic for a given seed.
 #pragma once
 
@@ -38,7 +48,7 @@ namespace poise {
 
 struct EnvConfig {
   std::string hand = "right";     // end effector the goal refers to
-  std::string state = "extended"; // "paper", "extended" or "precise" (layouts above)
+  std::string state = "extended"; // "paper", "extended", "precise" or "guided" (layouts above)
   int max_steps = 150;
   double action_bound = 0.05;     // rad per control period
   double control_period = 0.1;    // s, for the dynamic ZMP
@@ -111,6 +121,8 @@ class ReachEnv {
   // Layouts carrying goal - hand, q - q_start and J (so hindsight can relabel them).
   static bool layoutHasGoalTerms(const std::string& layout);
   static constexpr double kPrecisionScale = 0.01;  // m: the distance below which the precise terms shrink
+  static constexpr double kLimitZone = 0.2;        // rad: guided layout, room to a joint limit saturates here
+  static constexpr double kDlsDamping = 0.1;       // m: guided layout, damping of the least-squares step
   // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start||.
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
 
@@ -127,6 +139,8 @@ class ReachEnv {
   void computeState(bool done);
   template <typename T>
   static void writePrecisionTerms(int num_actuated, T* state);  // from the extended terms already in state
+  template <typename T>
+  static void writeGuidanceTerms(int num_actuated, T* state);   // dq_dls from J, u and the room already in state
   void loadConfiguration(const Eigen::VectorXd& q_act);
 
   RobotModelPtr model_;
@@ -134,6 +148,7 @@ class ReachEnv {
   int hand_ = 0;
   bool extended_ = true;
   bool precise_ = false;
+  bool guided_ = false;
   int state_size_ = 0;
   KinematicsData data_;
   ZmpEstimator zmp_;

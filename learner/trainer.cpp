@@ -52,7 +52,7 @@ Status TrainConfig::validate() const {
   if (updates_per_step < 0 || weights_every < 1 || eval_every < 1 || eval_trials < 1 || checkpoint_every < 1 || threads < 1)
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
   if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
-    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended or precise (the reward needs q - q_start)");
+    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
   return Status::Ok();
 }
 

@@ -42,7 +42,7 @@ Result<std::unique_ptr<ReplayServer>> ReplayServer::create(RobotModelPtr model, 
   POISE_RETURN_IF_ERROR(replay.validate());
   POISE_RETURN_IF_ERROR(server.validate());
   if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
-    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended or precise (the reward needs q - q_start)");
+    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
   std::unique_ptr<ReplayServer> s(new ReplayServer());
   const int A = model->numActuated();
   const int S = ReachEnv::stateSizeFor(env.state, A);

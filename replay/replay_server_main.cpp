@@ -19,7 +19,7 @@ namespace {
 
 const char* kUsage =
     "usage: poise-replay [--robot CFG] [--domain N] [--config YAML] [--set key=value]...\n"
-    "                    [--env-state paper|extended|precise] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
+    "                    [--env-state paper|extended|precise|guided] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
     "--set is applied after the other flags and the --config file\n"
     "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*, rate.*\n"
     "--config takes a training preset (configs/*.yaml); its env.* and replay.* sections apply, and the rate\n"

@@ -21,13 +21,15 @@ TEST(Environment, StateLayoutSizes) {
   EXPECT_EQ(ReachEnv(m, config(1, "extended")).stateSize(), 7 * 13 + 13);
   EXPECT_EQ(ReachEnv(m, config(1, "precise")).stateSize(), 8 * 13 + 17);
   EXPECT_EQ(ReachEnv::stateSizeFor("precise", 13), 8 * 13 + 17);
+  EXPECT_EQ(ReachEnv(m, config(1, "guided")).stateSize(), 11 * 13 + 17);
+  EXPECT_EQ(ReachEnv::stateSizeFor("guided", 13), 11 * 13 + 17);
 }
 
 // Hindsight relabeling must produce exactly the transition the environment would have produced
 // had the new goal been the goal: same states (every goal-dependent term) and the same reward.
 TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   const RobotModelPtr m = test::defaultRobot();
-  for (const std::string layout : {"extended", "precise"}) {
+  for (const std::string layout : {"extended", "precise", "guided"}) {
     ReachEnv towards_old(m, config(3, layout));
     ASSERT_TRUE(towards_old.reset().ok());
     ReachEnv towards_new = towards_old;
@@ -73,6 +75,61 @@ TEST(Environment, PreciseTermsResolveCentimetres) {
   EXPECT_NEAR(far[7 * n + 13], 0.015 / 0.025, 1e-9);
   EXPECT_NEAR(far[7 * n + 16] - near[7 * n + 16], std::log(0.016 / 0.009), 1e-9);
   for (int a = 0; a < n; ++a) EXPECT_NEAR(near[7 * n + 17 + a], near[3 * n + 13 + a] / 0.018, 1e-9);
+}
+
+// The guided step is the damped least-squares solution of J dq = u: J dq approaches u (less the
+// damping) and, away from the limits, dq = J^T (J J^T + lambda^2 I)^-1 u. A joint with no room left
+// in the direction it would move is not moved.
+TEST(Environment, GuidedStepIsTheLimitWeightedLeastSquaresStep) {
+  const RobotModelPtr m = test::defaultRobot();
+  ReachEnv env(m, config(6, "guided"));
+  const int n = m->numActuated();
+  int unreversed = 0;
+  for (int e = 0; e < 40; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    const Eigen::VectorXd& s = env.state();
+    Eigen::MatrixXd J(3, n);
+    for (int r = 0; r < 3; ++r) J.row(r) = s.segment(4 * n + 13 + r * n, n).transpose();
+    const Eigen::Vector3d u = s.segment<3>(7 * n + 13);
+    const Eigen::VectorXd room_up = s.segment(8 * n + 17, n), room_down = s.segment(9 * n + 17, n);
+    const Eigen::VectorXd dq = s.segment(10 * n + 17, n);
+    const double l2 = ReachEnv::kDlsDamping * ReachEnv::kDlsDamping;
+    for (int a = 0; a < n; ++a) {
+      EXPECT_NEAR(room_up[a], std::clamp((m->actuatedUpper()[a] - env.q()[a]) / ReachEnv::kLimitZone, 0.0, 1.0), 1e-12);
+      EXPECT_NEAR(room_down[a], std::clamp((env.q()[a] - m->actuatedLower()[a]) / ReachEnv::kLimitZone, 0.0, 1.0), 1e-12);
+    }
+    // Reference: the same two passes, written as matrices.
+    const Eigen::VectorXd dq1 = J.transpose() * (J * J.transpose() + l2 * Eigen::Matrix3d::Identity()).ldlt().solve(u);
+    Eigen::VectorXd w(n);
+    for (int a = 0; a < n; ++a) w[a] = dq1[a] > 0 ? room_up[a] : room_down[a];
+    const Eigen::Matrix3d A = J * w.asDiagonal() * J.transpose() + l2 * Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d y = A.ldlt().solve(u);
+    Eigen::VectorXd ref = w.asDiagonal() * J.transpose() * y;
+    bool reversed = false;
+    for (int a = 0; a < n; ++a)
+      if ((ref[a] > 0) != (dq1[a] > 0)) {
+        ref[a] *= ref[a] > 0 ? room_up[a] : room_down[a];
+        reversed = true;
+      }
+    EXPECT_LT((dq - ref).norm(), 1e-9);
+    // Without reversals it solves the damped problem: J dq = J W J^T y, so u - J dq = l2 y.
+    if (!reversed) {
+      EXPECT_LT((u - J * dq - l2 * y).norm(), 1e-9);
+      ++unreversed;
+    }
+    // Away from every limit it is the plain damped least-squares step.
+    if ((room_up.array() == 1.0).all() && (room_down.array() == 1.0).all()) EXPECT_LT((dq - dq1).norm(), 1e-9);
+  }
+  EXPECT_GT(unreversed, 20);
+  // At a joint limit: force one joint onto its upper limit and pull towards a goal that needs it to rise.
+  ASSERT_TRUE(env.reset().ok());
+  Eigen::VectorXd q = env.q();
+  for (int a = 0; a < n; ++a) q[a] = m->actuatedUpper()[a];
+  const Eigen::Vector3d goal = env.goal();
+  ASSERT_TRUE(env.resetTo(q, goal).ok());
+  const Eigen::VectorXd dq = env.state().segment(10 * n + 17, n);
+  for (int a = 0; a < n; ++a) EXPECT_LE(dq[a], 0.0) << "joint " << a << " is at its upper limit";
+  EXPECT_GT(dq.norm(), 0.0);  // the joints can still move down
 }
 
 TEST(Environment, ResetIsStableCollisionFreeAndReachable) {
