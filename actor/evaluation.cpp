@@ -12,14 +12,27 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
     return invalidArgument("policy: robot_fingerprint does not match the robot '" + model->name + "' (trained on another robot or config)");
   env.state = meta.state_layout;
   env.hand = meta.hand;
+  if (Status st = env.validate(); !st.ok()) return invalidArgument("policy: " + st.message());
+  if (ReachEnv::stateSizeFor(env.state, model->numActuated()) != meta.state_size || model->numActuated() != meta.action_size)
+    return invalidArgument("policy: state_size/action_size " + std::to_string(meta.state_size) + "/" + std::to_string(meta.action_size) +
+                           " do not match the environment's " + std::to_string(ReachEnv::stateSizeFor(env.state, model->numActuated())) +
+                           "/" + std::to_string(model->numActuated()));
+  Policy::Workspace ws;
+  return evaluateController([&](const ReachEnv& e, Eigen::VectorXd& action) { policy.act(e.state(), action, ws); }, std::move(model), env,
+                            opt);
+}
+
+Result<EvalReport> evaluateBaseline(const DlsBaseline& baseline, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
+  env.state = "guided";
+  return evaluateController([&](const ReachEnv& e, Eigen::VectorXd& action) { baseline.act(e, action); }, std::move(model), env, opt);
+}
+
+Result<EvalReport> evaluateController(const Controller& controller, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
   env.seed = opt.seed;
   if (!opt.tolerances.empty()) env.reach_threshold = *std::min_element(opt.tolerances.begin(), opt.tolerances.end());
   auto created = ReachEnv::create(model, env);
   if (!created.ok()) return created.status();
   ReachEnv& e = *created;
-  if (e.stateSize() != meta.state_size || e.actionSize() != meta.action_size)
-    return invalidArgument("policy: state_size/action_size " + std::to_string(meta.state_size) + "/" + std::to_string(meta.action_size) +
-                           " do not match the environment's " + std::to_string(e.stateSize()) + "/" + std::to_string(e.actionSize()));
   if (opt.trials <= 0) return invalidArgument("trials: must be > 0");
 
   EvalReport rep;
@@ -30,7 +43,6 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   std::vector<double> errors;
   long steps = 0, stable_steps = 0, free_steps = 0, success_steps = 0, success_stable = 0, near_steps = 0, near_stable = 0,
        unsafe_trials = 0;
-  Policy::Workspace ws;
   SafetyShield shield;
   Eigen::VectorXd action(e.actionSize());
   for (int t = 0; t < opt.trials; ++t) {
@@ -41,7 +53,7 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
     long trial_stable = 0;
     int n = 0;
     do {
-      policy.act(e.state(), action, ws);
+      controller(e, action);
       if (opt.shield) shield.filter(e, action);
       r = e.step(action);
       ++n;

@@ -5,9 +5,11 @@
 // call owns its environment.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
+#include "actor/dls_baseline.h"
 #include "actor/policy.h"
 #include "common/environment.h"
 
@@ -37,5 +39,13 @@ struct EvalReport {
 // The environment the policy was trained for: its layout and hand from the policy's metadata, the
 // rest from `env`. Episodes stop early once the error is under the smallest tolerance.
 Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
+
+// The same trials for the classical baseline (actor/dls_baseline.h), in the guided layout.
+Result<EvalReport> evaluateBaseline(const DlsBaseline& baseline, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
+
+// The measure itself, for any controller that writes an action for the environment's state.
+using Controller = std::function<void(const ReachEnv& env, Eigen::VectorXd& action)>;
+Result<EvalReport> evaluateController(const Controller& controller, RobotModelPtr model, EnvConfig env,
+                                      const EvalOptions& options);
 
 }  // namespace poise

@@ -85,7 +85,8 @@ int learnCommand(int argc, char** argv) {
 }
 
 int evalCommand(int argc, char** argv) {
-  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out"}, {"--table"}, {"--json", "--shield"});
+  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp"}, {"--table"},
+              {"--json", "--shield"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
   if (!model.ok()) return fail("eval", model.status());
@@ -133,15 +134,36 @@ int evalCommand(int argc, char** argv) {
     return kExitOk;
   }
 
-  if (!flags.has("--policy")) return fail("eval", invalidArgument("--policy: required (or --table RUN_DIR ...)"));
-  auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);
-  if (!policy.ok()) return fail("eval", policy.status());
-  auto rep = evaluatePolicy(*policy, *model, EnvConfig{}, opt);
-  if (!rep.ok()) return fail("eval", rep.status());
-  json out = reportJson(*rep);
-  out["policy"] = flags.get("--policy");
-  out["policy_version"] = policy->meta().version;
-  out["preset"] = policy->meta().preset;
+  json out;
+  EvalReport rep;
+  if (flags.has("--baseline")) {
+    // The classical yardstick (actor/dls_baseline.h) on the same trials.
+    if (flags.get("--baseline") != "dls") return fail("eval", invalidArgument("--baseline: expected 'dls', got '" + flags.get("--baseline") + "'"));
+    DlsBaselineConfig bc;
+    auto speed = flags.getDouble("--baseline-speed", bc.speed);
+    auto ramp = flags.getInt("--baseline-ramp", bc.ramp_steps);
+    if (!speed.ok()) return fail("eval", speed.status());
+    if (!ramp.ok()) return fail("eval", ramp.status());
+    bc.speed = *speed;
+    bc.ramp_steps = static_cast<int>(*ramp);
+    if (Status st = bc.validate(); !st.ok()) return fail("eval", st);
+    auto evaluated = evaluateBaseline(DlsBaseline(bc), *model, EnvConfig{}, opt);
+    if (!evaluated.ok()) return fail("eval", evaluated.status());
+    rep = *evaluated;
+    out = reportJson(rep);
+    out["baseline"] = {{"controller", "dls"}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}};
+  } else {
+    if (!flags.has("--policy")) return fail("eval", invalidArgument("--policy: required (or --baseline dls, or --table RUN_DIR ...)"));
+    auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);
+    if (!policy.ok()) return fail("eval", policy.status());
+    auto evaluated = evaluatePolicy(*policy, *model, EnvConfig{}, opt);
+    if (!evaluated.ok()) return fail("eval", evaluated.status());
+    rep = *evaluated;
+    out = reportJson(rep);
+    out["policy"] = flags.get("--policy");
+    out["policy_version"] = policy->meta().version;
+    out["preset"] = policy->meta().preset;
+  }
   out["robot"] = (*model)->name;
   out["seed"] = opt.seed;
   if (flags.has("--out"))
@@ -150,8 +172,8 @@ int evalCommand(int argc, char** argv) {
     std::printf("%s\n", out.dump().c_str());
   } else {
     std::printf("%d trials: success %.1f%% at 1 cm, %.1f%% at 2 cm, %.1f%% at 5 cm; mean final error %.4f m; stable steps %.4f; collision-free steps %.4f\n",
-                rep->trials, 100 * rep->success_rate[0], 100 * rep->success_rate[1], 100 * rep->success_rate[2], rep->mean_final_error,
-                rep->stable_fraction, rep->collision_free_fraction);
+                rep.trials, 100 * rep.success_rate[0], 100 * rep.success_rate[1], 100 * rep.success_rate[2], rep.mean_final_error,
+                rep.stable_fraction, rep.collision_free_fraction);
   }
   return kExitOk;
 }

@@ -1,0 +1,71 @@
+// DlsBaseline properties: every step respects its ramped speed cap; without the cap the guided
+// layout's least-squares step reaches almost every goal (so the state hands the policy a working
+// IK direction); and the evaluation measures the baseline on the same trials and terms as a
+// policy (success needs every step safe, so its success is at most its reach).
+#include "actor/dls_baseline.h"
+#include "actor/evaluation.h"
+#include "tests/test_support.h"
+
+namespace poise {
+namespace {
+
+EnvConfig guided(uint64_t seed) {
+  EnvConfig c;
+  c.seed = seed;
+  c.state = "guided";
+  return c;
+}
+
+TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
+  ReachEnv env(test::defaultRobot(), guided(8));
+  ASSERT_TRUE(env.reset().ok());
+  const DlsBaseline baseline({0.5, 10});
+  Eigen::VectorXd a;
+  for (int t = 0; t < 40; ++t) {
+    baseline.act(env, a);
+    const double cap = 0.5 * env.actionBound() * std::min(1.0, (t + 1.0) / 10.0);
+    EXPECT_LE(a.cwiseAbs().maxCoeff(), cap + 1e-12) << "step " << t;
+    if (env.step(a).done) break;
+  }
+}
+
+// Full speed, no ramp, safety ignored: the least-squares direction alone closes the error.
+TEST(DlsBaseline, LeastSquaresStepReachesAlmostEveryGoal) {
+  ReachEnv env(test::defaultRobot(), guided(9));
+  const DlsBaseline baseline({1.0, 0});
+  Eigen::VectorXd a;
+  int reached = 0;
+  const int trials = 60;
+  for (int t = 0; t < trials; ++t) {
+    ASSERT_TRUE(env.reset().ok());
+    StepResult r;
+    do {
+      baseline.act(env, a);
+      r = env.step(a);
+    } while (!r.truncated && r.distance >= 0.01);
+    reached += r.distance < 0.01;
+  }
+  EXPECT_GE(reached, trials * 9 / 10);
+}
+
+TEST(DlsBaseline, EvaluatedOnTheTableIMeasure) {
+  EvalOptions opt;
+  opt.trials = 40;
+  opt.seed = 20240;
+  auto rep = evaluateBaseline(DlsBaseline(), test::defaultRobot(), EnvConfig{}, opt);
+  ASSERT_TRUE(rep.ok()) << rep.status().message();
+  EXPECT_EQ(rep->trials, 40);
+  EXPECT_GT(rep->success_rate[0], 0.5);  // a real controller, not a random one
+  EXPECT_LE(rep->success_rate[0], 1.0 - rep->unsafe_trial_fraction + 1e-12);
+  EXPECT_LE(rep->success_rate[0], rep->success_rate[2]);
+  EXPECT_EQ(rep->successful_stable_fraction, 1.0);
+}
+
+TEST(DlsBaseline, BadConfigNamesTheField) {
+  const DlsBaselineConfig no_speed{0.0, 20}, negative_ramp{0.3, -1};
+  EXPECT_NE(no_speed.validate().message().find("baseline.speed"), std::string::npos);
+  EXPECT_NE(negative_ramp.validate().message().find("baseline.ramp_steps"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace poise
