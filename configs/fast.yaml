@@ -1,10 +1,11 @@
 # The faster preset: TD3 (twin critics, target policy smoothing, delayed actor updates) with
-# hindsight goal relabeling at sample time, the goal-relative precise state, smaller ReLU
+# hindsight goal relabeling at sample time, the goal-relative guided state, smaller ReLU
 # networks and a larger batch. Same environment and reward as the paper preset.
 preset: fast
 env:
-  state: precise           # extended (goal-relative terms, velocity, J^T (goal - hand), J) plus direction and
-                           # log-distance terms readable near the goal (common/environment.h); docs/learning.md
+  state: guided            # extended (goal-relative terms, velocity, J^T (goal - hand), J), direction and
+                           # log-distance terms readable near the goal, and the limit-weighted damped
+                           # least-squares step towards it (common/environment.h); docs/learning.md
   unsafe_penalty: add      # -kappa on top of distance and motion, so the distance gradient survives unsafe steps
 learner:
   hidden: "256,256"

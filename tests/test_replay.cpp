@@ -402,7 +402,9 @@ class ReplaySnapshotErrors : public ::testing::Test {
     EXPECT_EQ(target_.size(), 3u);  // unchanged
     EXPECT_EQ(target_.inserted(), 3u);
   }
-  const std::string path_ = tempPath("errors.bin");
+  // One file per test: ctest runs these cases as parallel processes.
+  const std::string path_ =
+      tempPath(std::string("errors_") + ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".bin");
   std::string bytes_;
   ReplayBuffer target_{kDims, configWith(10, "prioritized")};
 };

@@ -1,4 +1,5 @@
-// The shipped policies (the default, and the precise-layout one with the best Table I accuracy):
+// The shipped policies (the default, the precise-layout one, and the guided-layout one with the
+// best Table I accuracy):
 // each loads against the default robot, and `poise eval` reproduces its committed reports, raw and
 // through the safety shield (same seed, same trials: the evaluation is
 // deterministic, so within rounding; the tolerance absorbs a trial or two flipping when a
@@ -58,6 +59,23 @@ TEST(ShippedPolicy, PreciseLayoutPolicyReproducesItsReports) {
   expectReproduces("poise_fast_precise_policy.shielded.eval.json", &shielded, "poise_fast_precise_policy.bin");
   EXPECT_EQ(shielded.unsafe_trial_fraction, 0.0);
   EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
+}
+
+// The most accurate policy: its reports reproduce, the shield makes every trial safe, and through
+// the shield it beats the classical yardstick on the same trials (docs/training_results.md).
+TEST(ShippedPolicy, GuidedLayoutPolicyReproducesItsReportsAndBeatsTheYardstickShielded) {
+  EvalReport raw, shielded;
+  expectReproduces("poise_fast_guided_policy.eval.json", &raw, "poise_fast_guided_policy.bin");
+  expectReproduces("poise_fast_guided_policy.shielded.eval.json", &shielded, "poise_fast_guided_policy.bin");
+  EXPECT_EQ(shielded.unsafe_trial_fraction, 0.0);
+  EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
+  EvalOptions opt;
+  opt.trials = shielded.trials;
+  opt.seed = 7;
+  opt.shield = true;
+  auto yardstick = evaluateBaseline(DlsBaseline(), test::defaultRobot(), EnvConfig{}, opt);
+  ASSERT_TRUE(yardstick.ok()) << yardstick.status().message();
+  EXPECT_GT(shielded.success_rate[0], yardstick->success_rate[0]);
 }
 
 TEST(ShippedPolicy, CorruptCopyIsRejected) {
