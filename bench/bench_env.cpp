@@ -20,8 +20,12 @@ poise::RobotModelPtr model() {
   return m;
 }
 
+// One step in a state layout: 0 extended, 1 precise, 2 guided (the fast preset's).
 void BM_EnvStep(benchmark::State& state) {
   poise::EnvConfig cfg;
+  const char* layouts[] = {"extended", "precise", "guided"};
+  cfg.state = layouts[state.range(0)];
+  state.SetLabel(cfg.state);
   poise::ReachEnv env(model(), cfg);
   if (!env.reset().ok()) state.SkipWithError("reset failed");
   Eigen::VectorXd action(env.actionSize());
@@ -37,7 +41,7 @@ void BM_EnvStep(benchmark::State& state) {
     }
   }
 }
-BENCHMARK(BM_EnvStep);
+BENCHMARK(BM_EnvStep)->DenseRange(0, 2);
 
 void BM_ForwardKinematics(benchmark::State& state) {
   poise::KinematicsData data(*model());

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include <Eigen/Cholesky>
 
 #include "common/self_collision.h"
 
@@ -192,8 +191,9 @@ void ReachEnv::computeState(bool done) {
   if (precise_) writePrecisionTerms(n, state_.data());
   if (!guided_) return;
   for (int a = 0; a < n; ++a) {
-    state_[8 * n + 17 + a] = std::clamp((upper_[a] - q_[a]) / kLimitZone, 0.0, 1.0);
-    state_[9 * n + 17 + a] = std::clamp((q_[a] - lower_[a]) / kLimitZone, 0.0, 1.0);
+    constexpr double kPerRad = 1.0 / kLimitZone;  // multiplies instead of 26 divisions per step
+    state_[8 * n + 17 + a] = std::clamp((upper_[a] - q_[a]) * kPerRad, 0.0, 1.0);
+    state_[9 * n + 17 + a] = std::clamp((q_[a] - lower_[a]) * kPerRad, 0.0, 1.0);
   }
   writeGuidanceTerms(n, state_.data());
 }
@@ -216,27 +216,40 @@ void ReachEnv::writeGuidanceTerms(int n, T* s) {
   const T* room_up = s + 8 * n + 17;
   const T* room_down = s + 9 * n + 17;
   T* dq = s + 10 * n + 17;
-  // y = (J W J^T + damping^2 I)^-1 u; dq = W J^T y.
-  auto solve = [&](const auto& weight) {
-    Eigen::Matrix3d A = kDlsDamping * kDlsDamping * Eigen::Matrix3d::Identity();
-    for (int a = 0; a < n; ++a)
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) A(r, c) += weight(a) * J[r * n + a] * J[c * n + a];
-    return Eigen::Vector3d(A.llt().solve(Eigen::Vector3d(u[0], u[1], u[2])));
+  // y = (J W J^T + damping^2 I)^-1 u (symmetric 3 x 3, accumulated once per joint); dq = W J^T y.
+  const Eigen::Vector3d u_d(u[0], u[1], u[2]);
+  auto solve = [&](const double* w) {
+    const double l2 = kDlsDamping * kDlsDamping;
+    double a00 = l2, a01 = 0, a02 = 0, a11 = l2, a12 = 0, a22 = l2;
+    for (int a = 0; a < n; ++a) {
+      const double j0 = J[a], j1 = J[n + a], j2 = J[2 * n + a], wa = w ? w[a] : 1.0;
+      a00 += wa * j0 * j0, a01 += wa * j0 * j1, a02 += wa * j0 * j2;
+      a11 += wa * j1 * j1, a12 += wa * j1 * j2, a22 += wa * j2 * j2;
+    }
+    // Closed-form inverse (adjugate over determinant): A is symmetric positive definite.
+    const double c00 = a11 * a22 - a12 * a12, c01 = a02 * a12 - a01 * a22, c02 = a01 * a12 - a02 * a11;
+    const double c11 = a00 * a22 - a02 * a02, c12 = a01 * a02 - a00 * a12, c22 = a00 * a11 - a01 * a01;
+    const double inv_det = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02);
+    return Eigen::Vector3d(inv_det * (c00 * u_d[0] + c01 * u_d[1] + c02 * u_d[2]),
+                           inv_det * (c01 * u_d[0] + c11 * u_d[1] + c12 * u_d[2]),
+                           inv_det * (c02 * u_d[0] + c12 * u_d[1] + c22 * u_d[2]));
   };
   auto jt = [&](const Eigen::Vector3d& y, int a) { return J[a] * y[0] + J[n + a] * y[1] + J[2 * n + a] * y[2]; };
   auto room = [&](int a, double direction) { return static_cast<double>(direction > 0 ? room_up[a] : room_down[a]); };
   // Pass 1 unweighted; pass 2 weighted by each joint's room in the direction pass 1 moved it. A
   // joint whose pass-2 step reverses is scaled by its room in the new direction, so no joint is
   // pushed on into a limit it has reached.
-  const Eigen::Vector3d y1 = solve([](int) { return 1.0; });
-  double w[64];
   POISE_DEMAND(n <= 64);
-  for (int a = 0; a < n; ++a) w[a] = room(a, jt(y1, a));
-  const Eigen::Vector3d y2 = solve([&](int a) { return w[a]; });
+  double first[64], w[64];
+  const Eigen::Vector3d y1 = solve(nullptr);
   for (int a = 0; a < n; ++a) {
-    const double first = jt(y1, a), v = w[a] * jt(y2, a);
-    dq[a] = static_cast<T>((v > 0) != (first > 0) ? v * room(a, v) : v);
+    first[a] = jt(y1, a);
+    w[a] = room(a, first[a]);
+  }
+  const Eigen::Vector3d y2 = solve(w);
+  for (int a = 0; a < n; ++a) {
+    const double v = w[a] * jt(y2, a);
+    dq[a] = static_cast<T>((v > 0) != (first[a] > 0) ? v * room(a, v) : v);
   }
 }
 
