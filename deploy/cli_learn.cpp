@@ -141,11 +141,13 @@ int evalCommand(int argc, char** argv) {
     if (flags.get("--baseline") != "dls") return fail("eval", invalidArgument("--baseline: expected 'dls', got '" + flags.get("--baseline") + "'"));
     DlsBaselineConfig bc;
     auto speed = flags.getDouble("--baseline-speed", bc.speed);
-    auto ramp = flags.getInt("--baseline-ramp", bc.ramp_steps);
+    auto ramp = flags.getIntInRange("--baseline-ramp", 0, 100000, bc.ramp_steps);
     if (!speed.ok()) return fail("eval", speed.status());
     if (!ramp.ok()) return fail("eval", ramp.status());
+    if (!(*speed > 0.0 && *speed <= 1.0))
+      return fail("eval", invalidArgument("--baseline-speed: must be in (0, 1] (a fraction of the action bound), got " + flags.get("--baseline-speed")));
     bc.speed = *speed;
-    bc.ramp_steps = static_cast<int>(*ramp);
+    bc.ramp_steps = *ramp;
     if (Status st = bc.validate(); !st.ok()) return fail("eval", st);
     auto evaluated = evaluateBaseline(DlsBaseline(bc), *model, EnvConfig{}, opt);
     if (!evaluated.ok()) return fail("eval", evaluated.status());
