@@ -19,7 +19,7 @@ void DlsBaseline::act(const ReachEnv& env, Eigen::VectorXd& action) const {
   // The guided step solves for u = e / (|e| + scale); the same system solved for e is that step
   // times |e| + scale.
   const double distance = s.segment<3>(n + 7).norm();
-  action = s.segment(10 * n + 17, n) * (distance + ReachEnv::kPrecisionScale);
+  action = s.segment(ReachEnv::guidedStepOffset(n), n) * (distance + ReachEnv::kPrecisionScale);
   const double ramp = config_.ramp_steps > 0 ? std::min(1.0, (env.steps() + 1.0) / config_.ramp_steps) : 1.0;
   const double cap = config_.speed * env.actionBound() * ramp;
   const double largest = action.cwiseAbs().maxCoeff();

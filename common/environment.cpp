@@ -215,7 +215,7 @@ void ReachEnv::writeGuidanceTerms(int n, T* s) {
   const T* u = s + 7 * n + 13;
   const T* room_up = s + 8 * n + 17;
   const T* room_down = s + 9 * n + 17;
-  T* dq = s + 10 * n + 17;
+  T* dq = s + guidedStepOffset(n);
   // y = (J W J^T + damping^2 I)^-1 u (symmetric 3 x 3, accumulated once per joint); dq = W J^T y.
   const Eigen::Vector3d u_d(u[0], u[1], u[2]);
   auto solve = [&](const double* w) {

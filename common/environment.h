@@ -134,6 +134,8 @@ class ReachEnv {
   // Offsets into the state vector (all layouts): where the hand and the goal are.
   static int handOffset(int num_actuated) { return num_actuated; }
   static int goalOffset(int num_actuated) { return num_actuated + 3; }
+  // Guided layout only: where dq_dls starts (num_actuated values).
+  static int guidedStepOffset(int num_actuated) { return 10 * num_actuated + 17; }
 
  private:
   void computeState(bool done);

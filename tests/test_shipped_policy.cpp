@@ -53,22 +53,25 @@ TEST(ShippedPolicy, ShieldedReportReproducesAndBeatsTheRawPolicy) {
   EXPECT_GT(shielded.shield_intervention_fraction, 0.0);
 }
 
+// A shipped policy `<stem>.bin` with raw and shielded reports: both reproduce, the shield makes
+// every trial safe and adds successes.
+void expectBothReportsReproduce(const std::string& stem, EvalReport* raw, EvalReport* shielded) {
+  expectReproduces(stem + ".eval.json", raw, stem + ".bin");
+  expectReproduces(stem + ".shielded.eval.json", shielded, stem + ".bin");
+  EXPECT_EQ(shielded->unsafe_trial_fraction, 0.0);
+  EXPECT_GT(shielded->success_rate[0], raw->success_rate[0]);
+}
+
 TEST(ShippedPolicy, PreciseLayoutPolicyReproducesItsReports) {
   EvalReport raw, shielded;
-  expectReproduces("poise_fast_precise_policy.eval.json", &raw, "poise_fast_precise_policy.bin");
-  expectReproduces("poise_fast_precise_policy.shielded.eval.json", &shielded, "poise_fast_precise_policy.bin");
-  EXPECT_EQ(shielded.unsafe_trial_fraction, 0.0);
-  EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
+  expectBothReportsReproduce("poise_fast_precise_policy", &raw, &shielded);
 }
 
 // The most accurate policy: its reports reproduce, the shield makes every trial safe, and through
 // the shield it beats the classical yardstick on the same trials (docs/training_results.md).
 TEST(ShippedPolicy, GuidedLayoutPolicyReproducesItsReportsAndBeatsTheYardstickShielded) {
   EvalReport raw, shielded;
-  expectReproduces("poise_fast_guided_policy.eval.json", &raw, "poise_fast_guided_policy.bin");
-  expectReproduces("poise_fast_guided_policy.shielded.eval.json", &shielded, "poise_fast_guided_policy.bin");
-  EXPECT_EQ(shielded.unsafe_trial_fraction, 0.0);
-  EXPECT_GT(shielded.success_rate[0], raw.success_rate[0]);
+  expectBothReportsReproduce("poise_fast_guided_policy", &raw, &shielded);
   EvalOptions opt;
   opt.trials = shielded.trials;
   opt.seed = 7;
