@@ -13,10 +13,10 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   env.state = meta.state_layout;
   env.hand = meta.hand;
   if (Status st = env.validate(); !st.ok()) return invalidArgument("policy: " + st.message());
-  if (ReachEnv::stateSizeFor(env.state, model->numActuated()) != meta.state_size || model->numActuated() != meta.action_size)
+  const int state_size = ReachEnv::stateSizeFor(env.state, model->numActuated());
+  if (state_size != meta.state_size || model->numActuated() != meta.action_size)
     return invalidArgument("policy: state_size/action_size " + std::to_string(meta.state_size) + "/" + std::to_string(meta.action_size) +
-                           " do not match the environment's " + std::to_string(ReachEnv::stateSizeFor(env.state, model->numActuated())) +
-                           "/" + std::to_string(model->numActuated()));
+                           " do not match the environment's " + std::to_string(state_size) + "/" + std::to_string(model->numActuated()));
   Policy::Workspace ws;
   return evaluateController([&](const ReachEnv& e, Eigen::VectorXd& action) { policy.act(e.state(), action, ws); }, std::move(model), env,
                             opt);

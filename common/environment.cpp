@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-
 #include "common/self_collision.h"
 
 namespace poise {

@@ -118,7 +118,9 @@ TEST(Environment, GuidedStepIsTheLimitWeightedLeastSquaresStep) {
       ++unreversed;
     }
     // Away from every limit it is the plain damped least-squares step.
-    if ((room_up.array() == 1.0).all() && (room_down.array() == 1.0).all()) EXPECT_LT((dq - dq1).norm(), 1e-9);
+    if ((room_up.array() == 1.0).all() && (room_down.array() == 1.0).all()) {
+      EXPECT_LT((dq - dq1).norm(), 1e-9);
+    }
   }
   EXPECT_GT(unreversed, 20);
   // At a joint limit: force one joint onto its upper limit and pull towards a goal that needs it to rise.
