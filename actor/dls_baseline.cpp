@@ -14,16 +14,8 @@ DlsBaseline::DlsBaseline(DlsBaselineConfig config) : config_(config) { POISE_DEM
 
 void DlsBaseline::act(const ReachEnv& env, Eigen::VectorXd& action) const {
   POISE_DEMAND(env.config().state == "guided");
-  const int n = env.actionSize();
-  const Eigen::VectorXd& s = env.state();
-  // The guided step solves for u = e / (|e| + scale); the same system solved for e is that step
-  // times |e| + scale.
-  const double distance = s.segment<3>(n + 7).norm();
-  action = s.segment(ReachEnv::guidedStepOffset(n), n) * (distance + ReachEnv::kPrecisionScale);
-  const double ramp = config_.ramp_steps > 0 ? std::min(1.0, (env.steps() + 1.0) / config_.ramp_steps) : 1.0;
-  const double cap = config_.speed * env.actionBound() * ramp;
-  const double largest = action.cwiseAbs().maxCoeff();
-  if (largest > cap) action *= cap / largest;
+  action.resize(env.actionSize());
+  dlsBaseAction(env.state().data(), env.actionSize(), env.actionBound(), config_, action.data());
 }
 
 }  // namespace poise

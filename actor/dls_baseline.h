@@ -14,6 +14,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 
 #include "common/environment.h"
 
@@ -24,6 +26,30 @@ struct DlsBaselineConfig {
   int ramp_steps = 20; // steps over which the cap rises linearly from rest
   Status validate() const;
 };
+
+// The baseline's action from a guided state of n actuated joints (state has 11n + 17 values,
+// action n): the one definition the baseline, the Eigen policy and the learner share.
+template <typename T>
+void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaselineConfig& config, T* action) {
+  // The guided step solves for u = e / (|e| + scale); the same system solved for e is that step
+  // times |e| + scale.
+  const T* e = state + n + 7;  // goal - hand
+  const double distance = std::sqrt(double(e[0]) * e[0] + double(e[1]) * e[1] + double(e[2]) * e[2]);
+  const T* dq_dls = state + ReachEnv::guidedStepOffset(n);
+  const T* dq_last = state + 2 * n + 13;  // q - q_prev
+  double largest = 0.0, last = 0.0;
+  for (int i = 0; i < n; ++i) {
+    action[i] = static_cast<T>(dq_dls[i] * (distance + ReachEnv::kPrecisionScale));
+    largest = std::max(largest, std::abs(double(action[i])));
+    last = std::max(last, std::abs(double(dq_last[i])));
+  }
+  const double top = config.speed * action_bound;
+  const double cap = config.ramp_steps > 0 ? std::min(top, last + top / config.ramp_steps) : top;
+  if (largest > cap) {
+    const double shrink = cap / largest;
+    for (int i = 0; i < n; ++i) action[i] = static_cast<T>(action[i] * shrink);
+  }
+}
 
 class DlsBaseline {
  public:

@@ -1,5 +1,6 @@
 #include "actor/policy.h"
 
+#include "actor/dls_baseline.h"
 #include "common/atomic_file.h"
 
 #include <fcntl.h>
@@ -24,6 +25,9 @@
 
 namespace poise {
 namespace {
+
+// The base controller of a residual policy (validated by fromLayers()).
+DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) { return {meta.residual_speed, static_cast<int>(meta.residual_ramp_steps)}; }
 
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
 constexpr size_t kHeaderSize = sizeof(kMagic) + 4;  // magic + format version
@@ -311,6 +315,17 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
     return invalidArgument("action_bound must be finite and non-negative, got " + std::to_string(meta.action_bound));
   }
   if (layers.empty()) return invalidArgument("a policy needs at least one layer");
+  if (!meta.residual.empty()) {
+    if (meta.residual != "dls") return invalidArgument("residual: expected \"\" or \"dls\", got '" + meta.residual + "'");
+    const int guided_size = ReachEnv::stateSizeFor("guided", meta.action_size);
+    if (meta.state_size != guided_size)
+      return invalidArgument("residual: the dls base needs the guided layout's " + std::to_string(guided_size) + " state values, got state_size " +
+                             std::to_string(meta.state_size));
+    if (!(meta.residual_speed > 0.0 && meta.residual_speed <= 1.0))
+      return invalidArgument("residual_speed: must be in (0, 1], got " + std::to_string(meta.residual_speed));
+    if (!(meta.residual_ramp_steps >= 0.0 && meta.residual_ramp_steps <= 1e6 && std::floor(meta.residual_ramp_steps) == meta.residual_ramp_steps))
+      return invalidArgument("residual_ramp_steps: must be a whole number in [0, 1e6], got " + std::to_string(meta.residual_ramp_steps));
+  }
 
   Policy p;
   p.steps_.reserve(layers.size());
@@ -442,7 +457,12 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
     }
     src = cur = dst;
   }
-  std::copy_n(src, meta_.action_size, action);
+  if (meta_.residual.empty()) {
+    std::copy_n(src, meta_.action_size, action);
+    return;
+  }
+  dlsBaseAction(state, meta_.action_size, meta_.action_bound, residualBaseConfig(meta_), action);
+  for (int j = 0; j < meta_.action_size; ++j) action[j] = std::clamp(action[j] + src[j], -meta_.action_bound, meta_.action_bound);
 }
 
 void Policy::act(const Eigen::Ref<const Eigen::VectorXd>& state, Eigen::Ref<Eigen::VectorXd> action,
@@ -574,8 +594,8 @@ class Reader {
 std::vector<uint8_t> encode(const Policy& p) {
   Writer w;
   w.bytes(kMagic, sizeof(kMagic));
-  w.u32(kPolicyFormatVersion);
   const PolicyMeta& m = p.meta();
+  w.u32(m.residual.empty() ? 1 : 2);  // the oldest version that holds the policy
   w.u64(m.robot_fingerprint);
   w.u64(m.version);
   w.i32(m.state_size);
@@ -585,6 +605,11 @@ std::vector<uint8_t> encode(const Policy& p) {
   w.str(m.hand);
   w.str(m.preset);
   w.str(m.notes);
+  if (!m.residual.empty()) {
+    w.str(m.residual);
+    w.f64(m.residual_speed);
+    w.f64(m.residual_ramp_steps);
+  }
   w.u32(static_cast<uint32_t>(p.layers().size()));
   for (const Layer& l : p.layers()) {
     w.u32(static_cast<uint32_t>(l.kind));
@@ -624,7 +649,7 @@ std::vector<uint8_t> encode(const Policy& p) {
 
 // Parses everything between the header and the checksum. Structural problems only; the values are
 // validated afterwards by fromLayers().
-Status decodeBody(Reader& r, PolicyMeta* meta, std::vector<Layer>* layers) {
+Status decodeBody(Reader& r, uint32_t format, PolicyMeta* meta, std::vector<Layer>* layers) {
   auto truncated = [&]() { return dataLoss("truncated: " + r.what()); };
   if (!r.readU64(&meta->robot_fingerprint, "robot_fingerprint") || !r.readU64(&meta->version, "version") ||
       !r.readI32(&meta->state_size, "state_size") || !r.readI32(&meta->action_size, "action_size") ||
@@ -632,6 +657,12 @@ Status decodeBody(Reader& r, PolicyMeta* meta, std::vector<Layer>* layers) {
       !r.readStr(&meta->hand, "hand") || !r.readStr(&meta->preset, "preset") || !r.readStr(&meta->notes, "notes")) {
     return truncated();
   }
+  if (format >= 2 && (!r.readStr(&meta->residual, "residual") || !r.readF64(&meta->residual_speed, "residual_speed") ||
+                      !r.readF64(&meta->residual_ramp_steps, "residual_ramp_steps"))) {
+    return truncated();
+  }
+  // Version 2 always writes a residual; an empty one there is a writer bug, not a plain policy.
+  if (format >= 2 && meta->residual.empty()) return dataLoss("residual: empty in a version 2 file");
   uint32_t count = 0;
   if (!r.readU32(&count, "layer count")) return truncated();
   // Each layer takes at least 12 bytes; reject absurd counts before reserving.
@@ -742,10 +773,10 @@ Result<Policy> decodePolicy(const std::vector<uint8_t>& bytes, const std::string
   }
   Reader header(bytes.data(), bytes.size(), sizeof(kMagic));
   const uint32_t format = header.u32();
-  if (format != kPolicyFormatVersion) {
+  if (format < 1 || format > kPolicyFormatVersion) {
     return invalidArgument(path + ": format version " + std::to_string(format) +
                            (format > kPolicyFormatVersion ? " is newer than" : " is not") +
-                           " the version this build reads (" + std::to_string(kPolicyFormatVersion) +
+                           " the versions this build reads (1 to " + std::to_string(kPolicyFormatVersion) +
                            "); re-export the policy or update poise");
   }
 
@@ -753,7 +784,7 @@ Result<Policy> decodePolicy(const std::vector<uint8_t>& bytes, const std::string
   Reader r(bytes.data(), body_end, kHeaderSize);
   PolicyMeta meta;
   std::vector<Layer> layers;
-  const Status parsed = decodeBody(r, &meta, &layers);
+  const Status parsed = decodeBody(r, format, &meta, &layers);
   Reader tail(bytes.data(), bytes.size(), body_end);
   const uint64_t stored = tail.u64();
   const uint64_t computed = checksumOf(bytes.data(), body_end);

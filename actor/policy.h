@@ -20,8 +20,13 @@
 //   inside float32 training's own rounding); other CPUs use the SSE2 double kernel. Results may
 //   therefore differ in the last bits between machines, never between calls on one machine.
 // - Non-finite states give unspecified (typically NaN) actions; callers validate their inputs.
+// - A residual policy (meta.residual == "dls") acts clip(dlsBaseAction(state) + network(state),
+//   +-action_bound): the network learns a correction to the classical step of
+//   actor/dls_baseline.h, computed from the guided state, so an untrained residual policy already
+//   acts as that controller. It needs the guided layout (state_size = 11 * action_size + 17).
 //
-// File format, version 1 (all integers and floats little-endian; float64 is IEEE-754 binary64):
+// File format, version 2 (version 1 is the same without the residual fields; a policy without a
+// residual is written as version 1, and both versions are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
 //   offset 0   u8[8]   magic "POISEPOL"
 //              u32     format version (= kPolicyFormatVersion)
 //              u64     meta.robot_fingerprint
@@ -31,6 +36,8 @@
 //              f64     meta.action_bound
 //              str     meta.state_layout, meta.hand, meta.preset, meta.notes
 //                      (each: u32 byte length, then that many UTF-8 bytes, no terminator)
+//              str     meta.residual                       (version 2 only)
+//              f64     meta.residual_speed, meta.residual_ramp_steps   (version 2 only)
 //              u32     layer count
 //              per layer: u32 kind (LayerKind), u32 rows, u32 cols, then its arrays as f64:
 //                kLinear     rows = out, cols = in: weight (rows*cols, ROW-major, i.e. the
@@ -53,7 +60,7 @@
 
 namespace poise {
 
-inline constexpr uint32_t kPolicyFormatVersion = 1;
+inline constexpr uint32_t kPolicyFormatVersion = 2;  // the newest version read and written
 
 // The numbers are the on-disk kind tags: never renumber, only append.
 enum class LayerKind : uint32_t { kLinear = 1, kBatchNorm = 2, kReLU = 3, kCReLU = 4, kTanh = 5, kScale = 6 };
@@ -91,12 +98,17 @@ struct PolicyMeta {
   std::string hand;                // end effector name, e.g. "right"
   std::string preset;              // "paper" / "fast" ...
   std::string notes;               // free text: training steps, date, command
+  // "" (the network is the action) or "dls" (the network adds to the baseline's action, with the
+  // baseline's speed and ramp; actor/dls_baseline.h).
+  std::string residual;
+  double residual_speed = 0.0, residual_ramp_steps = 0.0;
 };
 
 class Policy {
  public:
   // Validates meta (positive sizes, finite non-negative action_bound), every layer's parameters
-  // (sizes, finite values, var >= 0, eps >= 0 with var + eps > 0) and the shape chain from
+  // (sizes, finite values, var >= 0, eps >= 0 with var + eps > 0), the residual fields (a known
+  // name, the guided layout's state size, speed in (0, 1], ramp >= 0) and the shape chain from
   // state_size to action_size. Messages name the layer index and field, e.g.
   // "layer 3 (kLinear): weight has 800 columns but its input is 600 wide".
   static Result<Policy> fromLayers(PolicyMeta meta, std::vector<Layer> layers);

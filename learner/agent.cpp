@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "actor/dls_baseline.h"
 #include "common/atomic_file.h"
 
 namespace poise {
@@ -34,6 +35,9 @@ Status LearnerConfig::validate() const {
   if (batch_size < 2) return invalidArgument("learner.batch_size: must be >= 2 (batch normalization needs a batch)");
   if (policy_delay < 1) return invalidArgument("learner.policy_delay: must be >= 1");
   if (!(actor_lr > 0 && critic_lr > 0)) return invalidArgument("learner.actor_lr/critic_lr: must be > 0");
+  if (residual != "none" && residual != "dls") return invalidArgument("learner.residual: expected none or dls, got '" + residual + "'");
+  if (!(residual_speed > 0 && residual_speed <= 1)) return invalidArgument("learner.residual_speed: must be in (0, 1]");
+  if (residual_ramp_steps < 0 || residual_ramp_steps > 1000000) return invalidArgument("learner.residual_ramp_steps: must be in [0, 1000000]");
   return Status::Ok();
 }
 
@@ -114,6 +118,7 @@ void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, doub
 Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig config)
     : state_size_(state_size), action_size_(action_size), bound_(action_bound), config_(std::move(config)) {
   POISE_DEMAND(config_.validate().ok());
+  POISE_DEMAND(!residual() || state_size == ReachEnv::stateSizeFor("guided", action_size));
   torch::manual_seed(config_.seed);
   actor_ = Actor(state_size, action_size, bound_, config_);
   actor_target_ = Actor(state_size, action_size, bound_, config_);
@@ -156,6 +161,18 @@ torch::Tensor Agent::normalize(const torch::Tensor& s) const {
   return ((s - state_mean_.to(torch::kFloat32)) / (var + kStateVarFloor).sqrt().to(torch::kFloat32));
 }
 
+torch::Tensor Agent::baseActions(const float* states, int64_t rows) const {
+  torch::Tensor base = torch::empty({rows, action_size_}, torch::kFloat32);
+  const DlsBaselineConfig c{config_.residual_speed, config_.residual_ramp_steps};
+  float* out = base.data_ptr<float>();
+  for (int64_t r = 0; r < rows; ++r) dlsBaseAction(states + r * state_size_, action_size_, bound_, c, out + r * action_size_);
+  return base;
+}
+
+torch::Tensor Agent::withBase(const torch::Tensor& correction, const torch::Tensor& base) const {
+  return base.defined() ? (base + correction).clamp(-bound_, bound_) : correction;
+}
+
 UpdateMetrics Agent::update(const SampleBatch& b) {
   const int64_t B = b.size;
   POISE_DEMAND(B >= 2);
@@ -165,10 +182,13 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
                       s2_raw = blob(b.next_state, state_size_), done = blob(b.terminal, 1), w = blob(b.weight, 1);
   if (config_.normalize_states) observeStates(s_raw);
   const torch::Tensor s = normalize(s_raw), s2 = normalize(s2_raw);
+  // Residual: the actors' base actions for both states (undefined tensors otherwise).
+  const torch::Tensor base = residual() ? baseActions(b.state.data(), B) : torch::Tensor();
+  const torch::Tensor base2 = residual() ? baseActions(b.next_state.data(), B) : torch::Tensor();
   torch::Tensor y;
   {
     torch::NoGradGuard ng;
-    torch::Tensor a2 = actor_target_->forward(s2);
+    torch::Tensor a2 = withBase(actor_target_->forward(s2), base2);
     if (config_.target_noise > 0) {
       const double clip = config_.target_noise_clip * bound_;
       a2 = (a2 + (torch::randn_like(a2) * (config_.target_noise * bound_)).clamp(-clip, clip)).clamp(-bound_, bound_);
@@ -195,9 +215,11 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
   ++updates_;
   if (updates_ % config_.policy_delay == 0) {
     // Paper Eq. (6): follow dQ/da through the actor, i.e. minimise -Q(s, mu(s)).
-    const torch::Tensor pi = actor_->forward(s);
+    const torch::Tensor correction = actor_->forward(s);
+    const torch::Tensor pi = withBase(correction, base);
     torch::Tensor actor_loss = -critic1_->forward(s, pi).mean();
-    if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (pi / bound_).pow(2).mean();
+    // On the correction: a residual actor is kept near its base, a plain one off the box's corners.
+    if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (correction / bound_).pow(2).mean();
     actor_opt_->zero_grad();
     actor_loss.backward();
     actor_opt_->step();
@@ -215,7 +237,12 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
 torch::Tensor Agent::act(const torch::Tensor& states) {
   torch::NoGradGuard ng;
   actor_->eval();
-  torch::Tensor a = actor_->forward(normalize(states));
+  torch::Tensor base;
+  if (residual()) {
+    const torch::Tensor raw = states.to(torch::kFloat32).contiguous();
+    base = baseActions(raw.data_ptr<float>(), raw.size(0));
+  }
+  torch::Tensor a = withBase(actor_->forward(normalize(states)), base);
   actor_->train();
   return a;
 }
@@ -224,6 +251,11 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
   meta.state_size = state_size_;
   meta.action_size = action_size_;
   meta.action_bound = bound_;
+  if (residual()) {
+    meta.residual = config_.residual;
+    meta.residual_speed = config_.residual_speed;
+    meta.residual_ramp_steps = config_.residual_ramp_steps;
+  }
   std::vector<Layer> layers;
   if (config_.normalize_states && state_count_ >= 2) {
     // The state normaliser as an inference-form batch norm: (x - mean) / sqrt(var + floor).

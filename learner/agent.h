@@ -3,7 +3,9 @@
 //
 // Contract: owns its networks, target networks and Adam optimizers; update() takes one sampled
 // batch (row-major float arrays, replay/replay_buffer.h) and returns the metrics and per-row TD
-// errors (for prioritized replay). exportPolicy() converts the actor to the Eigen Policy that
+// errors (for prioritized replay). With learner.residual the actor network is a correction to the
+// classical base action (actor/dls_baseline.h), and act(), update() and the export all add it.
+// exportPolicy() converts the actor to the Eigen Policy that
 // actors and the IK server run. Checkpoints hold networks, optimizers, counters and RNG state,
 // written atomically with a checksum. Not thread-safe: one learner thread owns it.
 // This header includes torch: include it only from learner code and its tests.
@@ -78,6 +80,7 @@ class Agent {
 
   uint64_t updates() const { return updates_; }
   const LearnerConfig& config() const { return config_; }
+  bool residual() const { return config_.residual != "none"; }
   Actor& actor() { return actor_; }
   Critic& critic() { return critic1_; }
 
@@ -93,6 +96,10 @@ class Agent {
   torch::Tensor state_mean_, state_m2_;
   double state_count_ = 0.0;
   torch::Tensor normalize(const torch::Tensor& s) const;
+  // Residual: the base controller's actions for `rows` raw states (row-major), and the executed
+  // action clip(base + correction) (the correction itself when base is undefined).
+  torch::Tensor baseActions(const float* states, int64_t rows) const;
+  torch::Tensor withBase(const torch::Tensor& correction, const torch::Tensor& base) const;
   // Every network with its checkpoint key, so save and load cannot drift apart.
   std::vector<std::pair<std::string, torch::nn::Module*>> namedNetworks() const;
   void observeStates(const torch::Tensor& s);

@@ -26,6 +26,13 @@ struct LearnerConfig {
   double action_l2 = 0.0;           // actor loss += action_l2 * mean((a / bound)^2): keeps the actor off the
                                     // corners of the action box where a ReLU critic extrapolates upwards (HER's fix)
   bool normalize_states = false;    // running mean/std normalisation of the state (exported as the first layer)
+  // "none", or "dls": residual RL, the actor outputs a correction added to the classical step of
+  // actor/dls_baseline.h (computed from the state; guided layout only), action_l2 then applies to
+  // the correction. The critic still scores the whole, executed action, so hindsight relabeling
+  // needs nothing new: the base follows the relabeled state.
+  std::string residual = "none";
+  double residual_speed = 0.5;      // the base's speed cap, fraction of the action bound
+  int residual_ramp_steps = 20;     // the base's ramp from rest
   uint64_t seed = 1;
 
   void bind(ConfigBinder& b, const std::string& p = "learner.") {
@@ -44,6 +51,9 @@ struct LearnerConfig {
     b.bind(p + "critic_grad_clip", &critic_grad_clip);
     b.bind(p + "action_l2", &action_l2);
     b.bind(p + "normalize_states", &normalize_states);
+    b.bind(p + "residual", &residual);
+    b.bind(p + "residual_speed", &residual_speed);
+    b.bind(p + "residual_ramp_steps", &residual_ramp_steps);
     b.bind(p + "seed", &seed);
   }
   Status validate() const;

@@ -111,6 +111,9 @@ Status LearnerProcess::start() {
            "successful_stable_fraction,minutes\n";
     if (!csv) return invalidArgument("--out: cannot write " + evals);
   }
+  // An untrained residual actor is its base controller, better than the actors' uniform warm-up
+  // actions: publish it now (the weights topic is transient-local, so late actors get it too).
+  if (agent_->residual()) POISE_RETURN_IF_ERROR(publishWeights());
   learn_thread_ = std::thread([this] { learnLoop(); });
   stats_thread_ = std::thread([this] { statsLoop(); });
   return Status::Ok();

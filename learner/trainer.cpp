@@ -53,6 +53,8 @@ Status TrainConfig::validate() const {
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
   if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
     return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
+  if (learner.residual != "none" && env.state != "guided")
+    return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided (got '" + env.state + "')");
   return Status::Ok();
 }
 
@@ -168,7 +170,8 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg) {
     StepResult r;
     do {
       const Eigen::VectorXd state = env.state();
-      if (env_steps < cfg.warmup_steps) {
+      // A residual actor warms up on its base controller plus noise instead of uniform actions.
+      if (env_steps < cfg.warmup_steps && !agent.residual()) {
         for (int a = 0; a < A; ++a) action[a] = noise.rng().uniform(-env.actionBound(), env.actionBound());
       } else {
         acting.act(state, action, ws);

@@ -4,6 +4,7 @@
 // policy (success needs every step safe, so its success is at most its reach).
 #include "actor/dls_baseline.h"
 #include "actor/evaluation.h"
+#include "actor/policy.h"
 #include "tests/test_support.h"
 
 namespace poise {
@@ -16,16 +17,56 @@ EnvConfig guided(uint64_t seed) {
   return c;
 }
 
+// From rest the cap rises by speed * bound / ramp per step (never above speed * bound), read from
+// the last step q - q_prev in the state; far from the goal the step runs at the cap.
 TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
   ReachEnv env(test::defaultRobot(), guided(8));
   ASSERT_TRUE(env.reset().ok());
   const DlsBaseline baseline({0.5, 10});
   Eigen::VectorXd a;
+  double last = 0.0;
+  const double top = 0.5 * env.actionBound();
   for (int t = 0; t < 40; ++t) {
     baseline.act(env, a);
-    const double cap = 0.5 * env.actionBound() * std::min(1.0, (t + 1.0) / 10.0);
-    EXPECT_LE(a.cwiseAbs().maxCoeff(), cap + 1e-12) << "step " << t;
+    const double largest = a.cwiseAbs().maxCoeff();
+    EXPECT_LE(largest, std::min(top, last + top / 10) + 1e-12) << "step " << t;
+    if (t < 10) {
+      EXPECT_LE(largest, top * (t + 1) / 10 + 1e-12) << "step " << t;  // the ramp from rest
+    }
+    const Eigen::VectorXd q_before = env.q();
     if (env.step(a).done) break;
+    last = (env.q() - q_before).cwiseAbs().maxCoeff();
+  }
+}
+
+// An untrained residual policy is the baseline: a network that outputs zero leaves the baseline's
+// action, and a constant output adds to it, clipped to the bound.
+TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
+  ReachEnv env(test::defaultRobot(), guided(10));
+  ASSERT_TRUE(env.reset().ok());
+  const int n = env.actionSize(), S = env.stateSize();
+  PolicyMeta meta;
+  meta.state_size = S;
+  meta.action_size = n;
+  meta.action_bound = env.actionBound();
+  meta.state_layout = "guided";
+  meta.residual = "dls";
+  meta.residual_speed = 0.5;
+  meta.residual_ramp_steps = 20;
+  Eigen::VectorXd offset = Eigen::VectorXd::Zero(n);
+  auto zero = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
+  offset[0] = 0.04;
+  offset[1] = -0.001;
+  auto shifted = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
+  ASSERT_TRUE(zero.ok() && shifted.ok()) << zero.status().message();
+  const DlsBaseline baseline;
+  Eigen::VectorXd a_base;
+  for (int t = 0; t < 30; ++t) {
+    baseline.act(env, a_base);
+    EXPECT_EQ(zero->act(env.state()), a_base) << "step " << t;
+    const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-env.actionBound()).cwiseMin(env.actionBound());
+    EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t;
+    if (env.step(a_base).done) break;
   }
 }
 

@@ -72,16 +72,20 @@ TEST(Networks, SoftUpdateTracksBatchNormStatistics) {
   EXPECT_NEAR(target->running_mean[0].item<double>(), 0.1 * src_mean + 0.9 * tgt_mean, 1e-6);
 }
 
-void expectExportMatchesTorch(const LearnerConfig& c) {
-  Agent agent(52, 13, 0.05, c);
+void expectExportMatchesTorch(const LearnerConfig& c, int S = 52) {
+  Agent agent(S, 13, 0.05, c);
   Rng rng(4);
-  for (int k = 0; k < 5; ++k) agent.update(randomBatch(c.batch_size, 52, 13, 0.05, rng));  // non-trivial BN statistics
-  const Policy policy = agent.exportPolicy(PolicyMeta{});
-  const torch::Tensor s = torch::randn({32, 52}) * 2;
+  for (int k = 0; k < 5; ++k) agent.update(randomBatch(c.batch_size, S, 13, 0.05, rng));  // non-trivial BN statistics
+  PolicyMeta meta;
+  meta.state_layout = S == 52 ? "paper" : "guided";
+  const Policy policy = agent.exportPolicy(meta);
+  EXPECT_EQ(policy.meta().residual, c.residual == "none" ? "" : c.residual);
+  // Scaled so some rows' actions reach the bound (the clip of a residual action is exercised).
+  const torch::Tensor s = torch::randn({32, S}) * (S == 52 ? 2.0 : 0.05);
   const torch::Tensor a = agent.act(s).to(torch::kFloat64);
-  Eigen::MatrixXd states(32, 52);
+  Eigen::MatrixXd states(32, S);
   for (int i = 0; i < 32; ++i)
-    for (int j = 0; j < 52; ++j) states(i, j) = s[i][j].item<float>();
+    for (int j = 0; j < S; ++j) states(i, j) = s[i][j].item<float>();
   const Eigen::MatrixXd eig = policy.actBatch(states);
   double worst = 0;
   for (int i = 0; i < 32; ++i)
@@ -100,6 +104,29 @@ TEST(Networks, EigenExportEqualsLibTorchReluActor) {
   c.policy_delay = 2;
   c.target_noise = 0.2;
   expectExportMatchesTorch(c);
+}
+
+TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
+  LearnerConfig c = paperConfig();
+  c.hidden = "64,64";
+  c.activation = "relu";
+  c.batch_norm = false;
+  c.normalize_states = true;
+  c.residual = "dls";
+  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guided", 13));
+}
+
+TEST(Agent, ResidualConfigErrorsNameTheField) {
+  LearnerConfig c;
+  c.residual = "pid";
+  EXPECT_NE(c.validate().message().find("learner.residual"), std::string::npos);
+  c.residual = "dls";
+  c.residual_speed = 0;
+  EXPECT_NE(c.validate().message().find("learner.residual_speed"), std::string::npos);
+  TrainConfig t;
+  t.learner.residual = "dls";
+  t.env.state = "precise";
+  EXPECT_NE(t.validate().message().find("learner.residual: the dls base reads the guided state"), std::string::npos) << t.validate().message();
 }
 
 TEST(Agent, CriticLossFallsOnAFixedBatch) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -528,9 +529,76 @@ TEST(PolicyFile, FutureFormatVersionIsAClearError) {
   auto q = loadPolicy(path);
   ASSERT_FALSE(q.ok());
   EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the version this build reads (1)"))
+  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the versions this build reads (1 to 2)"))
       << q.status().message();
   std::filesystem::remove(path);
+}
+
+// A residual policy of the guided layout (13 joints: 160 state values).
+Policy residualActor(uint64_t seed) {
+  const Policy net = fastActor(seed, 160, 13);
+  PolicyMeta m = net.meta();
+  m.state_layout = "guided";
+  m.residual = "dls";
+  m.residual_speed = 0.5;
+  m.residual_ramp_steps = 20;
+  auto p = Policy::fromLayers(m, net.layers());
+  EXPECT_TRUE(p.ok()) << p.status().message();
+  return std::move(p).value();
+}
+
+TEST(PolicyFile, ResidualPolicyIsVersion2AndRoundTrips) {
+  const Policy p = residualActor(141);
+  const std::string path = tempPath("residual");
+  ASSERT_TRUE(savePolicy(p, path).ok());
+  EXPECT_EQ(readBytes(path)[8], 2);  // the residual fields need version 2
+  auto q = loadPolicy(path, p.meta().robot_fingerprint, 160);
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  EXPECT_EQ(q->meta().residual, "dls");
+  EXPECT_EQ(q->meta().residual_speed, 0.5);
+  EXPECT_EQ(q->meta().residual_ramp_steps, 20);
+  Rng rng(10);
+  const Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
+  EXPECT_EQ(p.actBatch(states), q->actBatch(states));
+  // The residual changes the action: the same network without it acts differently.
+  const Policy plain = fastActor(141, 160, 13);
+  EXPECT_GT((plain.actBatch(states) - p.actBatch(states)).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LE(p.actBatch(states).cwiseAbs().maxCoeff(), 0.05 + 1e-15);  // clipped to the bound
+  // Cut inside the residual fields: truncated, naming the field being read.
+  const std::vector<char> full = readBytes(path);
+  const std::string cut = tempPath("residual_cut");
+  const std::string name = "dls";
+  const auto residual_at = std::search(full.begin(), full.end(), name.begin(), name.end());
+  ASSERT_NE(residual_at, full.end());
+  // Half of residual_speed, then 8 bytes the reader takes for the checksum.
+  writeBytes(cut, std::vector<char>(full.begin(), residual_at + 3 + 4 + 8));
+  auto r = loadPolicy(cut);
+  ASSERT_FALSE(r.ok());
+  EXPECT_TRUE(contains(r.status().message(), "residual_speed")) << r.status().message();
+  std::filesystem::remove(path);
+  std::filesystem::remove(cut);
+}
+
+TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
+  const Policy p = residualActor(151);
+  auto with = [&](auto edit) {
+    PolicyMeta m = p.meta();
+    edit(m);
+    return Policy::fromLayers(m, p.layers()).status().message();
+  };
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = "pid"; }), "residual: expected")) << "";
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_speed = 0.0; }), "residual_speed"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_speed = 1.5; }), "residual_speed"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_ramp_steps = -1; }), "residual_ramp_steps"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_ramp_steps = 2.5; }), "residual_ramp_steps"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_ramp_steps = std::nan(""); }), "residual_ramp_steps"));
+  // A residual on a non-guided state size names the layout's size.
+  const Policy small = fastActor(152, 52, 13);
+  PolicyMeta m = small.meta();
+  m.residual = "dls";
+  m.residual_speed = 0.5;
+  const std::string msg = Policy::fromLayers(m, small.layers()).status().message();
+  EXPECT_TRUE(contains(msg, "residual: the dls base needs the guided layout's 160 state values")) << msg;
 }
 
 TEST(PolicyFile, ChecksummedButInvalidContentIsRejectedNamingTheLayer) {
