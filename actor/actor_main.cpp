@@ -17,7 +17,7 @@ namespace {
 const char* kUsage =
     "usage: poise-actor [--id N] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
     "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
-    "                   [--env-state paper|extended|precise|guided] [--config YAML] [--set key=value]...\n"
+    "                   [--env-state paper|extended|precise|guided|balanced] [--config YAML] [--set key=value]...\n"
     "--set is applied after the other flags and the --config file\n"
     "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps), actor.*\n"
     "--config takes a training preset (configs/*.yaml): its env.*, noise.* and actor.* keys apply, the rest is skipped\n";

@@ -27,7 +27,9 @@ namespace poise {
 namespace {
 
 // The base controller of a residual policy (validated by fromLayers()).
-DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) { return {meta.residual_speed, static_cast<int>(meta.residual_ramp_steps)}; }
+DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
+  return {meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.state_layout == "balanced"};
+}
 
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
 constexpr size_t kHeaderSize = sizeof(kMagic) + 4;  // magic + format version
@@ -317,10 +319,12 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
   if (layers.empty()) return invalidArgument("a policy needs at least one layer");
   if (!meta.residual.empty()) {
     if (meta.residual != "dls") return invalidArgument("residual: expected \"\" or \"dls\", got '" + meta.residual + "'");
-    const int guided_size = ReachEnv::stateSizeFor("guided", meta.action_size);
-    if (meta.state_size != guided_size)
-      return invalidArgument("residual: the dls base needs the guided layout's " + std::to_string(guided_size) + " state values, got state_size " +
-                             std::to_string(meta.state_size));
+    if (meta.state_layout != "guided" && meta.state_layout != "balanced")
+      return invalidArgument("residual: the dls base needs state_layout guided or balanced, got '" + meta.state_layout + "'");
+    const int layout_size = ReachEnv::stateSizeFor(meta.state_layout, meta.action_size);
+    if (meta.state_size != layout_size)
+      return invalidArgument("residual: the dls base needs the " + meta.state_layout + " layout's " + std::to_string(layout_size) +
+                             " state values, got state_size " + std::to_string(meta.state_size));
     if (!(meta.residual_speed > 0.0 && meta.residual_speed <= 1.0))
       return invalidArgument("residual_speed: must be in (0, 1], got " + std::to_string(meta.residual_speed));
     if (!(meta.residual_ramp_steps >= 0.0 && meta.residual_ramp_steps <= 1e6 && std::floor(meta.residual_ramp_steps) == meta.residual_ramp_steps))

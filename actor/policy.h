@@ -22,8 +22,9 @@
 // - Non-finite states give unspecified (typically NaN) actions; callers validate their inputs.
 // - A residual policy (meta.residual == "dls") acts clip(dlsBaseAction(state) + network(state),
 //   +-action_bound): the network learns a correction to the classical step of
-//   actor/dls_baseline.h, computed from the guided state, so an untrained residual policy already
-//   acts as that controller. It needs the guided layout (state_size = 11 * action_size + 17).
+//   actor/dls_baseline.h, computed from the state, so an untrained residual policy already acts as
+//   that controller. It needs the guided layout (state_size = 11 * action_size + 17) or the
+//   balanced one (12 * action_size + 17; the base then adds its CoM step).
 //
 // File format, version 2 (version 1 is the same without the residual fields; a policy without a
 // residual is written as version 1, and both versions are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
@@ -94,7 +95,7 @@ struct PolicyMeta {
   uint64_t version = 0;            // policy version (learner update count or weights version)
   int state_size = 0, action_size = 0;
   double action_bound = 0.0;       // rad per step
-  std::string state_layout;        // "paper", "extended", "precise" or "guided" (common/environment.h)
+  std::string state_layout;        // "paper", "extended", "precise", "guided" or "balanced" (common/environment.h)
   std::string hand;                // end effector name, e.g. "right"
   std::string preset;              // "paper" / "fast" ...
   std::string notes;               // free text: training steps, date, command

@@ -1,6 +1,7 @@
 #include "common/environment.h"
 
 #include <algorithm>
+#include <Eigen/Cholesky>
 #include <cmath>
 
 #include "common/self_collision.h"
@@ -27,8 +28,8 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
 }
 
 Status EnvConfig::validate() const {
-  if (state != "paper" && state != "extended" && state != "precise" && state != "guided")
-    return invalidArgument("env.state: expected 'paper', 'extended', 'precise' or 'guided', got '" + state + "'");
+  if (state != "paper" && state != "extended" && state != "precise" && state != "guided" && state != "balanced")
+    return invalidArgument("env.state: expected 'paper', 'extended', 'precise', 'guided' or 'balanced', got '" + state + "'");
   if (max_steps <= 0) return invalidArgument("env.max_steps: must be > 0");
   if (!(action_bound > 0.0 && action_bound < 1.0)) return invalidArgument("env.action_bound: must be in (0, 1) rad per step");
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
@@ -50,11 +51,12 @@ double ReachEnv::rewardOf(const EnvConfig& c, bool safe, double distance, double
 int ReachEnv::stateSizeFor(const std::string& layout, int n) {
   if (layout == "paper") return n + 7;
   if (layout == "guided") return 11 * n + 17;
+  if (layout == "balanced") return 12 * n + 17;
   return layout == "precise" ? 8 * n + 17 : 7 * n + 13;
 }
 
 bool ReachEnv::layoutHasGoalTerms(const std::string& layout) {
-  return layout == "extended" || layout == "precise" || layout == "guided";
+  return layout == "extended" || layout == "precise" || layout == "guided" || layout == "balanced";
 }
 
 ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
@@ -63,7 +65,8 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   hand_ = model_->findEndEffector(config_.hand);
   POISE_DEMAND(hand_ >= 0);
   extended_ = layoutHasGoalTerms(config_.state);
-  guided_ = config_.state == "guided";
+  balanced_ = config_.state == "balanced";
+  guided_ = config_.state == "guided" || balanced_;
   precise_ = config_.state == "precise" || guided_;
   state_size_ = stateSizeFor(config_.state, model_->numActuated());
   state_ = Eigen::VectorXd::Zero(state_size_);
@@ -75,6 +78,9 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   forwardKinematics(*model_, data_, q_full_);
   // Feet never move in double support, so the polygon is computed once.
   polygon_ = SupportPolygon::fromFeet(*model_, data_);
+  for (const Eigen::Vector2d& v : polygon_.vertices()) polygon_centre_W_ += v;
+  polygon_centre_W_ /= static_cast<double>(polygon_.vertices().size());
+  J_W_com_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
 }
 
 Result<ReachEnv> ReachEnv::create(RobotModelPtr model, const EnvConfig& config) {
@@ -195,6 +201,27 @@ void ReachEnv::computeState(bool done) {
     state_[9 * n + 17 + a] = std::clamp((q_[a] - lower_[a]) * kPerRad, 0.0, 1.0);
   }
   writeGuidanceTerms(n, state_.data());
+  if (balanced_) writeBalanceTerms();
+}
+
+void ReachEnv::writeBalanceTerms() {
+  const int n = model_->numActuated();
+  Eigen::Map<Eigen::VectorXd> dq(state_.data() + balanceStepOffset(n), n);
+  const Eigen::Vector2d c_W = data_.com_W.head<2>();
+  const double margin_c = polygon_.signedDistance(c_W);
+  const Eigen::Vector2d to_centre = polygon_centre_W_ - c_W;
+  if (margin_c >= kBalanceZone || to_centre.norm() < 1e-9) {
+    dq.setZero();
+    return;
+  }
+  comJacobian(*model_, data_, J_W_com_);
+  const Eigen::Vector2d dc = to_centre.normalized() * (kBalanceGain * (kBalanceZone - margin_c));
+  const auto J_c = J_W_com_.topRows<2>();
+  const double l2 = kBalanceDamping * kBalanceDamping;
+  const Eigen::Matrix2d A_c = J_c * J_c.transpose() + l2 * Eigen::Matrix2d::Identity();
+  const Eigen::VectorXd d_c = J_c.transpose() * A_c.llt().solve(dc);
+  const Eigen::Matrix3d A_h = J_W_hand_ * J_W_hand_.transpose() + l2 * Eigen::Matrix3d::Identity();
+  dq = d_c - J_W_hand_.transpose() * A_h.llt().solve(J_W_hand_ * d_c);
 }
 
 template <typename T>
@@ -273,9 +300,11 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
       for (int r = 0; r < 3; ++r) v += static_cast<double>(x[4 * n + 13 + r * n + a]) * x[n + 7 + r];
       x[3 * n + 13 + a] = static_cast<float>(v);
     }
-  if (c.state == "precise" || c.state == "guided")
+  // dq_balance depends on the CoM and the hand Jacobian, not on the goal: it stays.
+  const bool guided = c.state == "guided" || c.state == "balanced";
+  if (c.state == "precise" || guided)
     for (float* x : {s, s2}) writePrecisionTerms(n, x);
-  if (c.state == "guided")
+  if (guided)
     for (float* x : {s, s2}) writeGuidanceTerms(n, x);
   const double dist = std::sqrt(dist2);
   double r = rewardOf(c, safe, dist, std::sqrt(motion2));

@@ -23,6 +23,12 @@
 //             towards the goal, with W the room in the direction a first, unweighted pass moves
 //             each joint (so joints run down against a limit stop pulling the solution); a joint
 //             the weighted pass reverses is scaled by its room in the new direction.
+//   balanced: guided + [dq_balance (n)]                                             = 12n + 17
+//             dq_balance = N J_c^T (J_c J_c^T + (1 cm)^2 I)^-1 dc, the joint step that moves the
+//             static CoM c (xy) by dc = 0.5 (2 cm - margin_c) towards the support polygon's
+//             centre when its margin margin_c is under 2 cm (zero otherwise), projected by
+//             N = I - J^T (J J^T + (1 cm)^2 I)^-1 J into the hand task's null space: balance
+//             through the 10 redundant joints without moving the hand (to first order).
 // The Jacobian terms give the critic the local map from joint steps to hand motion, which it
 // otherwise has to learn from data (the action moves the hand by J a, centimetres at most).
 // The precise terms keep the direction to the goal and its distance readable near the goal: the
@@ -32,6 +38,8 @@
 // joint limits, and a greedy limit-weighted DLS controller reaches 293 of the 300 held-out goals
 // (ignoring safety) where the precise policy reaches ~80%; what is left to learn is the speed
 // profile that keeps the ZMP inside and the detours around collisions (docs/learning.md).
+// The balanced term fixes the classical step's main failure: half of its unsafe trials end at
+// the goal in a pose whose CoM is outside the support polygon (docs/learning.md, finding 9).
 // One environment per thread; deterministic for a given seed.
 #pragma once
 
@@ -48,7 +56,7 @@ namespace poise {
 
 struct EnvConfig {
   std::string hand = "right";     // end effector the goal refers to
-  std::string state = "extended"; // "paper", "extended", "precise" or "guided" (layouts above)
+  std::string state = "extended"; // "paper", "extended", "precise", "guided" or "balanced" (layouts above)
   int max_steps = 150;
   double action_bound = 0.05;     // rad per control period
   double control_period = 0.1;    // s, for the dynamic ZMP
@@ -123,6 +131,9 @@ class ReachEnv {
   static constexpr double kPrecisionScale = 0.01;  // m: the distance below which the precise terms shrink
   static constexpr double kLimitZone = 0.2;        // rad: guided layout, room to a joint limit saturates here
   static constexpr double kDlsDamping = 0.1;       // m: guided layout, damping of the least-squares step
+  static constexpr double kBalanceZone = 0.02;     // m: balanced layout, CoM margin under which the balance step acts
+  static constexpr double kBalanceGain = 0.5;      // balanced layout: CoM step per metre of margin missing
+  static constexpr double kBalanceDamping = 0.01;  // m: balanced layout, damping of both least-squares solves
   // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start||.
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
 
@@ -134,8 +145,10 @@ class ReachEnv {
   // Offsets into the state vector (all layouts): where the hand and the goal are.
   static int handOffset(int num_actuated) { return num_actuated; }
   static int goalOffset(int num_actuated) { return num_actuated + 3; }
-  // Guided layout only: where dq_dls starts (num_actuated values).
+  // Guided and balanced layouts: where dq_dls starts (num_actuated values).
   static int guidedStepOffset(int num_actuated) { return 10 * num_actuated + 17; }
+  // Balanced layout only: where dq_balance starts (num_actuated values).
+  static int balanceStepOffset(int num_actuated) { return 11 * num_actuated + 17; }
 
  private:
   void computeState(bool done);
@@ -144,6 +157,7 @@ class ReachEnv {
   template <typename T>
   static void writeGuidanceTerms(int num_actuated, T* state);   // dq_dls from J, u and the room already in state
   void loadConfiguration(const Eigen::VectorXd& q_act);
+  void writeBalanceTerms();  // dq_balance from the CoM in data_ and J_W_hand_
 
   RobotModelPtr model_;
   EnvConfig config_;
@@ -151,6 +165,9 @@ class ReachEnv {
   bool extended_ = true;
   bool precise_ = false;
   bool guided_ = false;
+  bool balanced_ = false;
+  Eigen::Vector2d polygon_centre_W_ = Eigen::Vector2d::Zero();  // mean of the support polygon's vertices
+  Eigen::MatrixXd J_W_com_;
   int state_size_ = 0;
   KinematicsData data_;
   ZmpEstimator zmp_;

@@ -138,8 +138,11 @@ int evalCommand(int argc, char** argv) {
   EvalReport rep;
   if (flags.has("--baseline")) {
     // The classical yardstick (actor/dls_baseline.h) on the same trials.
-    if (flags.get("--baseline") != "dls") return fail("eval", invalidArgument("--baseline: expected 'dls', got '" + flags.get("--baseline") + "'"));
+    const std::string controller = flags.get("--baseline");
+    if (controller != "dls" && controller != "dls-balanced")
+      return fail("eval", invalidArgument("--baseline: expected 'dls' or 'dls-balanced', got '" + controller + "'"));
     DlsBaselineConfig bc;
+    bc.balance = controller == "dls-balanced";
     auto speed = flags.getDouble("--baseline-speed", bc.speed);
     auto ramp = flags.getIntInRange("--baseline-ramp", 0, 100000, bc.ramp_steps);
     if (!speed.ok()) return fail("eval", speed.status());
@@ -153,7 +156,7 @@ int evalCommand(int argc, char** argv) {
     if (!evaluated.ok()) return fail("eval", evaluated.status());
     rep = *evaluated;
     out = reportJson(rep);
-    out["baseline"] = {{"controller", "dls"}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}};
+    out["baseline"] = {{"controller", controller}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}};
   } else {
     if (!flags.has("--policy")) return fail("eval", invalidArgument("--policy: required (or --baseline dls, or --table RUN_DIR ...)"));
     auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);

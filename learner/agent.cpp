@@ -38,6 +38,7 @@ Status LearnerConfig::validate() const {
   if (residual != "none" && residual != "dls") return invalidArgument("learner.residual: expected none or dls, got '" + residual + "'");
   if (!(residual_speed > 0 && residual_speed <= 1)) return invalidArgument("learner.residual_speed: must be in (0, 1]");
   if (residual_ramp_steps < 0 || residual_ramp_steps > 1000000) return invalidArgument("learner.residual_ramp_steps: must be in [0, 1000000]");
+  if (actor_burn_in < 0) return invalidArgument("learner.actor_burn_in: must be >= 0");
   return Status::Ok();
 }
 
@@ -118,7 +119,8 @@ void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, doub
 Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig config)
     : state_size_(state_size), action_size_(action_size), bound_(action_bound), config_(std::move(config)) {
   POISE_DEMAND(config_.validate().ok());
-  POISE_DEMAND(!residual() || state_size == ReachEnv::stateSizeFor("guided", action_size));
+  balanced_ = state_size == ReachEnv::stateSizeFor("balanced", action_size);
+  POISE_DEMAND(!residual() || balanced_ || state_size == ReachEnv::stateSizeFor("guided", action_size));
   torch::manual_seed(config_.seed);
   actor_ = Actor(state_size, action_size, bound_, config_);
   actor_target_ = Actor(state_size, action_size, bound_, config_);
@@ -163,7 +165,7 @@ torch::Tensor Agent::normalize(const torch::Tensor& s) const {
 
 torch::Tensor Agent::baseActions(const float* states, int64_t rows) const {
   torch::Tensor base = torch::empty({rows, action_size_}, torch::kFloat32);
-  const DlsBaselineConfig c{config_.residual_speed, config_.residual_ramp_steps};
+  const DlsBaselineConfig c{config_.residual_speed, config_.residual_ramp_steps, balanced_};
   float* out = base.data_ptr<float>();
   for (int64_t r = 0; r < rows; ++r) dlsBaseAction(states + r * state_size_, action_size_, bound_, c, out + r * action_size_);
   return base;
@@ -214,17 +216,19 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
   m.mean_q = q1.mean().item<double>();
   ++updates_;
   if (updates_ % config_.policy_delay == 0) {
-    // Paper Eq. (6): follow dQ/da through the actor, i.e. minimise -Q(s, mu(s)).
-    const torch::Tensor correction = actor_->forward(s);
-    const torch::Tensor pi = withBase(correction, base);
-    torch::Tensor actor_loss = -critic1_->forward(s, pi).mean();
-    // On the correction: a residual actor is kept near its base, a plain one off the box's corners.
-    if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (correction / bound_).pow(2).mean();
-    actor_opt_->zero_grad();
-    actor_loss.backward();
-    actor_opt_->step();
-    m.actor_loss = actor_loss.item<double>();
-    m.actor_updated = true;
+    if (updates_ > static_cast<uint64_t>(config_.actor_burn_in)) {
+      // Paper Eq. (6): follow dQ/da through the actor, i.e. minimise -Q(s, mu(s)).
+      const torch::Tensor correction = actor_->forward(s);
+      const torch::Tensor pi = withBase(correction, base);
+      torch::Tensor actor_loss = -critic1_->forward(s, pi).mean();
+      // On the correction: a residual actor is kept near its base, a plain one off the box's corners.
+      if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (correction / bound_).pow(2).mean();
+      actor_opt_->zero_grad();
+      actor_loss.backward();
+      actor_opt_->step();
+      m.actor_loss = actor_loss.item<double>();
+      m.actor_updated = true;
+    }
     softUpdate(*actor_target_, *actor_, config_.tau);  // paper Eq. (7)
     softUpdate(*critic1_target_, *critic1_, config_.tau);
     if (critic2_) softUpdate(*critic2_target_, *critic2_, config_.tau);

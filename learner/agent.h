@@ -87,6 +87,7 @@ class Agent {
  private:
   int state_size_, action_size_;
   double bound_;
+  bool balanced_ = false;  // the state is the balanced layout (its residual base adds the CoM step)
   LearnerConfig config_;
   Actor actor_{nullptr}, actor_target_{nullptr};
   Critic critic1_{nullptr}, critic2_{nullptr}, critic1_target_{nullptr}, critic2_target_{nullptr};

@@ -42,14 +42,17 @@ TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
 // An untrained residual policy is the baseline: a network that outputs zero leaves the baseline's
 // action, and a constant output adds to it, clipped to the bound.
 TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
-  ReachEnv env(test::defaultRobot(), guided(10));
+  for (const bool balance : {false, true}) {
+  EnvConfig ec = guided(10);
+  ec.state = balance ? "balanced" : "guided";
+  ReachEnv env(test::defaultRobot(), ec);
   ASSERT_TRUE(env.reset().ok());
   const int n = env.actionSize(), S = env.stateSize();
   PolicyMeta meta;
   meta.state_size = S;
   meta.action_size = n;
   meta.action_bound = env.actionBound();
-  meta.state_layout = "guided";
+  meta.state_layout = ec.state;
   meta.residual = "dls";
   meta.residual_speed = 0.5;
   meta.residual_ramp_steps = 20;
@@ -59,15 +62,34 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   offset[1] = -0.001;
   auto shifted = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
   ASSERT_TRUE(zero.ok() && shifted.ok()) << zero.status().message();
-  const DlsBaseline baseline;
+  DlsBaselineConfig bc;
+  bc.balance = balance;
+  const DlsBaseline baseline(bc);
   Eigen::VectorXd a_base;
   for (int t = 0; t < 30; ++t) {
     baseline.act(env, a_base);
-    EXPECT_EQ(zero->act(env.state()), a_base) << "step " << t;
+    EXPECT_EQ(zero->act(env.state()), a_base) << "step " << t << " balance " << balance;
     const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-env.actionBound()).cwiseMin(env.actionBound());
-    EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t;
+    EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t << " balance " << balance;
     if (env.step(a_base).done) break;
   }
+  }
+}
+
+// The balance step fixes the plain step's main failure (goals reached in a pose whose CoM is
+// outside the support polygon): on the same trials it has fewer unsafe trials and more successes.
+TEST(DlsBaseline, BalanceStepMakesFewerUnsafeTrials) {
+  EvalOptions opt;
+  opt.trials = 100;
+  opt.seed = 20240;
+  DlsBaselineConfig balanced;
+  balanced.balance = true;
+  auto plain = evaluateBaseline(DlsBaseline(), test::defaultRobot(), EnvConfig{}, opt);
+  auto with_balance = evaluateBaseline(DlsBaseline(balanced), test::defaultRobot(), EnvConfig{}, opt);
+  ASSERT_TRUE(plain.ok() && with_balance.ok());
+  EXPECT_LT(with_balance->unsafe_trial_fraction, 0.6 * plain->unsafe_trial_fraction)
+      << with_balance->unsafe_trial_fraction << " vs " << plain->unsafe_trial_fraction;
+  EXPECT_GT(with_balance->success_rate[0], plain->success_rate[0]);
 }
 
 // Full speed, no ramp, safety ignored: the least-squares direction alone closes the error.

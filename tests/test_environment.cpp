@@ -23,13 +23,15 @@ TEST(Environment, StateLayoutSizes) {
   EXPECT_EQ(ReachEnv::stateSizeFor("precise", 13), 8 * 13 + 17);
   EXPECT_EQ(ReachEnv(m, config(1, "guided")).stateSize(), 11 * 13 + 17);
   EXPECT_EQ(ReachEnv::stateSizeFor("guided", 13), 11 * 13 + 17);
+  EXPECT_EQ(ReachEnv(m, config(1, "balanced")).stateSize(), 12 * 13 + 17);
+  EXPECT_EQ(ReachEnv::stateSizeFor("balanced", 13), 12 * 13 + 17);
 }
 
 // Hindsight relabeling must produce exactly the transition the environment would have produced
 // had the new goal been the goal: same states (every goal-dependent term) and the same reward.
 TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   const RobotModelPtr m = test::defaultRobot();
-  for (const std::string layout : {"extended", "precise", "guided"}) {
+  for (const std::string layout : {"extended", "precise", "guided", "balanced"}) {
     ReachEnv towards_old(m, config(3, layout));
     ASSERT_TRUE(towards_old.reset().ok());
     ReachEnv towards_new = towards_old;
@@ -132,6 +134,46 @@ TEST(Environment, GuidedStepIsTheLimitWeightedLeastSquaresStep) {
   const Eigen::VectorXd dq = env.state().segment(10 * n + 17, n);
   for (int a = 0; a < n; ++a) EXPECT_LE(dq[a], 0.0) << "joint " << a << " is at its upper limit";
   EXPECT_GT(dq.norm(), 0.0);  // the joints can still move down
+}
+
+// The balance step acts only when the static CoM's margin is under the zone; there a small step
+// along it moves the CoM towards the inside of the support polygon (the margin grows) while the
+// hand, whose task it is projected away from, moves far less than the CoM.
+TEST(Environment, BalanceStepMovesTheCoMInwardWithoutMovingTheHand) {
+  const RobotModelPtr m = test::defaultRobot();
+  ReachEnv env(m, config(12, "balanced"));
+  const int n = m->numActuated();
+  KinematicsData kd(*m);
+  auto comAndHand = [&](const Eigen::VectorXd& q_act) {
+    Eigen::VectorXd q = m->q_nominal;
+    for (int a = 0; a < n; ++a) q[m->actuated[a]] = q_act[a];
+    forwardKinematics(*m, kd, q);
+    return std::make_pair(Eigen::Vector2d(kd.com_W.head<2>()), endEffectorPosition(*m, kd, env.hand()));
+  };
+  int acting = 0, idle = 0;
+  for (int e = 0; e < 30; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    for (int t = 0; t < 60; ++t) {
+      const Eigen::VectorXd dq = env.state().segment(ReachEnv::balanceStepOffset(n), n);
+      const auto [c0, h0] = comAndHand(env.q());
+      const double margin = env.supportPolygon().signedDistance(c0);
+      if (margin >= ReachEnv::kBalanceZone) {
+        EXPECT_EQ(dq.norm(), 0.0) << "margin " << margin;
+        ++idle;
+      } else if (dq.norm() > 1e-6) {
+        const double eps = 1e-3 / dq.cwiseAbs().maxCoeff();  // a 1 mrad step along it
+        const auto [c1, h1] = comAndHand(env.q() + eps * dq);
+        EXPECT_GT(env.supportPolygon().signedDistance(c1), margin) << "episode " << e << " step " << t;
+        EXPECT_LT((h1 - h0).norm(), 0.2 * (c1 - c0).norm()) << "episode " << e << " step " << t;
+        ++acting;
+      }
+      // Towards the goal along the guided step, fast enough to reach the polygon's edge sometimes.
+      const Eigen::VectorXd a = env.state().segment(ReachEnv::guidedStepOffset(n), n) * 0.05;
+      if (env.step(a).done) break;
+    }
+  }
+  EXPECT_GT(acting, 20);
+  EXPECT_GT(idle, 100);
 }
 
 TEST(Environment, ResetIsStableCollisionFreeAndReachable) {

@@ -129,6 +129,22 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
   EXPECT_NE(t.validate().message().find("learner.residual: the dls base reads the guided state"), std::string::npos) << t.validate().message();
 }
 
+// Burn-in: the critic learns from the first update, the actor only after actor_burn_in updates.
+TEST(Agent, ActorWaitsForItsBurnIn) {
+  LearnerConfig c = paperConfig();
+  c.batch_norm = false;
+  c.actor_burn_in = 10;
+  Agent agent(20, 13, 0.05, c);
+  Rng rng(7);
+  const SampleBatch b = randomBatch(64, 20, 13, 0.05, rng);
+  const torch::Tensor actor_before = agent.actor()->head->weight.clone(), critic_before = agent.critic()->head->weight.clone();
+  for (int k = 0; k < 10; ++k) EXPECT_FALSE(agent.update(b).actor_updated);
+  EXPECT_TRUE(torch::equal(agent.actor()->head->weight, actor_before));
+  EXPECT_FALSE(torch::equal(agent.critic()->head->weight, critic_before));
+  EXPECT_TRUE(agent.update(b).actor_updated);
+  EXPECT_FALSE(torch::equal(agent.actor()->head->weight, actor_before));
+}
+
 TEST(Agent, CriticLossFallsOnAFixedBatch) {
   LearnerConfig c = paperConfig();
   c.critic_lr = 1e-3;

@@ -597,6 +597,9 @@ TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   PolicyMeta m = small.meta();
   m.residual = "dls";
   m.residual_speed = 0.5;
+  m.state_layout = "paper";
+  EXPECT_TRUE(contains(Policy::fromLayers(m, small.layers()).status().message(), "needs state_layout guided or balanced, got 'paper'"));
+  m.state_layout = "guided";
   const std::string msg = Policy::fromLayers(m, small.layers()).status().message();
   EXPECT_TRUE(contains(msg, "residual: the dls base needs the guided layout's 160 state values")) << msg;
 }
