@@ -39,6 +39,7 @@ Status LearnerConfig::validate() const {
   if (!(residual_speed > 0 && residual_speed <= 1)) return invalidArgument("learner.residual_speed: must be in (0, 1]");
   if (residual_ramp_steps < 0 || residual_ramp_steps > 1000000) return invalidArgument("learner.residual_ramp_steps: must be in [0, 1000000]");
   if (actor_burn_in < 0) return invalidArgument("learner.actor_burn_in: must be >= 0");
+  if (!(residual_scale > 0 && residual_scale <= 1)) return invalidArgument("learner.residual_scale: must be in (0, 1]");
   return Status::Ok();
 }
 
@@ -122,8 +123,10 @@ Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig
   balanced_ = state_size == ReachEnv::stateSizeFor("balanced", action_size);
   POISE_DEMAND(!residual() || balanced_ || state_size == ReachEnv::stateSizeFor("guided", action_size));
   torch::manual_seed(config_.seed);
-  actor_ = Actor(state_size, action_size, bound_, config_);
-  actor_target_ = Actor(state_size, action_size, bound_, config_);
+  // A residual actor's correction is bounded to residual_scale of the action bound.
+  const double actor_bound = residual() ? bound_ * config_.residual_scale : bound_;
+  actor_ = Actor(state_size, action_size, actor_bound, config_);
+  actor_target_ = Actor(state_size, action_size, actor_bound, config_);
   critic1_ = Critic(state_size, action_size, bound_, config_);
   critic1_target_ = Critic(state_size, action_size, bound_, config_);
   softUpdate(*actor_target_, *actor_, 1.0);
@@ -305,7 +308,7 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
   layers.push_back(tanh_layer);
   Layer scale;
   scale.kind = LayerKind::kScale;
-  scale.scale = Eigen::VectorXd::Constant(action_size_, bound_);
+  scale.scale = Eigen::VectorXd::Constant(action_size_, actor_->bound);
   layers.push_back(scale);
   auto p = Policy::fromLayers(meta, std::move(layers));
   POISE_DEMAND(p.ok());

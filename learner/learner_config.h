@@ -33,6 +33,7 @@ struct LearnerConfig {
   std::string residual = "none";
   double residual_speed = 0.5;      // the base's speed cap, fraction of the action bound
   int residual_ramp_steps = 20;     // the base's ramp from rest
+  double residual_scale = 1.0;      // the correction's bound, as a fraction of the action bound
   int actor_burn_in = 0;            // critic-only updates before the actor's first: the untrained critic's
                                     // gradient would first pull a residual actor off its (good) base
   uint64_t seed = 1;
@@ -57,6 +58,7 @@ struct LearnerConfig {
     b.bind(p + "residual_speed", &residual_speed);
     b.bind(p + "residual_ramp_steps", &residual_ramp_steps);
     b.bind(p + "actor_burn_in", &actor_burn_in);
+    b.bind(p + "residual_scale", &residual_scale);
     b.bind(p + "seed", &seed);
   }
   Status validate() const;

@@ -77,7 +77,7 @@ void expectExportMatchesTorch(const LearnerConfig& c, int S = 52) {
   Rng rng(4);
   for (int k = 0; k < 5; ++k) agent.update(randomBatch(c.batch_size, S, 13, 0.05, rng));  // non-trivial BN statistics
   PolicyMeta meta;
-  meta.state_layout = S == 52 ? "paper" : "guided";
+  meta.state_layout = S == 52 ? "paper" : S == ReachEnv::stateSizeFor("guided", 13) ? "guided" : "balanced";
   const Policy policy = agent.exportPolicy(meta);
   EXPECT_EQ(policy.meta().residual, c.residual == "none" ? "" : c.residual);
   // Scaled so some rows' actions reach the bound (the clip of a residual action is exercised).
@@ -114,6 +114,8 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   c.normalize_states = true;
   c.residual = "dls";
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guided", 13));
+  c.residual_scale = 0.2;  // a bounded correction, on the balanced layout
+  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
 }
 
 TEST(Agent, ResidualConfigErrorsNameTheField) {
