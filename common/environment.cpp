@@ -1,7 +1,7 @@
 #include "common/environment.h"
 
-#include <algorithm>
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 
 #include "common/self_collision.h"
