@@ -1,7 +1,8 @@
 // Benchmarks of the exported policy's Eigen forward pass, random float32-valued weights (as every
 // policy exported from a LibTorch float32 network has): single-state act() for
 // the paper actor (52 -> Linear 400 BN CReLU -> Linear 300 BN CReLU -> Linear 13 Tanh Scale) and the
-// fast actor (52 -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale), and actBatch() over 256 states.
+// fast actor (52 -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale), the same shape as a residual policy on
+// the balanced layout (173 inputs, plus its base step), and actBatch() over 256 states.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -36,9 +37,8 @@ poise::Layer batchNorm(poise::Rng& rng, int n) {
                                  uniformVector(rng, n, 0.5, 1.5), uniformVector(rng, n, -0.2, 0.2));
 }
 
-poise::Policy build(std::vector<poise::Layer> layers) {
-  poise::PolicyMeta m;
-  m.state_size = kState;
+poise::Policy build(std::vector<poise::Layer> layers, poise::PolicyMeta m = {}) {
+  if (m.state_size == 0) m.state_size = kState;
   m.action_size = kAction;
   m.action_bound = 0.05;
   auto p = poise::Policy::fromLayers(m, std::move(layers));
@@ -83,11 +83,36 @@ const poise::Policy& fastActor() {
   return p;
 }
 
+// The shipped residual policy's shape: the fast actor on the balanced layout (12 * 13 + 17 = 173
+// values), whose action adds the classical base step (actor/dls_baseline.h) to the network's.
+const poise::Policy& residualActor() {
+  static const poise::Policy p = [] {
+    poise::Rng rng(5);
+    const int S = 12 * kAction + 17;
+    std::vector<poise::Layer> l;
+    l.push_back(linear(rng, S, 256));
+    l.push_back(poise::Layer::relu());
+    l.push_back(linear(rng, 256, 256));
+    l.push_back(poise::Layer::relu());
+    l.push_back(linear(rng, 256, kAction));
+    l.push_back(poise::Layer::tanh());
+    l.push_back(poise::Layer::scaleBy(Eigen::VectorXd::Constant(kAction, 0.005)));
+    poise::PolicyMeta m;
+    m.state_size = S;
+    m.state_layout = "balanced";
+    m.residual = "dls";
+    m.residual_speed = 0.5;
+    m.residual_ramp_steps = 20;
+    return build(std::move(l), m);
+  }();
+  return p;
+}
+
 // Cycles through a few states so branch predictors and the sparse kernels see varied inputs.
 void actSingle(benchmark::State& state, const poise::Policy& p) {
   poise::Rng rng(3);
   std::vector<Eigen::VectorXd> xs;
-  for (int i = 0; i < 64; ++i) xs.push_back(uniformVector(rng, kState, -1, 1));
+  for (int i = 0; i < 64; ++i) xs.push_back(uniformVector(rng, p.stateSize(), -1, 1));
   poise::Policy::Workspace ws;
   Eigen::VectorXd a(kAction);
   size_t i = 0;
@@ -113,11 +138,13 @@ void actBatch(benchmark::State& state, const poise::Policy& p) {
 
 void BM_ActPaper(benchmark::State& s) { actSingle(s, paperActor()); }
 void BM_ActFast(benchmark::State& s) { actSingle(s, fastActor()); }
+void BM_ActResidual(benchmark::State& s) { actSingle(s, residualActor()); }
 void BM_ActBatchPaper(benchmark::State& s) { actBatch(s, paperActor()); }
 void BM_ActBatchFast(benchmark::State& s) { actBatch(s, fastActor()); }
 
 BENCHMARK(BM_ActPaper)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ActFast)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ActResidual)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ActBatchPaper)->Arg(256)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ActBatchFast)->Arg(256)->Unit(benchmark::kMillisecond);
 
