@@ -3,8 +3,8 @@
 # summary, trains through the distributed service for a few minutes (poise-replay, poise-learner
 # and two poise-actor processes over DDS on loopback, `poise train`), evaluates the shipped policy
 # (paper Table I measure, reproduces models/poise_fast_policy.eval.json; then through the safety
-# shield, reproducing models/poise_fast_policy.shielded.eval.json), the most accurate policy (guided
-# layout) through the shield and the two classical yardsticks on the same trials, and serves one IK
+# shield, reproducing models/poise_fast_policy.shielded.eval.json), the most accurate policy (residual)
+# and the guided one through the shield and the two classical yardsticks on the same trials, and serves one IK
 # query through poise-ik-server with the `poise ik` client.
 # TRAIN_MINUTES (default 3) sets the length of the training run.
 set -euo pipefail
@@ -31,7 +31,9 @@ if e.get('available'):
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7
 echo "through the safety shield:"
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7 --shield
-echo "the most accurate policy (guided state, models/poise_fast_guided_policy.bin), through the shield:"
+echo "the most accurate policy (residual on the balanced yardstick, models/poise_fast_residual_policy.bin), through the shield:"
+$BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7 --shield
+echo "the best whole-action policy (guided state, models/poise_fast_guided_policy.bin), through the shield:"
 $BIN/poise eval --policy models/poise_fast_guided_policy.bin --trials 300 --seed 7 --shield
 echo "the classical yardsticks on the same trials (poise eval --baseline dls, and dls-balanced with its CoM step):"
 $BIN/poise eval --baseline dls --trials 300 --seed 7
