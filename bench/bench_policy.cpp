@@ -67,18 +67,23 @@ const poise::Policy& paperActor() {
   return p;
 }
 
+// The fast actor's layers: S -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale(bound).
+std::vector<poise::Layer> fastLayers(poise::Rng& rng, int S, double bound) {
+  std::vector<poise::Layer> l;
+  l.push_back(linear(rng, S, 256));
+  l.push_back(poise::Layer::relu());
+  l.push_back(linear(rng, 256, 256));
+  l.push_back(poise::Layer::relu());
+  l.push_back(linear(rng, 256, kAction));
+  l.push_back(poise::Layer::tanh());
+  l.push_back(poise::Layer::scaleBy(Eigen::VectorXd::Constant(kAction, bound)));
+  return l;
+}
+
 const poise::Policy& fastActor() {
   static const poise::Policy p = [] {
     poise::Rng rng(2);
-    std::vector<poise::Layer> l;
-    l.push_back(linear(rng, kState, 256));
-    l.push_back(poise::Layer::relu());
-    l.push_back(linear(rng, 256, 256));
-    l.push_back(poise::Layer::relu());
-    l.push_back(linear(rng, 256, kAction));
-    l.push_back(poise::Layer::tanh());
-    l.push_back(poise::Layer::scaleBy(Eigen::VectorXd::Constant(kAction, 0.05)));
-    return build(std::move(l));
+    return build(fastLayers(rng, kState, 0.05));
   }();
   return p;
 }
@@ -89,14 +94,7 @@ const poise::Policy& residualActor() {
   static const poise::Policy p = [] {
     poise::Rng rng(5);
     const int S = 12 * kAction + 17;
-    std::vector<poise::Layer> l;
-    l.push_back(linear(rng, S, 256));
-    l.push_back(poise::Layer::relu());
-    l.push_back(linear(rng, 256, 256));
-    l.push_back(poise::Layer::relu());
-    l.push_back(linear(rng, 256, kAction));
-    l.push_back(poise::Layer::tanh());
-    l.push_back(poise::Layer::scaleBy(Eigen::VectorXd::Constant(kAction, 0.005)));
+    std::vector<poise::Layer> l = fastLayers(rng, S, 0.005);
     poise::PolicyMeta m;
     m.state_size = S;
     m.state_layout = "balanced";

@@ -95,11 +95,17 @@ void expectExportMatchesTorch(const LearnerConfig& c, int S = 52) {
 
 TEST(Networks, EigenExportEqualsLibTorchPaperActor) { expectExportMatchesTorch(paperConfig()); }
 
-TEST(Networks, EigenExportEqualsLibTorchReluActor) {
+// The fast preset's network shape, small: two ReLU layers, no batch norm.
+LearnerConfig smallReluConfig() {
   LearnerConfig c = paperConfig();
   c.hidden = "64,64";
   c.activation = "relu";
   c.batch_norm = false;
+  return c;
+}
+
+TEST(Networks, EigenExportEqualsLibTorchReluActor) {
+  LearnerConfig c = smallReluConfig();
   c.twin_critics = true;
   c.policy_delay = 2;
   c.target_noise = 0.2;
@@ -107,10 +113,7 @@ TEST(Networks, EigenExportEqualsLibTorchReluActor) {
 }
 
 TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
-  LearnerConfig c = paperConfig();
-  c.hidden = "64,64";
-  c.activation = "relu";
-  c.batch_norm = false;
+  LearnerConfig c = smallReluConfig();
   c.normalize_states = true;
   c.residual = "dls";
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guided", 13));
