@@ -7,6 +7,8 @@ namespace poise {
 Status DlsBaselineConfig::validate() const {
   if (!(speed > 0.0 && speed <= 1.0)) return invalidArgument("baseline.speed: must be in (0, 1] (a fraction of the action bound)");
   if (ramp_steps < 0) return invalidArgument("baseline.ramp_steps: must be >= 0");
+  if (avoid && !balance) return invalidArgument("baseline.avoid: needs balance (the guarded layout carries both)");
+  if (!(limit_gain >= 0.0 && limit_gain <= 2.0)) return invalidArgument("baseline.limit_gain: must be in [0, 2] (a fraction of the action bound)");
   return Status::Ok();
 }
 

@@ -12,6 +12,17 @@
 // With `balance` (the balanced layout) the capped step also adds the state's dq_balance, the
 // null-space step that moves the CoM back inside the support polygon, and is capped again:
 // `poise eval --baseline dls-balanced`, the stronger yardstick.
+// With `limit_gain` > 0 it also adds a joint-limit avoidance step in the hand task's null space,
+//   dq_limits = limit_gain * action_bound * (I - J^T (J J^T + (1 cm)^2 I)^-1 J) (room_up - room_down),
+// which backs joints off limits they are within 0.2 rad of (room < 1) without moving the hand (to
+// first order), and is capped again. Why: the greedy step's main remaining failure is a stall in
+// front of a reachable goal with the arm stretched (elbow at its straight limit, shoulder at its
+// own): the error then lies along J's weakest direction and no joint step the limits allow closes
+// it (docs/learning.md, finding 11). Backing off the limits keeps the arm out of that corner.
+// With `avoid` (the guarded layout, which includes the balanced terms) the step is last projected
+// onto the state's collision velocity damper, g_collision . a >= lo_collision (the least change
+// that satisfies it), and capped again: the hand step keeps its part along the torso's surface
+// instead of pressing into it, where the shield could only hold. `poise eval --baseline dls-guarded`.
 // The action is a function of the state alone (the ramp reads the last step from it), so a
 // policy can carry it as its base: a residual policy outputs base + network (actor/policy.h).
 //
@@ -21,6 +32,7 @@
 // for the Eigen policy).
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -33,12 +45,14 @@ struct DlsBaselineConfig {
   double speed = 0.5;  // largest joint step as a fraction of the action bound (picked on the selection trials, seed 20240)
   int ramp_steps = 20; // steps over which the cap rises linearly from rest
   bool balance = false; // add the balanced layout's CoM step (needs env.state: balanced)
-  const char* layout() const { return balance ? "balanced" : "guided"; }  // the env layout it reads
+  double limit_gain = 0.0;  // null-space joint-limit avoidance, fraction of the action bound (0 = off)
+  bool avoid = false;       // the guarded layout's collision damper (needs balance and env.state: guarded)
+  const char* layout() const { return avoid ? "guarded" : balance ? "balanced" : "guided"; }  // the env layout it reads
   Status validate() const;
 };
 
 // The baseline's action from a guided state of n actuated joints (11n + 17 values; 12n + 17, the
-// balanced layout, with config.balance), action n: the one definition the baseline, the Eigen
+// balanced layout, with config.balance; 13n + 18, the guarded layout, with config.avoid), action n: the one definition the baseline, the Eigen
 // policy and the learner share.
 template <typename T>
 void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaselineConfig& config, T* action) {
@@ -62,15 +76,57 @@ void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaseline
     for (int i = 0; i < n; ++i) action[i] = static_cast<T>(action[i] * shrink);
   };
   capTo(largest);
-  if (!config.balance) return;
-  // Capped first so the hand step cannot drown the balance step, then together.
-  const T* dq_balance = state + ReachEnv::balanceStepOffset(n);
-  largest = 0.0;
-  for (int i = 0; i < n; ++i) {
-    action[i] = static_cast<T>(action[i] + dq_balance[i]);
-    largest = std::max(largest, std::abs(double(action[i])));
+  // Each null-space term is added after the cap so the hand step cannot drown it, then capped together.
+  if (config.balance) {
+    const T* dq_balance = state + ReachEnv::balanceStepOffset(n);
+    largest = 0.0;
+    for (int i = 0; i < n; ++i) {
+      action[i] = static_cast<T>(action[i] + dq_balance[i]);
+      largest = std::max(largest, std::abs(double(action[i])));
+    }
+    capTo(largest);
   }
-  capTo(largest);
+  if (config.limit_gain > 0.0) {
+    const T* J = state + 4 * n + 13;  // row-major 3 x n
+    const T* room_up = state + 8 * n + 17;
+    const T* room_down = state + 9 * n + 17;
+    // y = (J J^T + damping^2 I)^-1 J z, then z - J^T y: z projected into the hand task's null space.
+    Eigen::Matrix3d A = ReachEnv::kBalanceDamping * ReachEnv::kBalanceDamping * Eigen::Matrix3d::Identity();
+    Eigen::Vector3d Jz = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d j(J[i], J[n + i], J[2 * n + i]);
+      A.noalias() += j * j.transpose();
+      Jz += j * (double(room_up[i]) - double(room_down[i]));
+    }
+    const Eigen::Vector3d y = A.llt().solve(Jz);
+    const double gain = config.limit_gain * action_bound;
+    largest = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double z = double(room_up[i]) - double(room_down[i]);
+      const double jty = double(J[i]) * y[0] + double(J[n + i]) * y[1] + double(J[2 * n + i]) * y[2];
+      action[i] = static_cast<T>(action[i] + gain * (z - jty));
+      largest = std::max(largest, std::abs(double(action[i])));
+    }
+    capTo(largest);
+  }
+  if (config.avoid) {
+    const T* g = state + ReachEnv::collisionOffset(n);
+    double ga = 0.0, gg = 0.0;
+    for (int i = 0; i < n; ++i) {
+      ga += double(g[i]) * action[i];
+      gg += double(g[i]) * g[i];
+    }
+    const double missing = double(g[n]) - ga;  // lo_collision - g . a
+    if (missing > 0.0 && gg > 1e-12) {
+      largest = 0.0;
+      for (int i = 0; i < n; ++i) {
+        action[i] = static_cast<T>(action[i] + g[i] * (missing / gg));
+        largest = std::max(largest, std::abs(double(action[i])));
+      }
+      // Scaling towards zero keeps g . a >= lo_collision wherever lo_collision <= 0 (above the target).
+      capTo(largest);
+    }
+  }
 }
 
 class DlsBaseline {

@@ -28,7 +28,9 @@ namespace {
 
 // The base controller of a residual policy (validated by fromLayers()).
 DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
-  return {meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.state_layout == "balanced"};
+  const bool guarded = meta.state_layout == "guarded";
+  return {meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), guarded || meta.state_layout == "balanced",
+          meta.residual_limit_gain, guarded};
 }
 
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
@@ -319,8 +321,8 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
   if (layers.empty()) return invalidArgument("a policy needs at least one layer");
   if (!meta.residual.empty()) {
     if (meta.residual != "dls") return invalidArgument("residual: expected \"\" or \"dls\", got '" + meta.residual + "'");
-    if (meta.state_layout != "guided" && meta.state_layout != "balanced")
-      return invalidArgument("residual: the dls base needs state_layout guided or balanced, got '" + meta.state_layout + "'");
+    if (meta.state_layout != "guided" && meta.state_layout != "balanced" && meta.state_layout != "guarded")
+      return invalidArgument("residual: the dls base needs state_layout guided, balanced or guarded, got '" + meta.state_layout + "'");
     const int layout_size = ReachEnv::stateSizeFor(meta.state_layout, meta.action_size);
     if (meta.state_size != layout_size)
       return invalidArgument("residual: the dls base needs the " + meta.state_layout + " layout's " + std::to_string(layout_size) +
@@ -329,6 +331,10 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
       return invalidArgument("residual_speed: must be in (0, 1], got " + std::to_string(meta.residual_speed));
     if (!(meta.residual_ramp_steps >= 0.0 && meta.residual_ramp_steps <= 1e6 && std::floor(meta.residual_ramp_steps) == meta.residual_ramp_steps))
       return invalidArgument("residual_ramp_steps: must be a whole number in [0, 1e6], got " + std::to_string(meta.residual_ramp_steps));
+    if (!(meta.residual_limit_gain >= 0.0 && meta.residual_limit_gain <= 2.0))
+      return invalidArgument("residual_limit_gain: must be in [0, 2], got " + std::to_string(meta.residual_limit_gain));
+  } else if (meta.residual_limit_gain != 0.0) {
+    return invalidArgument("residual_limit_gain: must be 0 without a residual, got " + std::to_string(meta.residual_limit_gain));
   }
 
   Policy p;
@@ -599,7 +605,8 @@ std::vector<uint8_t> encode(const Policy& p) {
   Writer w;
   w.bytes(kMagic, sizeof(kMagic));
   const PolicyMeta& m = p.meta();
-  w.u32(m.residual.empty() ? 1 : 2);  // the oldest version that holds the policy
+  const uint32_t format = m.residual.empty() ? 1 : m.residual_limit_gain == 0.0 ? 2 : 3;  // the oldest that holds it
+  w.u32(format);
   w.u64(m.robot_fingerprint);
   w.u64(m.version);
   w.i32(m.state_size);
@@ -613,6 +620,7 @@ std::vector<uint8_t> encode(const Policy& p) {
     w.str(m.residual);
     w.f64(m.residual_speed);
     w.f64(m.residual_ramp_steps);
+    if (format >= 3) w.f64(m.residual_limit_gain);
   }
   w.u32(static_cast<uint32_t>(p.layers().size()));
   for (const Layer& l : p.layers()) {
@@ -665,8 +673,9 @@ Status decodeBody(Reader& r, uint32_t format, PolicyMeta* meta, std::vector<Laye
                       !r.readF64(&meta->residual_ramp_steps, "residual_ramp_steps"))) {
     return truncated();
   }
-  // Version 2 always writes a residual; an empty one there is a writer bug, not a plain policy.
-  if (format >= 2 && meta->residual.empty()) return dataLoss("residual: empty in a version 2 file");
+  if (format >= 3 && !r.readF64(&meta->residual_limit_gain, "residual_limit_gain")) return truncated();
+  // Version 2 and later always write a residual; an empty one there is a writer bug, not a plain policy.
+  if (format >= 2 && meta->residual.empty()) return dataLoss("residual: empty in a version " + std::to_string(format) + " file");
   uint32_t count = 0;
   if (!r.readU32(&count, "layer count")) return truncated();
   // Each layer takes at least 12 bytes; reject absurd counts before reserving.

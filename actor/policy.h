@@ -24,10 +24,12 @@
 //   +-action_bound): the network learns a correction to the classical step of
 //   actor/dls_baseline.h, computed from the state, so an untrained residual policy already acts as
 //   that controller. It needs the guided layout (state_size = 11 * action_size + 17) or the
-//   balanced one (12 * action_size + 17; the base then adds its CoM step).
+//   balanced one (12 * action_size + 17; the base then adds its CoM step) or the guarded one
+//   (13 * action_size + 18; the base also keeps the collision damper).
 //
-// File format, version 2 (version 1 is the same without the residual fields; a policy without a
-// residual is written as version 1, and both versions are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
+// File format, version 3 (version 2 is the same without residual_limit_gain, version 1 without any
+// residual field; a policy is written in the oldest version that holds it: no residual 1, a
+// residual with limit gain 0 version 2, otherwise 3; all three are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
 //   offset 0   u8[8]   magic "POISEPOL"
 //              u32     format version (= kPolicyFormatVersion)
 //              u64     meta.robot_fingerprint
@@ -37,8 +39,9 @@
 //              f64     meta.action_bound
 //              str     meta.state_layout, meta.hand, meta.preset, meta.notes
 //                      (each: u32 byte length, then that many UTF-8 bytes, no terminator)
-//              str     meta.residual                       (version 2 only)
-//              f64     meta.residual_speed, meta.residual_ramp_steps   (version 2 only)
+//              str     meta.residual                       (version 2 and later)
+//              f64     meta.residual_speed, meta.residual_ramp_steps   (version 2 and later)
+//              f64     meta.residual_limit_gain            (version 3 and later)
 //              u32     layer count
 //              per layer: u32 kind (LayerKind), u32 rows, u32 cols, then its arrays as f64:
 //                kLinear     rows = out, cols = in: weight (rows*cols, ROW-major, i.e. the
@@ -61,7 +64,7 @@
 
 namespace poise {
 
-inline constexpr uint32_t kPolicyFormatVersion = 2;  // the newest version read and written
+inline constexpr uint32_t kPolicyFormatVersion = 3;  // the newest version read and written
 
 // The numbers are the on-disk kind tags: never renumber, only append.
 enum class LayerKind : uint32_t { kLinear = 1, kBatchNorm = 2, kReLU = 3, kCReLU = 4, kTanh = 5, kScale = 6 };
@@ -95,14 +98,14 @@ struct PolicyMeta {
   uint64_t version = 0;            // policy version (learner update count or weights version)
   int state_size = 0, action_size = 0;
   double action_bound = 0.0;       // rad per step
-  std::string state_layout;        // "paper", "extended", "precise", "guided" or "balanced" (common/environment.h)
+  std::string state_layout;        // "paper", "extended", "precise", "guided", "balanced" or "guarded" (common/environment.h)
   std::string hand;                // end effector name, e.g. "right"
   std::string preset;              // "paper" / "fast" ...
   std::string notes;               // free text: training steps, date, command
   // "" (the network is the action) or "dls" (the network adds to the baseline's action, with the
-  // baseline's speed and ramp; actor/dls_baseline.h).
+  // baseline's speed, ramp and joint-limit avoidance gain; actor/dls_baseline.h).
   std::string residual;
-  double residual_speed = 0.0, residual_ramp_steps = 0.0;
+  double residual_speed = 0.0, residual_ramp_steps = 0.0, residual_limit_gain = 0.0;
 };
 
 class Policy {

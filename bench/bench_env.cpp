@@ -23,7 +23,7 @@ poise::RobotModelPtr model() {
 // One step in a state layout: 0 extended, 1 precise, 2 guided (the fast preset's).
 void BM_EnvStep(benchmark::State& state) {
   poise::EnvConfig cfg;
-  const char* layouts[] = {"extended", "precise", "guided", "balanced"};
+  const char* layouts[] = {"extended", "precise", "guided", "balanced", "guarded"};
   cfg.state = layouts[state.range(0)];
   state.SetLabel(cfg.state);
   poise::ReachEnv env(model(), cfg);
@@ -41,7 +41,7 @@ void BM_EnvStep(benchmark::State& state) {
     }
   }
 }
-BENCHMARK(BM_EnvStep)->DenseRange(0, 3);
+BENCHMARK(BM_EnvStep)->DenseRange(0, 4);
 
 void BM_ForwardKinematics(benchmark::State& state) {
   poise::KinematicsData data(*model());

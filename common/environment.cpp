@@ -28,8 +28,8 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
 }
 
 Status EnvConfig::validate() const {
-  if (state != "paper" && state != "extended" && state != "precise" && state != "guided" && state != "balanced")
-    return invalidArgument("env.state: expected 'paper', 'extended', 'precise', 'guided' or 'balanced', got '" + state + "'");
+  if (state != "paper" && state != "extended" && state != "precise" && state != "guided" && state != "balanced" && state != "guarded")
+    return invalidArgument("env.state: expected 'paper', 'extended', 'precise', 'guided', 'balanced' or 'guarded', got '" + state + "'");
   if (max_steps <= 0) return invalidArgument("env.max_steps: must be > 0");
   if (!(action_bound > 0.0 && action_bound < 1.0)) return invalidArgument("env.action_bound: must be in (0, 1) rad per step");
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
@@ -52,11 +52,12 @@ int ReachEnv::stateSizeFor(const std::string& layout, int n) {
   if (layout == "paper") return n + 7;
   if (layout == "guided") return 11 * n + 17;
   if (layout == "balanced") return 12 * n + 17;
+  if (layout == "guarded") return 13 * n + 18;
   return layout == "precise" ? 8 * n + 17 : 7 * n + 13;
 }
 
 bool ReachEnv::layoutHasGoalTerms(const std::string& layout) {
-  return layout == "extended" || layout == "precise" || layout == "guided" || layout == "balanced";
+  return layout == "extended" || layout == "precise" || layout == "guided" || layout == "balanced" || layout == "guarded";
 }
 
 ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
@@ -65,7 +66,8 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   hand_ = model_->findEndEffector(config_.hand);
   POISE_DEMAND(hand_ >= 0);
   extended_ = layoutHasGoalTerms(config_.state);
-  balanced_ = config_.state == "balanced";
+  guarded_ = config_.state == "guarded";
+  balanced_ = config_.state == "balanced" || guarded_;
   guided_ = config_.state == "guided" || balanced_;
   precise_ = config_.state == "precise" || guided_;
   state_size_ = stateSizeFor(config_.state, model_->numActuated());
@@ -80,7 +82,7 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   polygon_ = SupportPolygon::fromFeet(*model_, data_);
   for (const Eigen::Vector2d& v : polygon_.vertices()) polygon_centre_W_ += v;
   polygon_centre_W_ /= static_cast<double>(polygon_.vertices().size());
-  J_W_com_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
+  J_W_com_ = J_W_a_ = J_W_b_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
 }
 
 Result<ReachEnv> ReachEnv::create(RobotModelPtr model, const EnvConfig& config) {
@@ -202,6 +204,7 @@ void ReachEnv::computeState(bool done) {
   }
   writeGuidanceTerms(n, state_.data());
   if (balanced_) writeBalanceTerms();
+  if (guarded_) writeCollisionTerms();
 }
 
 void ReachEnv::writeBalanceTerms() {
@@ -222,6 +225,24 @@ void ReachEnv::writeBalanceTerms() {
   const Eigen::VectorXd d_c = J_c.transpose() * A_c.llt().solve(dc);
   const Eigen::Matrix3d A_h = J_W_hand_ * J_W_hand_.transpose() + l2 * Eigen::Matrix3d::Identity();
   dq = d_c - J_W_hand_.transpose() * A_h.llt().solve(J_W_hand_ * d_c);
+}
+
+void ReachEnv::writeCollisionTerms() {
+  const int n = model_->numActuated();
+  Eigen::Map<Eigen::VectorXd> g(state_.data() + collisionOffset(n), n);
+  double& lo = state_[collisionOffset(n) + n];
+  const CollisionDistance near = nearestCollisionPair(*model_, data_, model_->dynamic_collision_pairs, kCollisionZone);
+  const Eigen::Vector3d between = near.p_W_a - near.p_W_b;
+  if (near.capsule_a < 0 || between.norm() < 1e-9) {  // nothing near (or axes crossing: no direction)
+    g.setZero();
+    lo = 0.0;
+    return;
+  }
+  const Eigen::Vector3d u = between.normalized();
+  pointJacobian(*model_, data_, model_->capsules[near.capsule_a].link, near.p_W_a, J_W_a_);
+  pointJacobian(*model_, data_, model_->capsules[near.capsule_b].link, near.p_W_b, J_W_b_);
+  g = (J_W_a_ - J_W_b_).transpose() * u;
+  lo = -kCollisionDamper * (near.distance - kCollisionTarget);
 }
 
 template <typename T>
@@ -300,8 +321,8 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
       for (int r = 0; r < 3; ++r) v += static_cast<double>(x[4 * n + 13 + r * n + a]) * x[n + 7 + r];
       x[3 * n + 13 + a] = static_cast<float>(v);
     }
-  // dq_balance depends on the CoM and the hand Jacobian, not on the goal: it stays.
-  const bool guided = c.state == "guided" || c.state == "balanced";
+  // dq_balance and the collision terms do not depend on the goal: they stay.
+  const bool guided = c.state == "guided" || c.state == "balanced" || c.state == "guarded";
   if (c.state == "precise" || guided)
     for (float* x : {s, s2}) writePrecisionTerms(n, x);
   if (guided)

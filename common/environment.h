@@ -29,6 +29,12 @@
 //             centre when its margin margin_c is under 2 cm (zero otherwise), projected by
 //             N = I - J^T (J J^T + (1 cm)^2 I)^-1 J into the hand task's null space: balance
 //             through the 10 redundant joints without moving the hand (to first order).
+//   guarded:  balanced + [g_collision (n), lo_collision (1)]                         = 13n + 18
+//             for the nearest pair of capsules the actuated joints move (dynamic pairs) whose
+//             surface distance d is under 3 cm: g_collision = d d / d q = (p_a - p_b)^T (J_a - J_b)
+//             / |p_a - p_b| at the closest points, and lo_collision = -0.3 (d - 1 cm), a velocity
+//             damper: a step a with g_collision . a >= lo_collision closes at most 30% of the gap
+//             above 1 cm per step (and backs off below it); both zero with no pair that near.
 // The Jacobian terms give the critic the local map from joint steps to hand motion, which it
 // otherwise has to learn from data (the action moves the hand by J a, centimetres at most).
 // The precise terms keep the direction to the goal and its distance readable near the goal: the
@@ -40,6 +46,8 @@
 // profile that keeps the ZMP inside and the detours around collisions (docs/learning.md).
 // The balanced term fixes the classical step's main failure: half of its unsafe trials end at
 // the goal in a pose whose CoM is outside the support polygon (docs/learning.md, finding 9).
+// The guarded terms address what is left after it: the forearm pressed against the torso on its way
+// to the goal, where the shield can only hold (docs/learning.md, finding 11).
 // One environment per thread; deterministic for a given seed.
 #pragma once
 
@@ -56,7 +64,7 @@ namespace poise {
 
 struct EnvConfig {
   std::string hand = "right";     // end effector the goal refers to
-  std::string state = "extended"; // "paper", "extended", "precise", "guided" or "balanced" (layouts above)
+  std::string state = "extended"; // "paper", "extended", "precise", "guided", "balanced" or "guarded" (layouts above)
   int max_steps = 150;
   double action_bound = 0.05;     // rad per control period
   double control_period = 0.1;    // s, for the dynamic ZMP
@@ -134,6 +142,9 @@ class ReachEnv {
   static constexpr double kBalanceZone = 0.02;     // m: balanced layout, CoM margin under which the balance step acts
   static constexpr double kBalanceGain = 0.5;      // balanced layout: CoM step per metre of margin missing
   static constexpr double kBalanceDamping = 0.01;  // m: balanced layout, damping of both least-squares solves
+  static constexpr double kCollisionZone = 0.03;    // m: guarded layout, capsule distance under which the damper acts
+  static constexpr double kCollisionTarget = 0.01;  // m: guarded layout, the distance the damper keeps
+  static constexpr double kCollisionDamper = 0.3;   // guarded layout: fraction of the gap above the target closed per step
   // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start||.
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
 
@@ -147,8 +158,10 @@ class ReachEnv {
   static int goalOffset(int num_actuated) { return num_actuated + 3; }
   // Guided and balanced layouts: where dq_dls starts (num_actuated values).
   static int guidedStepOffset(int num_actuated) { return 10 * num_actuated + 17; }
-  // Balanced layout only: where dq_balance starts (num_actuated values).
+  // Balanced and guarded layouts: where dq_balance starts (num_actuated values).
   static int balanceStepOffset(int num_actuated) { return 11 * num_actuated + 17; }
+  // Guarded layout only: where g_collision starts (num_actuated values, then lo_collision).
+  static int collisionOffset(int num_actuated) { return 12 * num_actuated + 17; }
 
  private:
   void computeState(bool done);
@@ -158,6 +171,7 @@ class ReachEnv {
   static void writeGuidanceTerms(int num_actuated, T* state);   // dq_dls from J, u and the room already in state
   void loadConfiguration(const Eigen::VectorXd& q_act);
   void writeBalanceTerms();  // dq_balance from the CoM in data_ and J_W_hand_
+  void writeCollisionTerms();  // g_collision and lo_collision from the capsules in data_
 
   RobotModelPtr model_;
   EnvConfig config_;
@@ -165,9 +179,10 @@ class ReachEnv {
   bool extended_ = true;
   bool precise_ = false;
   bool guided_ = false;
-  bool balanced_ = false;
+  bool balanced_ = false;  // balanced or guarded
+  bool guarded_ = false;
   Eigen::Vector2d polygon_centre_W_ = Eigen::Vector2d::Zero();  // mean of the support polygon's vertices
-  Eigen::MatrixXd J_W_com_;
+  Eigen::MatrixXd J_W_com_, J_W_a_, J_W_b_;  // CoM and collision point Jacobians (scratch)
   int state_size_ = 0;
   KinematicsData data_;
   ZmpEstimator zmp_;

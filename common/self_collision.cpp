@@ -29,20 +29,19 @@ double pairDistanceFromEndpoints(const RobotModel& model, const KinematicsData& 
 
 }  // namespace
 
-double segmentSegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
-                              const Eigen::Vector3d& q1) {
+void segmentSegmentClosestPoints(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                                 const Eigen::Vector3d& q1, Eigen::Vector3d* c_p, Eigen::Vector3d* c_q) {
   constexpr double kEps = 1e-12;
   const Eigen::Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
   const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s, t;
-  if (a <= kEps && e <= kEps) return r.norm();
-  if (a <= kEps) {
-    s = 0.0;
+  double s = 0.0, t = 0.0;
+  if (a <= kEps && e <= kEps) {
+    // both degenerate: the points themselves
+  } else if (a <= kEps) {
     t = std::clamp(f / e, 0.0, 1.0);
   } else {
     const double c = d1.dot(r);
     if (e <= kEps) {
-      t = 0.0;
       s = std::clamp(-c / a, 0.0, 1.0);
     } else {
       const double b = d1.dot(d2), denom = a * e - b * b;
@@ -57,7 +56,15 @@ double segmentSegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& 
       }
     }
   }
-  return ((p0 + d1 * s) - (q0 + d2 * t)).norm();
+  *c_p = p0 + d1 * s;
+  *c_q = q0 + d2 * t;
+}
+
+double segmentSegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                              const Eigen::Vector3d& q1) {
+  Eigen::Vector3d c_p, c_q;
+  segmentSegmentClosestPoints(p0, p1, q0, q1, &c_p, &c_q);
+  return (c_p - c_q).norm();
 }
 
 double capsulePairDistance(const RobotModel& model, const KinematicsData& data, int i, int j) {
@@ -76,6 +83,31 @@ CollisionDistance minCollisionDistance(const RobotModel& model, KinematicsData& 
     const double d = pairDistanceFromEndpoints(model, data, i, j);
     if (d < best.distance) best = {d, i, j};
   }
+  return best;
+}
+
+CollisionDistance nearestCollisionPair(const RobotModel& model, KinematicsData& data,
+                                       const std::vector<std::pair<int, int>>& pairs, double zone) {
+  updateCapsules(model, data);
+  if (data.capsule_bound_radius.size() != model.capsules.size()) updateBoundingSpheres(model, data);
+  CollisionDistance best;
+  best.distance = zone;
+  for (const auto& [i, j] : pairs) {
+    const double reach = data.capsule_bound_radius[i] + data.capsule_bound_radius[j] + best.distance;
+    const Eigen::Vector3d d = (data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]);
+    if (0.25 * d.squaredNorm() > reach * reach) continue;
+    Eigen::Vector3d c_i, c_j;
+    segmentSegmentClosestPoints(data.capsule_a_W[i], data.capsule_b_W[i], data.capsule_a_W[j], data.capsule_b_W[j], &c_i, &c_j);
+    const double dist = (c_i - c_j).norm() - model.capsules[i].radius - model.capsules[j].radius;
+    if (dist < best.distance) {
+      best.distance = dist;
+      best.capsule_a = i;
+      best.capsule_b = j;
+      best.p_W_a = c_i;
+      best.p_W_b = c_j;
+    }
+  }
+  if (best.capsule_a < 0) best.distance = 1e9;
   return best;
 }
 

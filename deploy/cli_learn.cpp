@@ -85,7 +85,7 @@ int learnCommand(int argc, char** argv) {
 }
 
 int evalCommand(int argc, char** argv) {
-  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp"}, {"--table"},
+  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain"}, {"--table"},
               {"--json", "--shield"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
@@ -103,17 +103,20 @@ int evalCommand(int argc, char** argv) {
   if (!flags.all("--table").empty()) {
     // Paper Table I: several training seeds (run folders), min / max / mean success per checkpoint.
     // Checkpoints are grouped by env steps rounded to the nearest 1,000: the service's learner
-    // evaluates at the replay's count, a few dozen steps past each mark.
+    // evaluates at the replay's count, a few dozen steps past each mark. Each run counts once per
+    // group: a resumed run can write two checkpoints that round alike (the later one is taken).
     std::map<int64_t, std::vector<std::array<double, 3>>> by_steps;
-    for (const std::string& dir : flags.all("--table"))
-      for (const auto& [exact_steps, path] : runCheckpoints(dir)) {
-        const int64_t steps = (exact_steps + 500) / 1000 * 1000;
+    for (const std::string& dir : flags.all("--table")) {
+      std::map<int64_t, std::string> run_by_steps;
+      for (const auto& [exact_steps, path] : runCheckpoints(dir)) run_by_steps[(exact_steps + 500) / 1000 * 1000] = path;
+      for (const auto& [steps, path] : run_by_steps) {
         auto p = loadPolicy(path, (*model)->fingerprint);
         if (!p.ok()) return fail("eval", p.status());
         auto rep = evaluatePolicy(*p, *model, EnvConfig{}, opt);
         if (!rep.ok()) return fail("eval", rep.status());
         by_steps[steps].push_back({rep->success_rate[0], rep->success_rate[1], rep->success_rate[2]});
       }
+    }
     json rows = json::array();
     std::printf("%-10s %-5s  %-23s %-23s %-23s\n", "env_steps", "seeds", "1 cm min/max/mean", "2 cm min/max/mean", "5 cm min/max/mean");
     for (const auto& [steps, results] : by_steps) {
@@ -139,14 +142,20 @@ int evalCommand(int argc, char** argv) {
   if (flags.has("--baseline")) {
     // The classical yardstick (actor/dls_baseline.h) on the same trials.
     const std::string controller = flags.get("--baseline");
-    if (controller != "dls" && controller != "dls-balanced")
-      return fail("eval", invalidArgument("--baseline: expected 'dls' or 'dls-balanced', got '" + controller + "'"));
+    if (controller != "dls" && controller != "dls-balanced" && controller != "dls-guarded")
+      return fail("eval", invalidArgument("--baseline: expected 'dls', 'dls-balanced' or 'dls-guarded', got '" + controller + "'"));
     DlsBaselineConfig bc;
-    bc.balance = controller == "dls-balanced";
+    bc.avoid = controller == "dls-guarded";
+    bc.balance = bc.avoid || controller == "dls-balanced";
     auto speed = flags.getDouble("--baseline-speed", bc.speed);
     auto ramp = flags.getIntInRange("--baseline-ramp", 0, 100000, bc.ramp_steps);
+    auto limit_gain = flags.getDouble("--baseline-limit-gain", bc.limit_gain);
     if (!speed.ok()) return fail("eval", speed.status());
     if (!ramp.ok()) return fail("eval", ramp.status());
+    if (!limit_gain.ok()) return fail("eval", limit_gain.status());
+    if (!(*limit_gain >= 0.0 && *limit_gain <= 2.0))
+      return fail("eval", invalidArgument("--baseline-limit-gain: must be in [0, 2] (a fraction of the action bound), got " + flags.get("--baseline-limit-gain")));
+    bc.limit_gain = *limit_gain;
     if (!(*speed > 0.0 && *speed <= 1.0))
       return fail("eval", invalidArgument("--baseline-speed: must be in (0, 1] (a fraction of the action bound), got " + flags.get("--baseline-speed")));
     bc.speed = *speed;
@@ -156,7 +165,7 @@ int evalCommand(int argc, char** argv) {
     if (!evaluated.ok()) return fail("eval", evaluated.status());
     rep = *evaluated;
     out = reportJson(rep);
-    out["baseline"] = {{"controller", controller}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}};
+    out["baseline"] = {{"controller", controller}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}, {"limit_gain", bc.limit_gain}};
   } else {
     if (!flags.has("--policy")) return fail("eval", invalidArgument("--policy: required (or --baseline dls, or --table RUN_DIR ...)"));
     auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);

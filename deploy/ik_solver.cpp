@@ -81,31 +81,6 @@ struct SmallQp {
   }
 };
 
-// Capsule closest points (segment-segment, Ericson 5.1.9), for the distance gradient.
-void closestPoints(const Eigen::Vector3d& p1, const Eigen::Vector3d& q1, const Eigen::Vector3d& p2, const Eigen::Vector3d& q2,
-                   Eigen::Vector3d* c1, Eigen::Vector3d* c2) {
-  const Eigen::Vector3d d1 = q1 - p1, d2 = q2 - p2, r = p1 - p2;
-  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s = 0.0, t = 0.0;
-  if (a <= 1e-12 && e <= 1e-12) {
-  } else if (a <= 1e-12) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= 1e-12) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2), denom = a * e - b * b;
-      s = denom > 1e-12 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) t = 0.0, s = std::clamp(-c / a, 0.0, 1.0);
-      else if (t > 1.0) t = 1.0, s = std::clamp((b - c) / a, 0.0, 1.0);
-    }
-  }
-  *c1 = p1 + d1 * s;
-  *c2 = p2 + d2 * t;
-}
-
 // One planned path point: an actuated configuration at rest and its static (CoM projection) margin.
 struct PathPoint {
   Eigen::VectorXd q;
@@ -229,7 +204,8 @@ struct Planner {
       for (const auto& pr : near_pairs) {
         const Capsule &ca = m.capsules[pr.first], &cb = m.capsules[pr.second];
         Eigen::Vector3d pa, pb;
-        closestPoints(data.capsule_a_W[pr.first], data.capsule_b_W[pr.first], data.capsule_a_W[pr.second], data.capsule_b_W[pr.second], &pa, &pb);
+        segmentSegmentClosestPoints(data.capsule_a_W[pr.first], data.capsule_b_W[pr.first], data.capsule_a_W[pr.second],
+                                    data.capsule_b_W[pr.second], &pa, &pb);
         const double d = (pa - pb).norm() - ca.radius - cb.radius;
         const Eigen::Vector3d u = (pa - pb).norm() > 1e-9 ? Eigen::Vector3d((pa - pb).normalized()) : Eigen::Vector3d::UnitZ();
         pointJacobian(m, data, ca.link, pa, J_a);

@@ -23,7 +23,7 @@ void usage() {
                "  learn    [--preset paper|fast|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
                "           [--resume CKPT] [--set key=value ...]    in-process training\n"
                "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--shield] [--json] [--out FILE]\n"
-               "  eval     --baseline dls|dls-balanced [--baseline-speed 0.5] [--baseline-ramp 20] ...  the classical yardstick\n"
+               "  eval     --baseline dls|dls-balanced|dls-guarded [--baseline-speed 0.5] [--baseline-ramp 20] [--baseline-limit-gain 0] ...  the classical yardstick\n"
                "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
                "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
                "           [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"

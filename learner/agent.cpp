@@ -38,6 +38,7 @@ Status LearnerConfig::validate() const {
   if (residual != "none" && residual != "dls") return invalidArgument("learner.residual: expected none or dls, got '" + residual + "'");
   if (!(residual_speed > 0 && residual_speed <= 1)) return invalidArgument("learner.residual_speed: must be in (0, 1]");
   if (residual_ramp_steps < 0 || residual_ramp_steps > 1000000) return invalidArgument("learner.residual_ramp_steps: must be in [0, 1000000]");
+  if (!(residual_limit_gain >= 0 && residual_limit_gain <= 2)) return invalidArgument("learner.residual_limit_gain: must be in [0, 2]");
   if (actor_burn_in < 0) return invalidArgument("learner.actor_burn_in: must be >= 0");
   if (!(residual_scale > 0 && residual_scale <= 1)) return invalidArgument("learner.residual_scale: must be in (0, 1]");
   return Status::Ok();
@@ -120,7 +121,8 @@ void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, doub
 Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig config)
     : state_size_(state_size), action_size_(action_size), bound_(action_bound), config_(std::move(config)) {
   POISE_DEMAND(config_.validate().ok());
-  balanced_ = state_size == ReachEnv::stateSizeFor("balanced", action_size);
+  guarded_ = state_size == ReachEnv::stateSizeFor("guarded", action_size);
+  balanced_ = guarded_ || state_size == ReachEnv::stateSizeFor("balanced", action_size);
   POISE_DEMAND(!residual() || balanced_ || state_size == ReachEnv::stateSizeFor("guided", action_size));
   torch::manual_seed(config_.seed);
   // A residual actor's correction is bounded to residual_scale of the action bound.
@@ -168,7 +170,7 @@ torch::Tensor Agent::normalize(const torch::Tensor& s) const {
 
 torch::Tensor Agent::baseActions(const float* states, int64_t rows) const {
   torch::Tensor base = torch::empty({rows, action_size_}, torch::kFloat32);
-  const DlsBaselineConfig c{config_.residual_speed, config_.residual_ramp_steps, balanced_};
+  const DlsBaselineConfig c{config_.residual_speed, config_.residual_ramp_steps, balanced_, config_.residual_limit_gain, guarded_};
   float* out = base.data_ptr<float>();
   for (int64_t r = 0; r < rows; ++r) dlsBaseAction(states + r * state_size_, action_size_, bound_, c, out + r * action_size_);
   return base;
@@ -262,6 +264,7 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
     meta.residual = config_.residual;
     meta.residual_speed = config_.residual_speed;
     meta.residual_ramp_steps = config_.residual_ramp_steps;
+    meta.residual_limit_gain = config_.residual_limit_gain;
   }
   std::vector<Layer> layers;
   if (config_.normalize_states && state_count_ >= 2) {

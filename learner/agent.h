@@ -87,7 +87,8 @@ class Agent {
  private:
   int state_size_, action_size_;
   double bound_;
-  bool balanced_ = false;  // the state is the balanced layout (its residual base adds the CoM step)
+  bool balanced_ = false;  // the state is the balanced or guarded layout (its residual base adds the CoM step)
+  bool guarded_ = false;   // the state is the guarded layout (its residual base also keeps the collision damper)
   LearnerConfig config_;
   Actor actor_{nullptr}, actor_target_{nullptr};
   Critic critic1_{nullptr}, critic2_{nullptr}, critic1_target_{nullptr}, critic2_target_{nullptr};

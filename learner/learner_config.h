@@ -27,12 +27,13 @@ struct LearnerConfig {
                                     // corners of the action box where a ReLU critic extrapolates upwards (HER's fix)
   bool normalize_states = false;    // running mean/std normalisation of the state (exported as the first layer)
   // "none", or "dls": residual RL, the actor outputs a correction added to the classical step of
-  // actor/dls_baseline.h (computed from the state; guided or balanced layout), action_l2 then applies to
+  // actor/dls_baseline.h (computed from the state; guided, balanced or guarded layout), action_l2 then applies to
   // the correction. The critic still scores the whole, executed action, so hindsight relabeling
   // needs nothing new: the base follows the relabeled state.
   std::string residual = "none";
   double residual_speed = 0.5;      // the base's speed cap, fraction of the action bound
   int residual_ramp_steps = 20;     // the base's ramp from rest
+  double residual_limit_gain = 0.0; // the base's null-space joint-limit avoidance (0 = off)
   double residual_scale = 1.0;      // the correction's bound, as a fraction of the action bound
   int actor_burn_in = 0;            // critic-only updates before the actor's first: the untrained critic's
                                     // gradient would first pull a residual actor off its (good) base
@@ -57,6 +58,7 @@ struct LearnerConfig {
     b.bind(p + "residual", &residual);
     b.bind(p + "residual_speed", &residual_speed);
     b.bind(p + "residual_ramp_steps", &residual_ramp_steps);
+    b.bind(p + "residual_limit_gain", &residual_limit_gain);
     b.bind(p + "actor_burn_in", &actor_burn_in);
     b.bind(p + "residual_scale", &residual_scale);
     b.bind(p + "seed", &seed);

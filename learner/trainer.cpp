@@ -53,8 +53,8 @@ Status TrainConfig::validate() const {
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
   if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
     return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
-  if (learner.residual != "none" && env.state != "guided" && env.state != "balanced")
-    return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided or balanced (got '" + env.state + "')");
+  if (learner.residual != "none" && env.state != "guided" && env.state != "balanced" && env.state != "guarded")
+    return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided, balanced or guarded (got '" + env.state + "')");
   return Status::Ok();
 }
 

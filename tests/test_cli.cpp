@@ -73,6 +73,7 @@ TEST(Cli, BadInputGivesOneLineAndExitTwo) {
 
 // `poise eval --table`: checkpoints of several runs at nearly the same env steps (the service's
 // learner evaluates a few dozen steps past each mark) share a row; min / max / mean over seeds.
+// A run counts once per row, even when (resumed) it wrote two checkpoints that round alike.
 TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
   namespace fs = std::filesystem;
   const fs::path root = fs::path(::testing::TempDir()) / "poise_table";
@@ -87,6 +88,7 @@ TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
   }
   fs::create_directories(root / "c");
   fs::copy_file(policy, root / "c" / "policy_50031.bin");
+  fs::copy_file(policy, root / "c" / "policy_50108.bin");  // the resumed run's first checkpoint
   const ProcResult r = run(args);
   ASSERT_EQ(r.code, 0) << r.out;
   std::ifstream in(root / "table.json");

@@ -231,8 +231,9 @@ TEST_F(DdsIntegration, ReplayReceivesFromTwoActorsRejectsForeignAndSnapshots) {
   }
   EXPECT_TRUE(saw_replay_heartbeat);
 
-  // Let the service run ~10 s in all (several periodic snapshots while inserting).
-  rj = waitForJson(path("replay.json"), seconds(12), [](const nlohmann::json& j) { return j["uptime_s"].get<double>() >= 10.0; });
+  // Let the service run until several periodic snapshots were written while inserting (~10 s on a
+  // quiet machine; the wait is on the count so a loaded machine, whose snapshots take longer, passes).
+  rj = waitForJson(path("replay.json"), seconds(40), [](const nlohmann::json& j) { return j["snapshots_written"].get<uint64_t>() >= 3; });
   EXPECT_GE(rj["snapshots_written"].get<uint64_t>(), 3u) << rj.dump();
 
   // Stop the actors first: each flushes its last batch and waits for the acknowledgements.

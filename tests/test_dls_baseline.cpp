@@ -42,9 +42,11 @@ TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
 // An untrained residual policy is the baseline: a network that outputs zero leaves the baseline's
 // action, and a constant output adds to it, clipped to the bound.
 TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
-  for (const bool balance : {false, true}) {
+  for (const std::string layout : {"guided", "balanced", "guarded"}) {
+  for (const double limit_gain : {0.0, 0.5}) {
+  const bool balance = layout != "guided";
   EnvConfig ec = guided(10);
-  ec.state = balance ? "balanced" : "guided";
+  ec.state = layout;
   ReachEnv env(test::defaultRobot(), ec);
   ASSERT_TRUE(env.reset().ok());
   const int n = env.actionSize(), S = env.stateSize();
@@ -56,6 +58,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   meta.residual = "dls";
   meta.residual_speed = 0.5;
   meta.residual_ramp_steps = 20;
+  meta.residual_limit_gain = limit_gain;
   Eigen::VectorXd offset = Eigen::VectorXd::Zero(n);
   auto zero = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
   offset[0] = 0.04;
@@ -64,16 +67,65 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   ASSERT_TRUE(zero.ok() && shifted.ok()) << zero.status().message();
   DlsBaselineConfig bc;
   bc.balance = balance;
+  bc.avoid = layout == "guarded";
+  bc.limit_gain = limit_gain;
   const DlsBaseline baseline(bc);
   Eigen::VectorXd a_base;
   for (int t = 0; t < 30; ++t) {
     baseline.act(env, a_base);
-    EXPECT_EQ(zero->act(env.state()), a_base) << "step " << t << " balance " << balance;
+    EXPECT_EQ(zero->act(env.state()), a_base) << "step " << t << " " << layout << " limit_gain " << limit_gain;
     const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-env.actionBound()).cwiseMin(env.actionBound());
-    EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t << " balance " << balance;
+    EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t << " " << layout << " limit_gain " << limit_gain;
     if (env.step(a_base).done) break;
   }
   }
+  }
+}
+
+// The joint-limit step: zero when no joint is within 0.2 rad of a limit; otherwise it moves the
+// joints along room_up - room_down (off their limits) while the hand stays put to first order.
+TEST(DlsBaseline, LimitStepBacksOffTheLimitsInTheHandsNullSpace) {
+  const auto model = test::defaultRobot();
+  EnvConfig ec = guided(11);
+  ReachEnv env(model, ec);
+  const int n = env.actionSize();
+  // The right elbow straight (its upper limit) and the right shoulder near its lower one.
+  Eigen::VectorXd q = model->actuatedConfiguration(model->q_nominal);
+  const Eigen::VectorXd lower = model->actuatedLower(), upper = model->actuatedUpper();
+  const int elbow = 8, shoulder = 6;  // r_elbow_y, r_shoulder_x (models/poise_humanoid.yaml)
+  ASSERT_EQ(model->joints[model->actuated[elbow]].name, "r_elbow_y");
+  ASSERT_EQ(model->joints[model->actuated[shoulder]].name, "r_shoulder_x");
+  q[elbow] = upper[elbow] - 0.01;
+  q[shoulder] = lower[shoulder] + 0.05;
+  // Goal at the hand: the hand step is zero and only the limit step acts (no ramp, full speed).
+  ASSERT_TRUE(env.resetTo(q, Eigen::Vector3d::Zero()).ok());
+  ASSERT_TRUE(env.resetTo(q, env.handPosition()).ok());
+  DlsBaselineConfig bc{1.0, 0};
+  bc.limit_gain = 0.5;
+  Eigen::VectorXd a;
+  DlsBaseline(bc).act(env, a);
+  const double* s = env.state().data();
+  Eigen::VectorXd z(n);
+  for (int i = 0; i < n; ++i) z[i] = s[8 * n + 17 + i] - s[9 * n + 17 + i];
+  ASSERT_LT(z[elbow], -0.9);
+  ASSERT_GT(z[shoulder], 0.7);
+  EXPECT_GT(a.dot(z), 0.5 * a.norm() * z.norm()) << a.transpose();  // along the limit gradient
+  EXPECT_LT(a[elbow], 0.0);     // the elbow bends
+  EXPECT_GT(a[shoulder], 0.0);  // the shoulder leaves its lower limit
+  const Eigen::Vector3d p_before = env.handPosition();
+  const Eigen::VectorXd q_before = env.q();
+  env.step(a);
+  const double joint_motion = (env.q() - q_before).norm();
+  EXPECT_GT(joint_motion, 0.1 * env.actionBound());
+  // Compare with a hand lever of 0.3 m: the null space keeps the hand still to first order.
+  EXPECT_LT((env.handPosition() - p_before).norm(), 0.3 * joint_motion / 10) << "joint motion " << joint_motion;
+  // Far from every limit (room 1 everywhere) the limit step is zero.
+  Eigen::VectorXd state = env.state();
+  for (int i = 0; i < n; ++i) state[8 * n + 17 + i] = state[9 * n + 17 + i] = 1.0;
+  Eigen::VectorXd with(n), without(n);
+  dlsBaseAction(state.data(), n, env.actionBound(), bc, with.data());
+  dlsBaseAction(state.data(), n, env.actionBound(), DlsBaselineConfig{1.0, 0}, without.data());
+  EXPECT_EQ(with, without);
 }
 
 // The balance step fixes the plain step's main failure (goals reached in a pose whose CoM is
@@ -90,6 +142,46 @@ TEST(DlsBaseline, BalanceStepMakesFewerUnsafeTrials) {
   EXPECT_LT(with_balance->unsafe_trial_fraction, 0.6 * plain->unsafe_trial_fraction)
       << with_balance->unsafe_trial_fraction << " vs " << plain->unsafe_trial_fraction;
   EXPECT_GT(with_balance->success_rate[0], plain->success_rate[0]);
+}
+
+// The collision damper: every guarded step keeps g_collision . a >= lo_collision where the damper
+// acts above its target distance, and on the same trials the guarded yardstick has fewer
+// collision-unsafe steps and more successes than the balanced one.
+TEST(DlsBaseline, CollisionDamperHoldsAndMakesFewerCollisions) {
+  EnvConfig ec = guided(12);
+  ec.state = "guarded";
+  ReachEnv env(test::defaultRobot(), ec);
+  const int n = env.actionSize();
+  DlsBaselineConfig guarded;
+  guarded.balance = guarded.avoid = true;
+  const DlsBaseline baseline(guarded);
+  Eigen::VectorXd a;
+  int damped = 0;
+  for (int e = 0; e < 30; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    StepResult r;
+    do {
+      baseline.act(env, a);
+      const Eigen::VectorXd g = env.state().segment(ReachEnv::collisionOffset(n), n);
+      const double lo = env.state()[ReachEnv::collisionOffset(n) + n];
+      if (lo < 0.0 && g.norm() > 0.0) {
+        EXPECT_GE(g.dot(a), lo - 1e-12);
+        ++damped;
+      }
+      r = env.step(a);
+    } while (!r.done && !r.truncated);
+  }
+  EXPECT_GT(damped, 20);
+  EvalOptions opt;
+  opt.trials = 100;
+  opt.seed = 20240;
+  DlsBaselineConfig balanced;
+  balanced.balance = true;
+  auto plain = evaluateBaseline(DlsBaseline(balanced), test::defaultRobot(), EnvConfig{}, opt);
+  auto with_damper = evaluateBaseline(baseline, test::defaultRobot(), EnvConfig{}, opt);
+  ASSERT_TRUE(plain.ok() && with_damper.ok());
+  EXPECT_GT(with_damper->collision_free_fraction, plain->collision_free_fraction);
+  EXPECT_GT(with_damper->success_rate[0], plain->success_rate[0]);
 }
 
 // Full speed, no ramp, safety ignored: the least-squares direction alone closes the error.
@@ -125,9 +217,12 @@ TEST(DlsBaseline, EvaluatedOnTheTableIMeasure) {
 }
 
 TEST(DlsBaseline, BadConfigNamesTheField) {
-  const DlsBaselineConfig no_speed{0.0, 20}, negative_ramp{0.3, -1};
+  const DlsBaselineConfig no_speed{0.0, 20}, negative_ramp{0.3, -1}, huge_limit_gain{0.5, 20, false, 3.0},
+      avoid_alone{0.5, 20, false, 0.0, true};
   EXPECT_NE(no_speed.validate().message().find("baseline.speed"), std::string::npos);
   EXPECT_NE(negative_ramp.validate().message().find("baseline.ramp_steps"), std::string::npos);
+  EXPECT_NE(huge_limit_gain.validate().message().find("baseline.limit_gain"), std::string::npos);
+  EXPECT_NE(avoid_alone.validate().message().find("baseline.avoid"), std::string::npos);
 }
 
 }  // namespace

@@ -25,13 +25,15 @@ TEST(Environment, StateLayoutSizes) {
   EXPECT_EQ(ReachEnv::stateSizeFor("guided", 13), 11 * 13 + 17);
   EXPECT_EQ(ReachEnv(m, config(1, "balanced")).stateSize(), 12 * 13 + 17);
   EXPECT_EQ(ReachEnv::stateSizeFor("balanced", 13), 12 * 13 + 17);
+  EXPECT_EQ(ReachEnv(m, config(1, "guarded")).stateSize(), 13 * 13 + 18);
+  EXPECT_EQ(ReachEnv::stateSizeFor("guarded", 13), 13 * 13 + 18);
 }
 
 // Hindsight relabeling must produce exactly the transition the environment would have produced
 // had the new goal been the goal: same states (every goal-dependent term) and the same reward.
 TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   const RobotModelPtr m = test::defaultRobot();
-  for (const std::string layout : {"extended", "precise", "guided", "balanced"}) {
+  for (const std::string layout : {"extended", "precise", "guided", "balanced", "guarded"}) {
     ReachEnv towards_old(m, config(3, layout));
     ASSERT_TRUE(towards_old.reset().ok());
     ReachEnv towards_new = towards_old;
@@ -174,6 +176,55 @@ TEST(Environment, BalanceStepMovesTheCoMInwardWithoutMovingTheHand) {
   }
   EXPECT_GT(acting, 20);
   EXPECT_GT(idle, 100);
+}
+
+// The guarded terms: g_collision is the gradient of the nearest dynamic pair's surface distance
+// (central finite differences of the exact distance), lo_collision the damper's bound on it, and
+// both are zero when no pair is within the zone.
+TEST(Environment, CollisionTermsAreTheNearestDistancesGradient) {
+  const RobotModelPtr m = test::defaultRobot();
+  ReachEnv env(m, config(13, "guarded"));
+  const int n = m->numActuated();
+  KinematicsData kd(*m);
+  auto nearest = [&](const Eigen::VectorXd& q_act) {
+    forwardKinematics(*m, kd, m->fullConfiguration(q_act));
+    return nearestCollisionPair(*m, kd, m->dynamic_collision_pairs, ReachEnv::kCollisionZone);
+  };
+  int acting = 0, idle = 0;
+  for (int e = 0; e < 40 && acting < 40; ++e) {
+    ASSERT_TRUE(env.reset().ok());
+    for (int t = 0; t < 80; ++t) {
+      const Eigen::VectorXd g = env.state().segment(ReachEnv::collisionOffset(n), n);
+      const double lo = env.state()[ReachEnv::collisionOffset(n) + n];
+      const CollisionDistance near = nearest(env.q());
+      if (near.capsule_a < 0) {
+        EXPECT_EQ(g.norm(), 0.0);
+        EXPECT_EQ(lo, 0.0);
+        ++idle;
+      } else {
+        // Against the plain minimum over the same pairs.
+        EXPECT_NEAR(near.distance, minCollisionDistance(*m, kd, m->dynamic_collision_pairs).distance, 1e-12);
+        EXPECT_NEAR(lo, -ReachEnv::kCollisionDamper * (near.distance - ReachEnv::kCollisionTarget), 1e-12);
+        const double h = 1e-6;
+        for (int k = 0; k < n; ++k) {
+          Eigen::VectorXd qp = env.q(), qm = env.q();
+          qp[k] += h;
+          qm[k] -= h;
+          const CollisionDistance dp = nearest(qp), dm = nearest(qm);
+          if (dp.capsule_a != near.capsule_a || dp.capsule_b != near.capsule_b || dm.capsule_a != near.capsule_a ||
+              dm.capsule_b != near.capsule_b)
+            continue;  // the nearest pair switches: no single gradient there
+          EXPECT_NEAR(g[k], (dp.distance - dm.distance) / (2 * h), 1e-5) << "episode " << e << " step " << t << " joint " << k;
+        }
+        ++acting;
+      }
+      // Along the guided step at a speed that brings the arm to the torso on some goals.
+      const Eigen::VectorXd a = env.state().segment(ReachEnv::guidedStepOffset(n), n) * 0.05;
+      if (env.step(a).done) break;
+    }
+  }
+  EXPECT_GT(acting, 10);
+  EXPECT_GT(idle, 10);
 }
 
 TEST(Environment, ResetIsStableCollisionFreeAndReachable) {

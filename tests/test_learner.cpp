@@ -119,6 +119,8 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guided", 13));
   c.residual_scale = 0.2;  // a bounded correction, on the balanced layout
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
+  c.residual_limit_gain = 0.5;  // and a base with joint-limit avoidance (policy file version 3)
+  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
 }
 
 TEST(Agent, ResidualConfigErrorsNameTheField) {
@@ -128,6 +130,9 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
   c.residual = "dls";
   c.residual_speed = 0;
   EXPECT_NE(c.validate().message().find("learner.residual_speed"), std::string::npos);
+  c.residual_speed = 0.5;
+  c.residual_limit_gain = -1;
+  EXPECT_NE(c.validate().message().find("learner.residual_limit_gain"), std::string::npos);
   TrainConfig t;
   t.learner.residual = "dls";
   t.env.state = "precise";

@@ -529,7 +529,7 @@ TEST(PolicyFile, FutureFormatVersionIsAClearError) {
   auto q = loadPolicy(path);
   ASSERT_FALSE(q.ok());
   EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the versions this build reads (1 to 2)"))
+  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the versions this build reads (1 to 3)"))
       << q.status().message();
   std::filesystem::remove(path);
 }
@@ -579,6 +579,39 @@ TEST(PolicyFile, ResidualPolicyIsVersion2AndRoundTrips) {
   std::filesystem::remove(cut);
 }
 
+// A base with joint-limit avoidance needs version 3; the gain round-trips and changes the action.
+TEST(PolicyFile, ResidualWithLimitGainIsVersion3AndRoundTrips) {
+  const Policy v2 = residualActor(161);
+  PolicyMeta m = v2.meta();
+  m.residual_limit_gain = 0.3;
+  auto p = Policy::fromLayers(m, v2.layers());
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  const std::string path = tempPath("residual_v3");
+  ASSERT_TRUE(savePolicy(*p, path).ok());
+  EXPECT_EQ(readBytes(path)[8], 3);
+  auto q = loadPolicy(path, m.robot_fingerprint, 160);
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  EXPECT_EQ(q->meta().residual_limit_gain, 0.3);
+  Rng rng(11);
+  // Rooms in [0, 1] so the limit step acts.
+  Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
+  states.middleCols(8 * 13 + 17, 26) = states.middleCols(8 * 13 + 17, 26).cwiseAbs().cwiseMin(1.0);
+  EXPECT_EQ(p->actBatch(states), q->actBatch(states));
+  EXPECT_GT((v2.actBatch(states) - p->actBatch(states)).cwiseAbs().maxCoeff(), 1e-6);
+  // Cut inside residual_limit_gain: truncated, naming it.
+  const std::vector<char> full = readBytes(path);
+  const std::string name = "dls";
+  const auto residual_at = std::search(full.begin(), full.end(), name.begin(), name.end());
+  ASSERT_NE(residual_at, full.end());
+  const std::string cut = tempPath("residual_v3_cut");
+  writeBytes(cut, std::vector<char>(full.begin(), residual_at + 3 + 16 + 4 + 8));
+  auto r = loadPolicy(cut);
+  ASSERT_FALSE(r.ok());
+  EXPECT_TRUE(contains(r.status().message(), "residual_limit_gain")) << r.status().message();
+  std::filesystem::remove(path);
+  std::filesystem::remove(cut);
+}
+
 TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   const Policy p = residualActor(151);
   auto with = [&](auto edit) {
@@ -592,13 +625,17 @@ TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_ramp_steps = -1; }), "residual_ramp_steps"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_ramp_steps = 2.5; }), "residual_ramp_steps"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_ramp_steps = std::nan(""); }), "residual_ramp_steps"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_limit_gain = -0.1; }), "residual_limit_gain"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_limit_gain = 2.5; }), "residual_limit_gain"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_limit_gain = std::nan(""); }), "residual_limit_gain"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_limit_gain = 0.3; }), "residual_limit_gain: must be 0 without a residual"));
   // A residual on a non-guided state size names the layout's size.
   const Policy small = fastActor(152, 52, 13);
   PolicyMeta m = small.meta();
   m.residual = "dls";
   m.residual_speed = 0.5;
   m.state_layout = "paper";
-  EXPECT_TRUE(contains(Policy::fromLayers(m, small.layers()).status().message(), "needs state_layout guided or balanced, got 'paper'"));
+  EXPECT_TRUE(contains(Policy::fromLayers(m, small.layers()).status().message(), "needs state_layout guided, balanced or guarded, got 'paper'"));
   m.state_layout = "guided";
   const std::string msg = Policy::fromLayers(m, small.layers()).status().message();
   EXPECT_TRUE(contains(msg, "residual: the dls base needs the guided layout's 160 state values")) << msg;
