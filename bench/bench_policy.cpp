@@ -88,19 +88,21 @@ const poise::Policy& fastActor() {
   return p;
 }
 
-// The shipped residual policy's shape: the fast actor on the balanced layout (12 * 13 + 17 = 173
-// values), whose action adds the classical base step (actor/dls_baseline.h) to the network's.
+// The shipped residual policy's shape: the fast actor on the guarded layout (13 * 13 + 18 = 187
+// values), whose action adds the classical base step (actor/dls_baseline.h: the hand step, the CoM
+// step, the joint-limit step and the collision damper) to the network's.
 const poise::Policy& residualActor() {
   static const poise::Policy p = [] {
     poise::Rng rng(5);
-    const int S = 12 * kAction + 17;
+    const int S = 13 * kAction + 18;
     std::vector<poise::Layer> l = fastLayers(rng, S, 0.005);
     poise::PolicyMeta m;
     m.state_size = S;
-    m.state_layout = "balanced";
+    m.state_layout = "guarded";
     m.residual = "dls";
     m.residual_speed = 0.5;
     m.residual_ramp_steps = 20;
+    m.residual_limit_gain = 0.75;
     return build(std::move(l), m);
   }();
   return p;

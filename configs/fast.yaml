@@ -1,11 +1,14 @@
 # The faster preset: TD3 (twin critics, target policy smoothing, delayed actor updates) with
-# hindsight goal relabeling at sample time, the goal-relative guided state, smaller ReLU
-# networks and a larger batch. Same environment and reward as the paper preset.
+# hindsight goal relabeling at sample time, the goal-relative guarded state, smaller ReLU
+# networks and a larger batch, and a residual actor: a small learned correction on the classical
+# step the state carries. Same environment and reward as the paper preset. Three seeds, 150k env
+# steps: 95.3-95.7% at 1 cm through the shield for two, 93.7% for the third (docs/training_results.md).
 preset: fast
 env:
-  state: guided            # extended (goal-relative terms, velocity, J^T (goal - hand), J), direction and
-                           # log-distance terms readable near the goal, and the limit-weighted damped
-                           # least-squares step towards it (common/environment.h); docs/learning.md
+  state: guarded           # extended (goal-relative terms, velocity, J^T (goal - hand), J), direction and
+                           # log-distance terms readable near the goal, the limit-weighted damped
+                           # least-squares step towards it, the CoM's null-space step and the nearest
+                           # capsule pair's collision damper (common/environment.h); docs/learning.md
   unsafe_penalty: add      # -kappa on top of distance and motion, so the distance gradient survives unsafe steps
 learner:
   hidden: "256,256"
@@ -22,6 +25,10 @@ learner:
   policy_delay: 2
   normalize_states: true   # running mean/std, exported as the policy's first layer
   action_l2: 20.0          # keeps the actor off the action box's corners (measured on the tiny task: 32% vs 4% at 5 cm after 20k steps with 1.0)
+  residual: dls            # the actor adds a correction to the guarded yardstick's step (actor/dls_baseline.h)
+  residual_limit_gain: 0.75  # the base's joint-limit step (picked on the selection trials)
+  residual_scale: 0.1      # the correction's bound, 0.1 of the action bound: unbounded, it learned to undo its base
+  actor_burn_in: 20000     # critic-only updates first, so the untrained critic does not pull the actor off its base
 replay:
   capacity: 500000
   sampler: uniform

@@ -738,7 +738,10 @@ TEST(IkServiceReload, PolicyFileWatch) {
 TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
   auto shipped = loadPolicy(kPolicyPath, test::defaultRobot()->fingerprint);
   ASSERT_TRUE(shipped.ok());
-  const uint32_t domain = 40 + static_cast<uint32_t>(::getpid() % 150);
+  // Domains 1..39: the DDS integration test uses 40..219 and the launcher test 220..231, and the
+  // weights this test publishes (the shipped policy's fingerprint) would reach their actors when
+  // ctest runs them side by side.
+  const uint32_t domain = 1 + static_cast<uint32_t>(::getpid() % 39);
   auto server = startServer({"--follow-training", "--domain", std::to_string(domain)}, "dds");
   ASSERT_NE(server, nullptr);
   auto participant = dds::Participant::create(domain);

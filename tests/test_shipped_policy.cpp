@@ -1,5 +1,5 @@
 // The shipped policies (the default, the precise-layout one, the guided-layout one, and the
-// residual one on the balanced layout with the best Table I accuracy):
+// residual one on the guarded layout, the most accurate through the shield):
 // each loads against the default robot, and `poise eval` reproduces its committed reports, raw and
 // through the safety shield (same seed, same trials: the evaluation is
 // deterministic, so within rounding; the tolerance absorbs a trial or two flipping when a
@@ -81,7 +81,7 @@ TEST(ShippedPolicy, GuidedLayoutPolicyReproducesItsReportsAndBeatsTheYardstickSh
   EXPECT_GT(shielded.success_rate[0], yardstick->success_rate[0]);
 }
 
-// The residual policy (a bounded correction on the balanced yardstick, actor/dls_baseline.h): its
+// The residual policy (a bounded correction on the guarded yardstick, actor/dls_baseline.h): its
 // reports reproduce, and through the shield it beats its own base, shielded, on the same trials.
 TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsAndBeatsItsBaseShielded) {
   EvalReport raw, shielded;
@@ -89,13 +89,14 @@ TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsAndBeatsItsBaseShielded) {
   auto policy = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin");
   ASSERT_TRUE(policy.ok()) << policy.status().message();
   EXPECT_EQ(policy->meta().residual, "dls");
-  EXPECT_EQ(policy->meta().state_layout, "balanced");
+  EXPECT_EQ(policy->meta().state_layout, "guarded");
   EvalOptions opt;
   opt.trials = shielded.trials;
   opt.seed = 7;
   opt.shield = true;
-  DlsBaselineConfig base;
-  base.balance = true;
+  DlsBaselineConfig base;  // the policy's own base: the guarded yardstick with its limit gain
+  base.balance = base.avoid = true;
+  base.limit_gain = policy->meta().residual_limit_gain;
   base.speed = policy->meta().residual_speed;
   base.ramp_steps = static_cast<int>(policy->meta().residual_ramp_steps);
   auto yardstick = evaluateBaseline(DlsBaseline(base), test::defaultRobot(), EnvConfig{}, opt);
