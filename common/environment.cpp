@@ -167,7 +167,16 @@ StepResult ReachEnv::step(const Eigen::Ref<const Eigen::VectorXd>& action) {
   r.zmp_W = zmp_W_ = zmp_.update(*model_, data_, config_.control_period);
   r.margin = margin_ = polygon_.signedDistance(zmp_W_);
   r.stable = margin_ >= config_.stability_margin;
-  r.collision_free = collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
+  if (guarded_) {
+    // One pass over the pairs serves both the check and the state's collision terms: with the zone
+    // at least the clearance, a pair closer than the clearance is found as (or behind) the nearest.
+    nearest_ = nearestCollisionPair(*model_, data_, model_->dynamic_collision_pairs,
+                                    std::max(kCollisionZone, config_.collision_clearance + 1e-9));
+    nearest_valid_ = true;
+    r.collision_free = nearest_.capsule_a < 0 || nearest_.distance >= config_.collision_clearance;
+  } else {
+    r.collision_free = collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
+  }
   r.distance = (endEffectorPosition(*model_, data_, hand_) - p_W_goal_).norm();
   r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, (q_ - q_start_).norm());
   if (r.stable && r.collision_free && r.distance < config_.reach_threshold) {
@@ -231,9 +240,12 @@ void ReachEnv::writeCollisionTerms() {
   const int n = model_->numActuated();
   Eigen::Map<Eigen::VectorXd> g(state_.data() + collisionOffset(n), n);
   double& lo = state_[collisionOffset(n) + n];
-  const CollisionDistance near = nearestCollisionPair(*model_, data_, model_->dynamic_collision_pairs, kCollisionZone);
+  // step() found the nearest pair already; a reset has not.
+  const CollisionDistance near =
+      nearest_valid_ ? nearest_ : nearestCollisionPair(*model_, data_, model_->dynamic_collision_pairs, kCollisionZone);
+  nearest_valid_ = false;
   const Eigen::Vector3d between = near.p_W_a - near.p_W_b;
-  if (near.capsule_a < 0 || between.norm() < 1e-9) {  // nothing near (or axes crossing: no direction)
+  if (near.capsule_a < 0 || near.distance >= kCollisionZone || between.norm() < 1e-9) {  // nothing near (or axes crossing)
     g.setZero();
     lo = 0.0;
     return;

@@ -57,6 +57,7 @@
 #include "common/config.h"
 #include "common/kinematics.h"
 #include "common/rng.h"
+#include "common/self_collision.h"
 #include "common/support_polygon.h"
 #include "common/zmp.h"
 
@@ -183,6 +184,8 @@ class ReachEnv {
   bool guarded_ = false;
   Eigen::Vector2d polygon_centre_W_ = Eigen::Vector2d::Zero();  // mean of the support polygon's vertices
   Eigen::MatrixXd J_W_com_, J_W_a_, J_W_b_;  // CoM and collision point Jacobians (scratch)
+  CollisionDistance nearest_;   // guarded layout: the nearest dynamic pair step() found for this configuration
+  bool nearest_valid_ = false;
   int state_size_ = 0;
   KinematicsData data_;
   ZmpEstimator zmp_;
