@@ -140,6 +140,33 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
 }
 
 // Burn-in: the critic learns from the first update, the actor only after actor_burn_in updates.
+// The committed presets load and validate; `paper` is the paper's section III.B and `fast` the
+// guarded residual recipe the shipped residual policy was trained with (docs/training_results.md).
+TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
+  const std::string configs = std::filesystem::path(POISE_MODELS_DIR).parent_path().string() + "/configs/";
+  TrainConfig paper, fast;
+  ASSERT_TRUE(loadTrainConfig(configs + "paper.yaml", {}, &paper).ok());
+  ASSERT_TRUE(paper.validate().ok()) << paper.validate().message();
+  EXPECT_EQ(paper.learner.hidden, "400,300");
+  EXPECT_TRUE(paper.learner.batch_norm);
+  EXPECT_EQ(paper.learner.tau, 0.001);
+  EXPECT_FALSE(paper.learner.twin_critics);
+  EXPECT_EQ(paper.learner.residual, "none");
+  ASSERT_TRUE(loadTrainConfig(configs + "fast.yaml", {}, &fast).ok());
+  ASSERT_TRUE(fast.validate().ok()) << fast.validate().message();
+  EXPECT_EQ(fast.env.state, "guarded");
+  EXPECT_EQ(fast.learner.residual, "dls");
+  EXPECT_EQ(fast.learner.residual_limit_gain, 0.75);
+  EXPECT_EQ(fast.learner.residual_scale, 0.1);
+  EXPECT_EQ(fast.learner.actor_burn_in, 20000);
+  EXPECT_TRUE(fast.learner.twin_critics);
+  auto shipped = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin");
+  ASSERT_TRUE(shipped.ok()) << shipped.status().message();
+  EXPECT_EQ(shipped->meta().state_layout, fast.env.state);
+  EXPECT_EQ(shipped->meta().residual_limit_gain, fast.learner.residual_limit_gain);
+  EXPECT_EQ(shipped->meta().residual_speed, fast.learner.residual_speed);
+}
+
 TEST(Agent, ActorWaitsForItsBurnIn) {
   LearnerConfig c = paperConfig();
   c.batch_norm = false;
