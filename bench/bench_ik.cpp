@@ -275,14 +275,16 @@ int main(int argc, char** argv) {
   bool verbose = false;
   int only = -1;  // one goal's index, to study it
   uint64_t seed = 4242;
+  std::string policy_path = poise::modelsDir() + "/poise_fast_policy.bin";  // the IK service's warm start
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--goals") && i + 1 < argc) goals = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
     else if (!std::strcmp(argv[i], "--cpu-time")) g_cpu_time = true;
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
+    else if (!std::strcmp(argv[i], "--policy") && i + 1 < argc) policy_path = argv[++i];
     else {
-      std::fprintf(stderr, "usage: %s [--goals N] [--seed S] [--cpu-time] [--verbose] [--only INDEX]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--goals N] [--seed S] [--policy FILE] [--cpu-time] [--verbose] [--only INDEX]\n", argv[0]);
       return 2;
     }
   }
@@ -292,7 +294,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   const RobotModelPtr model = *model_or;
-  auto policy = poise::loadPolicy(poise::modelsDir() + "/poise_fast_policy.bin", model->fingerprint);
+  auto policy = poise::loadPolicy(policy_path, model->fingerprint);
   if (!policy.ok()) {
     std::fprintf(stderr, "%s\n", policy.status().message().c_str());
     return 1;
