@@ -155,8 +155,9 @@ class DdsIntegration : public ::testing::Test {
     if (!HasFailure()) fs::remove_all(dir_, ec);
     else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
   }
-  // Each test its own domain: a per-process base from the pid plus a per-test offset.
-  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 45) * 4 + offset; }
+  // Each test its own domain: a per-process base from the pid plus a per-test offset (0..4, one per
+  // test: ctest runs two tests side by side, in processes whose bases can coincide). 40..219.
+  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 36) * 5 + offset; }
   std::string path(const std::string& name) const { return dir_ + "/" + name; }
 
   std::string dir_;
@@ -482,7 +483,7 @@ TEST_F(DdsIntegration, LearnerTrainsFromReplayAndActorsPickUpItsWeights) {
 // replay's flow control holds the actor (it stops acting) instead of the replay filling with
 // experience nobody samples; what is already on the way waits staged, and nothing is lost.
 TEST_F(DdsIntegration, RateLimiterHoldsActorsBackWhenNoOneSamples) {
-  const uint32_t dom = domain(3);
+  const uint32_t dom = domain(4);
   const std::string d = std::to_string(dom);
   Child replay("poise-replay",
                {"--domain", d, "--stats", path("replay.json"), "--set", "replay.capacity=50000", "--set", "rate.samples_per_insert=1",

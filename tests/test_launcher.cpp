@@ -111,8 +111,10 @@ class LauncherTest : public ::testing::Test {
             "--domain", std::to_string(domain), "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32",
             "--set", "train.warmup_steps=256", "--out", run_};
   }
-  // A domain of its own per test and process (the DDS integration test uses 40..219).
-  uint32_t domain(uint32_t offset) const { return 220 + static_cast<uint32_t>(::getpid() % 6) * 2 + offset; }
+  // A domain of its own per test (each test its own offset: ctest runs two tests side by side, in
+  // processes whose pid-based bases can coincide) and per process (the base). 220..231; the DDS
+  // integration test uses 40..219, the IK reload test 1..39.
+  uint32_t domain(uint32_t offset) const { return 220 + static_cast<uint32_t>(::getpid() % 3) * 4 + offset; }
   nlohmann::json summary() const {
     std::ifstream in(run_ + "/summary.json");
     if (!in) return nullptr;
@@ -163,13 +165,13 @@ TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
 
 TEST_F(LauncherTest, ResumeContinuesTheRun) {
   {
-    Launcher first(args("2000", "1", domain(0)), dir_ + "/launcher1.log");
+    Launcher first(args("2000", "1", domain(1)), dir_ + "/launcher1.log");
     ASSERT_TRUE(first.waitExit(seconds(90))) << slurp(dir_ + "/launcher1.log");
     ASSERT_TRUE(WIFEXITED(first.status) && WEXITSTATUS(first.status) == 0) << slurp(dir_ + "/launcher1.log");
   }
   const auto s1 = summary();
   ASSERT_FALSE(s1.is_null());
-  std::vector<std::string> again = args("2000", "1", domain(0));
+  std::vector<std::string> again = args("2000", "1", domain(1));
   again.push_back("--resume");
   Launcher second(again, dir_ + "/launcher2.log");
   ASSERT_TRUE(second.waitExit(seconds(90))) << slurp(dir_ + "/launcher2.log");
@@ -188,7 +190,7 @@ TEST_F(LauncherTest, ResumeContinuesTheRun) {
 }
 
 TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
-  std::vector<std::string> a = args("100", "1", domain(1));
+  std::vector<std::string> a = args("100", "1", domain(2));
   a.push_back("--resume");
   Launcher l(a, dir_ + "/launcher.log");
   ASSERT_TRUE(l.waitExit(seconds(30)));
@@ -197,7 +199,7 @@ TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
 }
 
 TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
-  Launcher l(args("100000000", "10", domain(1)), dir_ + "/launcher.log");
+  Launcher l(args("100000000", "10", domain(3)), dir_ + "/launcher.log");
   ASSERT_GT(l.pid, 0);
   std::this_thread::sleep_for(seconds(5));
   ASSERT_FALSE(l.waitExit(milliseconds(1))) << slurp(dir_ + "/launcher.log");
