@@ -36,6 +36,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "common/environment.h"
 
@@ -50,6 +51,24 @@ struct DlsBaselineConfig {
   const char* layout() const { return avoid ? "guarded" : balance ? "balanced" : "guided"; }  // the env layout it reads
   Status validate() const;
 };
+
+// The layouts whose state carries the base's terms: guided, balanced and guarded.
+inline bool dlsBaseReadsLayout(const std::string& layout) {
+  return layout == "guided" || layout == "balanced" || layout == "guarded";
+}
+
+// The base for a state layout (dlsBaseReadsLayout): the balanced and guarded layouts add the CoM
+// step, the guarded one also the collision damper. The one mapping the yardstick's CLI, the
+// residual policy and the learner share.
+inline DlsBaselineConfig dlsBaseConfigFor(const std::string& layout, double speed, int ramp_steps, double limit_gain) {
+  DlsBaselineConfig c;
+  c.speed = speed;
+  c.ramp_steps = ramp_steps;
+  c.avoid = layout == "guarded";
+  c.balance = c.avoid || layout == "balanced";
+  c.limit_gain = limit_gain;
+  return c;
+}
 
 // The baseline's action from a guided state of n actuated joints (11n + 17 values; 12n + 17, the
 // balanced layout, with config.balance; 13n + 18, the guarded layout, with config.avoid), action n: the one definition the baseline, the Eigen

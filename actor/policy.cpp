@@ -28,9 +28,7 @@ namespace {
 
 // The base controller of a residual policy (validated by fromLayers()).
 DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
-  const bool guarded = meta.state_layout == "guarded";
-  return {meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), guarded || meta.state_layout == "balanced",
-          meta.residual_limit_gain, guarded};
+  return dlsBaseConfigFor(meta.state_layout, meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.residual_limit_gain);
 }
 
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
@@ -321,7 +319,7 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
   if (layers.empty()) return invalidArgument("a policy needs at least one layer");
   if (!meta.residual.empty()) {
     if (meta.residual != "dls") return invalidArgument("residual: expected \"\" or \"dls\", got '" + meta.residual + "'");
-    if (meta.state_layout != "guided" && meta.state_layout != "balanced" && meta.state_layout != "guarded")
+    if (!dlsBaseReadsLayout(meta.state_layout))
       return invalidArgument("residual: the dls base needs state_layout guided, balanced or guarded, got '" + meta.state_layout + "'");
     const int layout_size = ReachEnv::stateSizeFor(meta.state_layout, meta.action_size);
     if (meta.state_size != layout_size)

@@ -144,9 +144,9 @@ int evalCommand(int argc, char** argv) {
     const std::string controller = flags.get("--baseline");
     if (controller != "dls" && controller != "dls-balanced" && controller != "dls-guarded")
       return fail("eval", invalidArgument("--baseline: expected 'dls', 'dls-balanced' or 'dls-guarded', got '" + controller + "'"));
-    DlsBaselineConfig bc;
-    bc.avoid = controller == "dls-guarded";
-    bc.balance = bc.avoid || controller == "dls-balanced";
+    // dls reads the guided layout; dls-balanced and dls-guarded the layouts of their names.
+    const std::string layout = controller == "dls" ? "guided" : controller.substr(4);
+    DlsBaselineConfig bc = dlsBaseConfigFor(layout, DlsBaselineConfig{}.speed, DlsBaselineConfig{}.ramp_steps, 0.0);
     auto speed = flags.getDouble("--baseline-speed", bc.speed);
     auto ramp = flags.getIntInRange("--baseline-ramp", 0, 100000, bc.ramp_steps);
     auto limit_gain = flags.getDouble("--baseline-limit-gain", bc.limit_gain);

@@ -121,9 +121,12 @@ void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, doub
 Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig config)
     : state_size_(state_size), action_size_(action_size), bound_(action_bound), config_(std::move(config)) {
   POISE_DEMAND(config_.validate().ok());
-  guarded_ = state_size == ReachEnv::stateSizeFor("guarded", action_size);
-  balanced_ = guarded_ || state_size == ReachEnv::stateSizeFor("balanced", action_size);
-  POISE_DEMAND(!residual() || balanced_ || state_size == ReachEnv::stateSizeFor("guided", action_size));
+  // The residual base's layout, from the state size (the agent is given sizes, not the env config).
+  std::string layout;
+  for (const char* l : {"guided", "balanced", "guarded"})
+    if (state_size == ReachEnv::stateSizeFor(l, action_size)) layout = l;
+  POISE_DEMAND(!residual() || !layout.empty());
+  base_ = dlsBaseConfigFor(layout, config_.residual_speed, config_.residual_ramp_steps, config_.residual_limit_gain);
   torch::manual_seed(config_.seed);
   // A residual actor's correction is bounded to residual_scale of the action bound.
   const double actor_bound = residual() ? bound_ * config_.residual_scale : bound_;
@@ -170,9 +173,8 @@ torch::Tensor Agent::normalize(const torch::Tensor& s) const {
 
 torch::Tensor Agent::baseActions(const float* states, int64_t rows) const {
   torch::Tensor base = torch::empty({rows, action_size_}, torch::kFloat32);
-  const DlsBaselineConfig c{config_.residual_speed, config_.residual_ramp_steps, balanced_, config_.residual_limit_gain, guarded_};
   float* out = base.data_ptr<float>();
-  for (int64_t r = 0; r < rows; ++r) dlsBaseAction(states + r * state_size_, action_size_, bound_, c, out + r * action_size_);
+  for (int64_t r = 0; r < rows; ++r) dlsBaseAction(states + r * state_size_, action_size_, bound_, base_, out + r * action_size_);
   return base;
 }
 

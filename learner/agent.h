@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "actor/dls_baseline.h"
 #include "actor/policy.h"
 #include "learner/learner_config.h"
 #include "replay/replay_buffer.h"
@@ -87,8 +88,7 @@ class Agent {
  private:
   int state_size_, action_size_;
   double bound_;
-  bool balanced_ = false;  // the state is the balanced or guarded layout (its residual base adds the CoM step)
-  bool guarded_ = false;   // the state is the guarded layout (its residual base also keeps the collision damper)
+  DlsBaselineConfig base_;  // the residual base for this state's layout (actor/dls_baseline.h)
   LearnerConfig config_;
   Actor actor_{nullptr}, actor_target_{nullptr};
   Critic critic1_{nullptr}, critic2_{nullptr}, critic1_target_{nullptr}, critic2_target_{nullptr};

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "actor/dls_baseline.h"
 #include "common/atomic_file.h"
 #include "learner/agent.h"
 
@@ -53,7 +54,7 @@ Status TrainConfig::validate() const {
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
   if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
     return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
-  if (learner.residual != "none" && env.state != "guided" && env.state != "balanced" && env.state != "guarded")
+  if (learner.residual != "none" && !dlsBaseReadsLayout(env.state))
     return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided, balanced or guarded (got '" + env.state + "')");
   return Status::Ok();
 }
