@@ -86,6 +86,12 @@ CollisionDistance minCollisionDistance(const RobotModel& model, KinematicsData& 
   return best;
 }
 
+bool boundingSpheresApart(const KinematicsData& data, int i, int j, double gap) {
+  const double reach = data.capsule_bound_radius[i] + data.capsule_bound_radius[j] + gap;
+  const Eigen::Vector3d d = (data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]);
+  return 0.25 * d.squaredNorm() > reach * reach;  // d is twice the distance between the midpoints
+}
+
 CollisionDistance nearestCollisionPair(const RobotModel& model, KinematicsData& data,
                                        const std::vector<std::pair<int, int>>& pairs, double zone) {
   updateCapsules(model, data);
@@ -93,9 +99,7 @@ CollisionDistance nearestCollisionPair(const RobotModel& model, KinematicsData& 
   CollisionDistance best;
   best.distance = zone;
   for (const auto& [i, j] : pairs) {
-    const double reach = data.capsule_bound_radius[i] + data.capsule_bound_radius[j] + best.distance;
-    const Eigen::Vector3d d = (data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]);
-    if (0.25 * d.squaredNorm() > reach * reach) continue;
+    if (boundingSpheresApart(data, i, j, best.distance)) continue;
     Eigen::Vector3d c_i, c_j;
     segmentSegmentClosestPoints(data.capsule_a_W[i], data.capsule_b_W[i], data.capsule_a_W[j], data.capsule_b_W[j], &c_i, &c_j);
     const double dist = (c_i - c_j).norm() - model.capsules[i].radius - model.capsules[j].radius;
@@ -116,9 +120,7 @@ bool collisionFree(const RobotModel& model, KinematicsData& data, const std::vec
   updateCapsules(model, data);
   if (data.capsule_bound_radius.size() != model.capsules.size()) updateBoundingSpheres(model, data);
   for (const auto& [i, j] : pairs) {
-    const double reach = data.capsule_bound_radius[i] + data.capsule_bound_radius[j] + clearance;
-    const Eigen::Vector3d d = (data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]);
-    if (0.25 * d.squaredNorm() > reach * reach) continue;
+    if (boundingSpheresApart(data, i, j, clearance)) continue;
     if (pairDistanceFromEndpoints(model, data, i, j) < clearance) return false;
   }
   return true;

@@ -42,6 +42,10 @@ CollisionDistance minCollisionDistance(const RobotModel& model, KinematicsData& 
 CollisionDistance nearestCollisionPair(const RobotModel& model, KinematicsData& data,
                                        const std::vector<std::pair<int, int>>& pairs, double zone);
 
+// True when the bounding spheres of capsules i and j (end points and radii already in data, as the
+// functions below leave them) are more than `gap` apart: the pair's surface distance then is too.
+bool boundingSpheresApart(const KinematicsData& data, int i, int j, double gap);
+
 // True when every pair is at least `clearance` apart. Bounding spheres reject far pairs before the
 // exact test, so this is the cheap call for the environment's step.
 bool collisionFree(const RobotModel& model, KinematicsData& data, const std::vector<std::pair<int, int>>& pairs,

@@ -182,8 +182,7 @@ struct Planner {
       collisionFree(m, data, {}, 0.0);  // fills the capsule end points and bounding spheres in W
       const double near = o.collision_clearance + 0.02;
       for (const auto& [i, j] : m.dynamic_collision_pairs) {
-        const Eigen::Vector3d mid = 0.5 * ((data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]));
-        if (mid.norm() - data.capsule_bound_radius[i] - data.capsule_bound_radius[j] >= near) continue;  // bounding spheres apart
+        if (boundingSpheresApart(data, i, j, near)) continue;
         if (capsulePairDistance(m, data, i, j) < near) near_pairs.emplace_back(i, j);
       }
       const int rows = n + static_cast<int>(edges.size() + near_pairs.size());
@@ -399,8 +398,7 @@ bool safeStep(const StepResult& r) { return r.stable && r.collision_free; }
 double minCapsuleDistance(const RobotModel& m, KinematicsData& data, const std::vector<std::pair<int, int>>& pairs, double best) {
   collisionFree(m, data, {}, 0.0);  // fills the capsule end points and bounding spheres in W
   for (const auto& [i, j] : pairs) {
-    const Eigen::Vector3d mid = 0.5 * ((data.capsule_a_W[i] + data.capsule_b_W[i]) - (data.capsule_a_W[j] + data.capsule_b_W[j]));
-    if (mid.norm() - data.capsule_bound_radius[i] - data.capsule_bound_radius[j] >= best) continue;
+    if (boundingSpheresApart(data, i, j, best)) continue;
     best = std::min(best, segmentSegmentDistance(data.capsule_a_W[i], data.capsule_b_W[i], data.capsule_a_W[j], data.capsule_b_W[j]) -
                               m.capsules[i].radius - m.capsules[j].radius);
   }
