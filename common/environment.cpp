@@ -16,6 +16,7 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
   b.bind(p + "control_period", &control_period);
   b.bind(p + "alpha", &alpha);
   b.bind(p + "beta", &beta);
+  b.bind(p + "motion", &motion);
   b.bind(p + "kappa", &kappa);
   b.bind(p + "lambda", &lambda);
   b.bind(p + "unsafe_penalty", &unsafe_penalty);
@@ -35,6 +36,8 @@ Status EnvConfig::validate() const {
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
   if (!(reach_threshold > 0.0)) return invalidArgument("env.reach_threshold: must be > 0");
   if (!(alpha >= 0 && beta >= 0 && kappa >= 0 && lambda >= 0)) return invalidArgument("env.alpha/beta/kappa/lambda: must be >= 0");
+  if (motion != "start" && motion != "step")
+    return invalidArgument("env.motion: expected 'start' (q - q_start) or 'step' (q - q_prev), got '" + motion + "'");
   if (unsafe_penalty != "replace" && unsafe_penalty != "add")
     return invalidArgument("env.unsafe_penalty: expected 'replace' or 'add', got '" + unsafe_penalty + "'");
   if (reset_attempts <= 0) return invalidArgument("env.reset_attempts: must be > 0");
@@ -178,7 +181,8 @@ StepResult ReachEnv::step(const Eigen::Ref<const Eigen::VectorXd>& action) {
     r.collision_free = collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
   }
   r.distance = (endEffectorPosition(*model_, data_, hand_) - p_W_goal_).norm();
-  r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, (q_ - q_start_).norm());
+  const double motion = config_.motion == "step" ? (q_ - q_prev_).norm() : (q_ - q_start_).norm();
+  r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, motion);
   if (r.stable && r.collision_free && r.distance < config_.reach_threshold) {
     r.reward += config_.lambda;
     r.done = true;
@@ -326,7 +330,9 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
     s2[n + 7 + k] = goal[k] - s2[n + k];
     dist2 += static_cast<double>(s2[n + 7 + k]) * s2[n + 7 + k];
   }
-  for (int a = 0; a < n; ++a) motion2 += static_cast<double>(s2[n + 13 + a]) * s2[n + 13 + a];  // q - q_start
+  // q - q_start, or q - q_prev for the per-step motion term: both in the state, neither depends on the goal.
+  const int motion_at = c.motion == "step" ? 2 * n + 13 : n + 13;
+  for (int a = 0; a < n; ++a) motion2 += static_cast<double>(s2[motion_at + a]) * s2[motion_at + a];
   for (float* x : {s, s2})  // J^T (goal - hand), from the Jacobian stored in the same state
     for (int a = 0; a < n; ++a) {
       double v = 0.0;

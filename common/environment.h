@@ -5,7 +5,8 @@
 // hand position of another such configuration (so it is reachable). step(a): clip a to
 // +-action_bound (rad per control period), q += a, clamp to the joint limits, FK, dynamic ZMP
 // (zmp.h, finite differences over control_period), self-collision, reward:
-//   r = -alpha * dist_cm - beta * ||q - q_start||   when stable and collision-free,
+//   r = -alpha * dist_cm - beta * ||dq||   when stable and collision-free, where dq is
+//       q - q_start (env.motion: start) or q - q_prev (env.motion: step),
 //   r = -kappa                                       otherwise,
 //   r += lambda and done when dist < reach_threshold (and the step is stable and collision-free).
 // The episode is truncated after max_steps.
@@ -70,7 +71,11 @@ struct EnvConfig {
   double action_bound = 0.05;     // rad per control period
   double control_period = 0.1;    // s, for the dynamic ZMP
   double alpha = 1.0 / 70.0;      // per cm of hand distance
-  double beta = 10.0 / (2.0 * 3.14159265358979323846);  // per rad of ||q - q_start||
+  double beta = 10.0 / (2.0 * 3.14159265358979323846);  // per rad of the motion term
+  // Eq. (4)'s motion term sqrt(sum dq_i^2): "start" reads dq as q - q_start (the episode's start
+  // configuration), "step" as q - q_prev (this step's joint motion, the q-dot the paper says it
+  // minimises; Markov in the paper's own state, which does not hold q_start).
+  std::string motion = "start";
   double kappa = 20.0;            // penalty for an unstable or colliding step
   double lambda = 10.0;           // bonus for reaching the goal
   // "replace" (paper Eq. 4: an unsafe step earns -kappa only) or "add" (-kappa on top of the

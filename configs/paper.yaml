@@ -3,6 +3,9 @@
 preset: paper
 env:
   state: paper
+  motion: step             # Eq. (4)'s motion term as this step's joint motion, the q-dot the paper says it
+                           # minimises; the other reading (q - q_start) is not predictable from this state
+                           # (docs/environment.md)
 learner:
   hidden: "400,300"
   activation: crelu

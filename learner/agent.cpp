@@ -35,6 +35,7 @@ Status LearnerConfig::validate() const {
   if (batch_size < 2) return invalidArgument("learner.batch_size: must be >= 2 (batch normalization needs a batch)");
   if (policy_delay < 1) return invalidArgument("learner.policy_delay: must be >= 1");
   if (!(actor_lr > 0 && critic_lr > 0)) return invalidArgument("learner.actor_lr/critic_lr: must be > 0");
+  if (!(critic_weight_decay >= 0 && critic_weight_decay < 1)) return invalidArgument("learner.critic_weight_decay: must be in [0, 1)");
   if (residual != "none" && residual != "dls") return invalidArgument("learner.residual: expected none or dls, got '" + residual + "'");
   if (!(residual_speed > 0 && residual_speed <= 1)) return invalidArgument("learner.residual_speed: must be in (0, 1]");
   if (residual_ramp_steps < 0 || residual_ramp_steps > 1000000) return invalidArgument("learner.residual_ramp_steps: must be in [0, 1000000]");
@@ -149,7 +150,8 @@ Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig
   state_mean_ = torch::zeros({state_size}, torch::kFloat64);
   state_m2_ = torch::zeros({state_size}, torch::kFloat64);
   actor_opt_ = std::make_unique<torch::optim::Adam>(actor_->parameters(), torch::optim::AdamOptions(config_.actor_lr));
-  critic_opt_ = std::make_unique<torch::optim::Adam>(critic_params, torch::optim::AdamOptions(config_.critic_lr));
+  critic_opt_ = std::make_unique<torch::optim::Adam>(
+      critic_params, torch::optim::AdamOptions(config_.critic_lr).weight_decay(config_.critic_weight_decay));
 }
 
 constexpr double kStateVarFloor = 1e-4;  // constant entries (e.g. a fixed goal) must not blow up

@@ -33,8 +33,10 @@ TEST(Environment, StateLayoutSizes) {
 // had the new goal been the goal: same states (every goal-dependent term) and the same reward.
 TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   const RobotModelPtr m = test::defaultRobot();
-  for (const std::string layout : {"extended", "precise", "guided", "balanced", "guarded"}) {
-    ReachEnv towards_old(m, config(3, layout));
+  for (const std::string layout : {"extended", "precise", "guided", "balanced", "guarded", "extended/step"}) {
+    EnvConfig cfg = config(3, layout.substr(0, layout.find('/')));
+    if (layout.find("/step") != std::string::npos) cfg.motion = "step";  // the per-step motion term
+    ReachEnv towards_old(m, cfg);
     ASSERT_TRUE(towards_old.reset().ok());
     ReachEnv towards_new = towards_old;
     ASSERT_TRUE(towards_new.reset().ok());  // another goal (and start): take its goal only
@@ -276,25 +278,30 @@ TEST(Environment, ActionsAreClippedAndLimitsHold) {
   }
 }
 
+// Both readings of Eq. (4)'s motion term: from the episode's start, or this step's joint motion.
 TEST(Environment, RewardFollowsEquationFour) {
-  ReachEnv env(test::defaultRobot(), config(6));
-  ASSERT_TRUE(env.reset().ok());
-  const EnvConfig& c = env.config();
-  Rng rng(1);
-  int checked_stable = 0;
-  for (int k = 0; k < 100; ++k) {
-    Eigen::VectorXd act(13);
-    for (int a = 0; a < 13; ++a) act[a] = rng.uniform(-0.01, 0.01);
-    const StepResult r = env.step(act);
-    if (r.done || r.truncated) break;
-    const double expected = (r.stable && r.collision_free)
-                                ? -c.alpha * 100.0 * r.distance - c.beta * (env.q() - env.qStart()).norm()
-                                : -c.kappa;
-    EXPECT_NEAR(r.reward, expected, 1e-12);
-    EXPECT_NEAR(r.distance, (env.handPosition() - env.goal()).norm(), 1e-12);
-    checked_stable += r.stable && r.collision_free;
+  for (const std::string motion : {"start", "step"}) {
+    EnvConfig cfg = config(6);
+    cfg.motion = motion;
+    ReachEnv env(test::defaultRobot(), cfg);
+    ASSERT_TRUE(env.reset().ok());
+    const EnvConfig& c = env.config();
+    Rng rng(1);
+    int checked_stable = 0;
+    for (int k = 0; k < 100; ++k) {
+      Eigen::VectorXd act(13);
+      for (int a = 0; a < 13; ++a) act[a] = rng.uniform(-0.01, 0.01);
+      const Eigen::VectorXd q_before = env.q();
+      const StepResult r = env.step(act);
+      if (r.done || r.truncated) break;
+      const double dq = motion == "start" ? (env.q() - env.qStart()).norm() : (env.q() - q_before).norm();
+      const double expected = (r.stable && r.collision_free) ? -c.alpha * 100.0 * r.distance - c.beta * dq : -c.kappa;
+      EXPECT_NEAR(r.reward, expected, 1e-12) << motion;
+      EXPECT_NEAR(r.distance, (env.handPosition() - env.goal()).norm(), 1e-12);
+      checked_stable += r.stable && r.collision_free;
+    }
+    EXPECT_GT(checked_stable, 0) << motion;
   }
-  EXPECT_GT(checked_stable, 0);
 }
 
 TEST(Environment, ReachingTheGoalEndsTheEpisodeWithTheBonus) {
@@ -345,6 +352,9 @@ TEST(Environment, BadConfigIsRejectedWithTheField) {
   c = EnvConfig{};
   c.action_bound = -1;
   EXPECT_NE(ReachEnv::create(test::defaultRobot(), c).status().message().find("env.action_bound"), std::string::npos);
+  c = EnvConfig{};
+  c.motion = "velocity";
+  EXPECT_NE(ReachEnv::create(test::defaultRobot(), c).status().message().find("env.motion"), std::string::npos);
 }
 
 TEST(Environment, PoppyEpisodesRun) {

@@ -152,6 +152,8 @@ TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
   EXPECT_EQ(paper.learner.tau, 0.001);
   EXPECT_FALSE(paper.learner.twin_critics);
   EXPECT_EQ(paper.learner.residual, "none");
+  EXPECT_EQ(paper.env.motion, "step");
+  EXPECT_EQ(paper.learner.critic_weight_decay, 0.0);
   ASSERT_TRUE(loadTrainConfig(configs + "fast.yaml", {}, &fast).ok());
   ASSERT_TRUE(fast.validate().ok()) << fast.validate().message();
   EXPECT_EQ(fast.env.state, "guarded");
@@ -193,6 +195,33 @@ TEST(Agent, CriticLossFallsOnAFixedBatch) {
   for (int k = 0; k < 200; ++k) last = agent.update(b).critic_loss;
   EXPECT_LT(last, 0.5 * first);
   EXPECT_EQ(agent.updates(), 201u);
+}
+
+// DDPG's L2 on the critic: same seed, same batch, the decayed critic ends with smaller weights,
+// the actor is untouched by it; a negative decay is rejected by name.
+TEST(Agent, CriticWeightDecayShrinksOnlyTheCritic) {
+  auto sq_norm = [](torch::nn::Module& m) {
+    double s = 0.0;
+    for (const auto& p : m.parameters()) s += p.pow(2).sum().item<double>();
+    return s;
+  };
+  LearnerConfig c = paperConfig();
+  c.batch_norm = false;
+  c.actor_lr = 1e-12;  // the actor barely moves, so both critics see the same target actions
+  Rng rng(6);
+  const SampleBatch b = randomBatch(64, 20, 13, 0.05, rng);
+  Agent plain(20, 13, 0.05, c);
+  c.critic_weight_decay = 0.5;
+  Agent decayed(20, 13, 0.05, c);
+  EXPECT_DOUBLE_EQ(sq_norm(*plain.critic()), sq_norm(*decayed.critic()));
+  for (int k = 0; k < 100; ++k) {
+    plain.update(b);
+    decayed.update(b);
+  }
+  EXPECT_LT(sq_norm(*decayed.critic()), 0.9 * sq_norm(*plain.critic()));
+  EXPECT_NEAR(sq_norm(*decayed.actor()), sq_norm(*plain.actor()), 1e-6 * sq_norm(*plain.actor()));
+  c.critic_weight_decay = -0.1;
+  EXPECT_NE(c.validate().message().find("learner.critic_weight_decay"), std::string::npos);
 }
 
 TEST(Agent, CheckpointRoundTripAndCorruption) {
