@@ -70,6 +70,7 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   POISE_DEMAND(hand_ >= 0);
   extended_ = layoutHasGoalTerms(config_.state);
   guarded_ = config_.state == "guarded";
+  motion_per_step_ = config_.motion == "step";
   balanced_ = config_.state == "balanced" || guarded_;
   guided_ = config_.state == "guided" || balanced_;
   precise_ = config_.state == "precise" || guided_;
@@ -181,7 +182,7 @@ StepResult ReachEnv::step(const Eigen::Ref<const Eigen::VectorXd>& action) {
     r.collision_free = collisionFree(*model_, data_, model_->dynamic_collision_pairs, config_.collision_clearance);
   }
   r.distance = (endEffectorPosition(*model_, data_, hand_) - p_W_goal_).norm();
-  const double motion = config_.motion == "step" ? (q_ - q_prev_).norm() : (q_ - q_start_).norm();
+  const double motion = motion_per_step_ ? (q_ - q_prev_).norm() : (q_ - q_start_).norm();
   r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, motion);
   if (r.stable && r.collision_free && r.distance < config_.reach_threshold) {
     r.reward += config_.lambda;

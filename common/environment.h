@@ -7,7 +7,7 @@
 // (zmp.h, finite differences over control_period), self-collision, reward:
 //   r = -alpha * dist_cm - beta * ||dq||   when stable and collision-free, where dq is
 //       q - q_start (env.motion: start) or q - q_prev (env.motion: step),
-//   r = -kappa                                       otherwise,
+//   r = -kappa                             otherwise,
 //   r += lambda and done when dist < reach_threshold (and the step is stable and collision-free).
 // The episode is truncated after max_steps.
 //
@@ -187,6 +187,7 @@ class ReachEnv {
   bool guided_ = false;
   bool balanced_ = false;  // balanced or guarded
   bool guarded_ = false;
+  bool motion_per_step_ = false;  // env.motion == "step"
   Eigen::Vector2d polygon_centre_W_ = Eigen::Vector2d::Zero();  // mean of the support polygon's vertices
   Eigen::MatrixXd J_W_com_, J_W_a_, J_W_b_;  // CoM and collision point Jacobians (scratch)
   CollisionDistance nearest_;   // guarded layout: the nearest dynamic pair step() found for this configuration
