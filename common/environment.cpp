@@ -63,6 +63,12 @@ bool ReachEnv::layoutHasGoalTerms(const std::string& layout) {
   return layout == "extended" || layout == "precise" || layout == "guided" || layout == "balanced" || layout == "guarded";
 }
 
+Status ReachEnv::checkRelabeling(const EnvConfig& c) {
+  if (layoutHasGoalTerms(c.state)) return Status::Ok();
+  return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state extended, precise, guided, balanced or guarded "
+                         "(the reward needs goal - hand and the motion term in the state), got '" + c.state + "'");
+}
+
 ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
     : model_(std::move(model)), config_(config), data_(*model_), zmp_(*model_), rng_(config.seed) {
   POISE_DEMAND(config_.validate().ok());

@@ -140,8 +140,11 @@ class ReachEnv {
   bool isRestingStable(const Eigen::VectorXd& q_act);
 
   static int stateSizeFor(const std::string& layout, int num_actuated);
-  // Layouts carrying goal - hand, q - q_start and J (so hindsight can relabel them).
+  // Layouts carrying goal - hand, q - q_start, q - q_prev and J (so hindsight can relabel them).
   static bool layoutHasGoalTerms(const std::string& layout);
+  // Ok when relabelGoal() can recompute this config's reward from a stored state; else an error
+  // naming replay.her_fraction (the trainer and the replay server check it alike).
+  static Status checkRelabeling(const EnvConfig& config);
   static constexpr double kPrecisionScale = 0.01;  // m: the distance below which the precise terms shrink
   static constexpr double kLimitZone = 0.2;        // rad: guided layout, room to a joint limit saturates here
   static constexpr double kDlsDamping = 0.1;       // m: guided layout, damping of the least-squares step
@@ -151,10 +154,10 @@ class ReachEnv {
   static constexpr double kCollisionZone = 0.03;    // m: guarded layout, capsule distance under which the damper acts
   static constexpr double kCollisionTarget = 0.01;  // m: guarded layout, the distance the damper keeps
   static constexpr double kCollisionDamper = 0.3;   // guarded layout: fraction of the gap above the target closed per step
-  // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start||.
+  // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start|| or ||q - q_prev|| (env.motion).
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
 
-  // Hindsight relabeling of one stored transition (extended and precise layouts): writes `goal` into the
+  // Hindsight relabeling of one stored transition (layouts with goal terms): writes `goal` into the
   // goal entries of state and next_state and recomputes reward and terminal as step() would have.
   // `safe` is whether the step was stable and collision-free.
   static void relabelGoal(const EnvConfig& config, int num_actuated, float* state, float* next_state, float* reward,

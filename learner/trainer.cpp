@@ -52,8 +52,7 @@ Status TrainConfig::validate() const {
   if (warmup_steps < learner.batch_size) return invalidArgument("train.warmup_steps: must be >= learner.batch_size");
   if (updates_per_step < 0 || weights_every < 1 || eval_every < 1 || eval_trials < 1 || checkpoint_every < 1 || threads < 1)
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
-  if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
-    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
+  if (replay.her_fraction > 0) POISE_RETURN_IF_ERROR(ReachEnv::checkRelabeling(env));
   if (learner.residual != "none" && !dlsBaseReadsLayout(env.state))
     return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided, balanced or guarded (got '" + env.state + "')");
   return Status::Ok();

@@ -41,8 +41,7 @@ Result<std::unique_ptr<ReplayServer>> ReplayServer::create(RobotModelPtr model, 
   POISE_RETURN_IF_ERROR(env.validate());
   POISE_RETURN_IF_ERROR(replay.validate());
   POISE_RETURN_IF_ERROR(server.validate());
-  if (replay.her_fraction > 0 && !ReachEnv::layoutHasGoalTerms(env.state))
-    return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state: extended, precise or guided (the reward needs q - q_start)");
+  if (replay.her_fraction > 0) POISE_RETURN_IF_ERROR(ReachEnv::checkRelabeling(env));
   std::unique_ptr<ReplayServer> s(new ReplayServer());
   const int A = model->numActuated();
   const int S = ReachEnv::stateSizeFor(env.state, A);
