@@ -41,3 +41,5 @@ poise_test(test_ik_service poise_ik_grpc poise_grpc_std_client poise_policy pois
 target_link_libraries(test_ik_service PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(test_ik_service PRIVATE POISE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(test_ik_service poise-ik-server poise)
+# The Fig. 3 drawing tool (Debian's python3-matplotlib, installed by scripts/setup.sh).
+add_test(NAME plot_training_tool COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_plot_training.py)
