@@ -3,9 +3,9 @@
 preset: paper
 env:
   state: paper
-  motion: step             # Eq. (4)'s motion term as this step's joint motion, the q-dot the paper says it
-                           # minimises; the other reading (q - q_start) is not predictable from this state
-                           # (docs/environment.md)
+  motion: start            # Eq. (4)'s motion term as the text defines it, norm(q - q_start): read per step
+                           # (`step`) it stopped the one recipe on the paper's networks that learns
+                           # (docs/learning.md, finding 14)
 learner:
   hidden: "400,300"
   activation: crelu

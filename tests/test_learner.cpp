@@ -152,7 +152,7 @@ TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
   EXPECT_EQ(paper.learner.tau, 0.001);
   EXPECT_FALSE(paper.learner.twin_critics);
   EXPECT_EQ(paper.learner.residual, "none");
-  EXPECT_EQ(paper.env.motion, "step");
+  EXPECT_EQ(paper.env.motion, "start");
   EXPECT_EQ(paper.learner.critic_weight_decay, 0.0);
   ASSERT_TRUE(loadTrainConfig(configs + "fast.yaml", {}, &fast).ok());
   ASSERT_TRUE(fast.validate().ok()) << fast.validate().message();
