@@ -3,9 +3,9 @@
 preset: paper
 env:
   state: paper
-  motion: start            # Eq. (4)'s motion term as the text defines it, norm(q - q_start): read per step
-                           # (`step`) it stopped the one recipe on the paper's networks that learns
-                           # (docs/learning.md, finding 14)
+  motion: start            # Eq. (4)'s motion term as the text defines it, norm(q - q_start), though this state
+                           # does not hold q_start; read per step (`step`) it stopped the paper's networks
+                           # learning under TD3 and hindsight (docs/learning.md, finding 14)
 learner:
   hidden: "400,300"
   activation: crelu
