@@ -19,6 +19,15 @@
 // front of a reachable goal with the arm stretched (elbow at its straight limit, shoulder at its
 // own): the error then lies along J's weakest direction and no joint step the limits allow closes
 // it (docs/learning.md, finding 11). Backing off the limits keeps the arm out of that corner.
+// With `ramp_on_sum` the speed and ramp cap is applied once, to the sum of the uncapped hand step
+// (capped at the top speed only) and the null-space terms, instead of to the hand step before they
+// are added. Why: the CoM step and the hand step can point against each other in joint space
+// (both move the CoM, one out, one back), so their sum is smaller than either; the ramp then reads
+// that small last step, lowers the hand step's cap, and the two settle into a stall with the hand
+// 20 cm short and every step safe (held-out trial 64: 1 mm per step after 20 steps). Capping the
+// sum keeps the hand step at full size inside it, and the ramp still bounds the executed step's
+// growth. Measured on the selection trials it adds 1 point (95.3 to 96.3% at 1 cm on the guarded
+// yardstick), held out 2 (93.3 to 95.3%), on Poppy 5 (docs/learning.md, finding 15).
 // With `avoid` (the guarded layout, which includes the balanced terms) the step is last projected
 // onto the state's collision velocity damper, g_collision . a >= lo_collision (the least change
 // that satisfies it), and capped again: the hand step keeps its part along the torso's surface
@@ -48,6 +57,7 @@ struct DlsBaselineConfig {
   bool balance = false; // add the balanced layout's CoM step (needs env.state: balanced)
   double limit_gain = 0.0;  // null-space joint-limit avoidance, fraction of the action bound (0 = off)
   bool avoid = false;       // the guarded layout's collision damper (needs balance and env.state: guarded)
+  bool ramp_on_sum = false; // cap the summed step once (true) or the hand step first (false, the original yardstick)
   const char* layout() const { return avoid ? "guarded" : balance ? "balanced" : "guided"; }  // the env layout it reads
   Status validate() const;
 };
@@ -60,8 +70,10 @@ inline bool dlsBaseReadsLayout(const std::string& layout) {
 // The base for a state layout (dlsBaseReadsLayout): the balanced and guarded layouts add the CoM
 // step, the guarded one also the collision damper. The one mapping the yardstick's CLI, the
 // residual policy and the learner share.
-inline DlsBaselineConfig dlsBaseConfigFor(const std::string& layout, double speed, int ramp_steps, double limit_gain) {
+inline DlsBaselineConfig dlsBaseConfigFor(const std::string& layout, double speed, int ramp_steps, double limit_gain,
+                                          bool ramp_on_sum) {
   DlsBaselineConfig c;
+  c.ramp_on_sum = ramp_on_sum;
   c.speed = speed;
   c.ramp_steps = ramp_steps;
   c.avoid = layout == "guarded";
@@ -88,7 +100,8 @@ void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaseline
     last = std::max(last, std::abs(double(dq_last[i])));
   }
   const double top = config.speed * action_bound;
-  const double cap = config.ramp_steps > 0 ? std::min(top, last + top / config.ramp_steps) : top;
+  const double ramp_cap = config.ramp_steps > 0 ? std::min(top, last + top / config.ramp_steps) : top;
+  const double cap = config.ramp_on_sum ? top : ramp_cap;  // for the parts; the sum gets ramp_cap below
   auto capTo = [&](double largest_now) {
     if (largest_now <= cap) return;
     const double shrink = cap / largest_now;
@@ -145,6 +158,14 @@ void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaseline
       // Scaling towards zero keeps g . a >= lo_collision wherever lo_collision <= 0 (above the target).
       capTo(largest);
     }
+  }
+  if (config.ramp_on_sum) {
+    // Last, so the executed step is what the ramp bounds (capping before the damper measured worse:
+    // 94.7% held out against 95.3%).
+    largest = 0.0;
+    for (int i = 0; i < n; ++i) largest = std::max(largest, std::abs(double(action[i])));
+    if (largest > ramp_cap)
+      for (int i = 0; i < n; ++i) action[i] = static_cast<T>(action[i] * (ramp_cap / largest));
   }
 }
 

@@ -45,6 +45,7 @@ Result<EvalReport> evaluateController(const Controller& controller, RobotModelPt
        unsafe_trials = 0;
   SafetyShield shield;
   Eigen::VectorXd action(e.actionSize());
+  const Eigen::VectorXd lower = e.model().actuatedLower(), upper = e.model().actuatedUpper();
   for (int t = 0; t < opt.trials; ++t) {
     POISE_RETURN_IF_ERROR(e.reset());
     bool safe = true;
@@ -52,6 +53,8 @@ Result<EvalReport> evaluateController(const Controller& controller, RobotModelPt
     r.distance = (e.handPosition() - e.goal()).norm();
     long trial_stable = 0;
     int n = 0;
+    TrialRecord rec;
+    rec.start_error = rec.min_error = r.distance;
     do {
       controller(e, action);
       if (opt.shield) shield.filter(e, action);
@@ -60,8 +63,16 @@ Result<EvalReport> evaluateController(const Controller& controller, RobotModelPt
       stable_steps += r.stable;
       free_steps += r.collision_free;
       trial_stable += r.stable && r.collision_free;
+      rec.unstable_steps += !r.stable;
+      rec.colliding_steps += !r.collision_free;
+      if (rec.first_unsafe_step < 0 && !(r.stable && r.collision_free)) rec.first_unsafe_step = n;
+      rec.min_error = std::min(rec.min_error, r.distance);
       safe = safe && r.stable && r.collision_free;
     } while (!r.done && !r.truncated);
+    rec.final_error = r.distance;
+    rec.steps = n;
+    for (int i = 0; i < e.actionSize(); ++i) rec.joints_at_limit += e.q()[i] < lower[i] + 0.01 || e.q()[i] > upper[i] - 0.01;
+    rep.per_trial.push_back(rec);
     steps += n;
     errors.push_back(r.distance);
     unsafe_trials += !safe;

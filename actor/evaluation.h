@@ -22,6 +22,14 @@ struct EvalOptions {
   bool shield = false;  // filter every action through SafetyShield (actor/safety_shield.h)
 };
 
+// One trial's record, for finding out why trials fail (`poise eval --trials-csv FILE`).
+struct TrialRecord {
+  double start_error = 0.0, final_error = 0.0, min_error = 0.0;  // hand-goal distance, m
+  int steps = 0, unstable_steps = 0, colliding_steps = 0;
+  int first_unsafe_step = -1;  // 1-based; -1 when every step was stable and collision-free
+  int joints_at_limit = 0;     // at the end, actuated joints within 0.01 rad of a limit
+};
+
 struct EvalReport {
   int trials = 0;
   std::vector<double> tolerances, success_rate;  // success_rate[i] at tolerances[i]
@@ -34,6 +42,7 @@ struct EvalReport {
   double unsafe_trial_fraction = 0.0;    // trials with at least one unstable or colliding step
   bool shield = false;
   double shield_intervention_fraction = 0.0;  // steps whose action the shield scaled down or held
+  std::vector<TrialRecord> per_trial;  // in trial order
 };
 
 // The environment the policy was trained for: its layout and hand from the policy's metadata, the

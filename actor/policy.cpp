@@ -28,7 +28,8 @@ namespace {
 
 // The base controller of a residual policy (validated by fromLayers()).
 DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
-  return dlsBaseConfigFor(meta.state_layout, meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.residual_limit_gain);
+  return dlsBaseConfigFor(meta.state_layout, meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.residual_limit_gain,
+                          meta.residual_ramp_on_sum);
 }
 
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
@@ -333,6 +334,8 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
       return invalidArgument("residual_limit_gain: must be in [0, 2], got " + std::to_string(meta.residual_limit_gain));
   } else if (meta.residual_limit_gain != 0.0) {
     return invalidArgument("residual_limit_gain: must be 0 without a residual, got " + std::to_string(meta.residual_limit_gain));
+  } else if (meta.residual_ramp_on_sum) {
+    return invalidArgument("residual_ramp_on_sum: must be 0 without a residual");
   }
 
   Policy p;
@@ -603,7 +606,10 @@ std::vector<uint8_t> encode(const Policy& p) {
   Writer w;
   w.bytes(kMagic, sizeof(kMagic));
   const PolicyMeta& m = p.meta();
-  const uint32_t format = m.residual.empty() ? 1 : m.residual_limit_gain == 0.0 ? 2 : 3;  // the oldest that holds it
+  const uint32_t format = m.residual.empty()                 ? 1
+                          : m.residual_ramp_on_sum            ? 4
+                          : m.residual_limit_gain == 0.0      ? 2
+                                                              : 3;  // the oldest that holds it
   w.u32(format);
   w.u64(m.robot_fingerprint);
   w.u64(m.version);
@@ -619,6 +625,7 @@ std::vector<uint8_t> encode(const Policy& p) {
     w.f64(m.residual_speed);
     w.f64(m.residual_ramp_steps);
     if (format >= 3) w.f64(m.residual_limit_gain);
+    if (format >= 4) w.u32(1);
   }
   w.u32(static_cast<uint32_t>(p.layers().size()));
   for (const Layer& l : p.layers()) {
@@ -672,6 +679,13 @@ Status decodeBody(Reader& r, uint32_t format, PolicyMeta* meta, std::vector<Laye
     return truncated();
   }
   if (format >= 3 && !r.readF64(&meta->residual_limit_gain, "residual_limit_gain")) return truncated();
+  if (format >= 4) {
+    uint32_t on_sum = 0;
+    if (!r.readU32(&on_sum, "residual_ramp_on_sum")) return truncated();
+    // Version 4 exists only for the summed ramp; a 0 there is a writer bug, anything else corrupt.
+    if (on_sum != 1) return dataLoss("residual_ramp_on_sum: expected 1 in a version 4 file, got " + std::to_string(on_sum));
+    meta->residual_ramp_on_sum = true;
+  }
   // Version 2 and later always write a residual; an empty one there is a writer bug, not a plain policy.
   if (format >= 2 && meta->residual.empty()) return dataLoss("residual: empty in a version " + std::to_string(format) + " file");
   uint32_t count = 0;

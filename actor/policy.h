@@ -27,9 +27,10 @@
 //   balanced one (12 * action_size + 17; the base then adds its CoM step) or the guarded one
 //   (13 * action_size + 18; the base also keeps the collision damper).
 //
-// File format, version 3 (version 2 is the same without residual_limit_gain, version 1 without any
-// residual field; a policy is written in the oldest version that holds it: no residual 1, a
-// residual with limit gain 0 version 2, otherwise 3; all three are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
+// File format, version 4 (version 3 is the same without residual_ramp_on_sum, version 2 also
+// without residual_limit_gain, version 1 without any residual field; a policy is written in the
+// oldest version that holds it: no residual 1, a residual with limit gain 0 and the ramp on the
+// hand step version 2, the ramp on the hand step 3, otherwise 4; all four are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
 //   offset 0   u8[8]   magic "POISEPOL"
 //              u32     format version (= kPolicyFormatVersion)
 //              u64     meta.robot_fingerprint
@@ -42,6 +43,7 @@
 //              str     meta.residual                       (version 2 and later)
 //              f64     meta.residual_speed, meta.residual_ramp_steps   (version 2 and later)
 //              f64     meta.residual_limit_gain            (version 3 and later)
+//              u32     meta.residual_ramp_on_sum, 0 or 1       (version 4; older files: 0)
 //              u32     layer count
 //              per layer: u32 kind (LayerKind), u32 rows, u32 cols, then its arrays as f64:
 //                kLinear     rows = out, cols = in: weight (rows*cols, ROW-major, i.e. the
@@ -64,7 +66,7 @@
 
 namespace poise {
 
-inline constexpr uint32_t kPolicyFormatVersion = 3;  // the newest version read and written
+inline constexpr uint32_t kPolicyFormatVersion = 4;  // the newest version read and written
 
 // The numbers are the on-disk kind tags: never renumber, only append.
 enum class LayerKind : uint32_t { kLinear = 1, kBatchNorm = 2, kReLU = 3, kCReLU = 4, kTanh = 5, kScale = 6 };
@@ -106,6 +108,7 @@ struct PolicyMeta {
   // baseline's speed, ramp and joint-limit avoidance gain; actor/dls_baseline.h).
   std::string residual;
   double residual_speed = 0.0, residual_ramp_steps = 0.0, residual_limit_gain = 0.0;
+  bool residual_ramp_on_sum = false;  // the base's ramp caps the summed step (DlsBaselineConfig::ramp_on_sum)
 };
 
 class Policy {

@@ -35,6 +35,19 @@ json reportJson(const EvalReport& r) {
           {"shield_intervention_fraction", r.shield_intervention_fraction}};
 }
 
+// One row per trial, for finding out why trials fail.
+std::string trialsCsv(const EvalReport& r) {
+  std::string csv = "trial,start_error_m,final_error_m,min_error_m,steps,unstable_steps,colliding_steps,first_unsafe_step,joints_at_limit\n";
+  char row[256];
+  for (size_t t = 0; t < r.per_trial.size(); ++t) {
+    const TrialRecord& x = r.per_trial[t];
+    std::snprintf(row, sizeof row, "%zu,%.6f,%.6f,%.6f,%d,%d,%d,%d,%d\n", t, x.start_error, x.final_error, x.min_error, x.steps,
+                  x.unstable_steps, x.colliding_steps, x.first_unsafe_step, x.joints_at_limit);
+    csv += row;
+  }
+  return csv;
+}
+
 std::string presetPath(const std::string& preset) {
   if (preset.find('/') != std::string::npos || preset.find(".yaml") != std::string::npos) return preset;
   return fs::path(modelsDir()).parent_path().string() + "/configs/" + preset + ".yaml";
@@ -85,7 +98,7 @@ int learnCommand(int argc, char** argv) {
 }
 
 int evalCommand(int argc, char** argv) {
-  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain"}, {"--table"},
+  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain", "--baseline-ramp-on", "--trials-csv"}, {"--table"},
               {"--json", "--shield"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
@@ -146,7 +159,10 @@ int evalCommand(int argc, char** argv) {
       return fail("eval", invalidArgument("--baseline: expected 'dls', 'dls-balanced' or 'dls-guarded', got '" + controller + "'"));
     // dls reads the guided layout; dls-balanced and dls-guarded the layouts of their names.
     const std::string layout = controller == "dls" ? "guided" : controller.substr(4);
-    DlsBaselineConfig bc = dlsBaseConfigFor(layout, DlsBaselineConfig{}.speed, DlsBaselineConfig{}.ramp_steps, 0.0);
+    const std::string ramp_on = flags.get("--baseline-ramp-on", "hand");
+    if (ramp_on != "hand" && ramp_on != "sum")
+      return fail("eval", invalidArgument("--baseline-ramp-on: expected 'hand' or 'sum', got '" + ramp_on + "'"));
+    DlsBaselineConfig bc = dlsBaseConfigFor(layout, DlsBaselineConfig{}.speed, DlsBaselineConfig{}.ramp_steps, 0.0, ramp_on == "sum");
     auto speed = flags.getDouble("--baseline-speed", bc.speed);
     auto ramp = flags.getIntInRange("--baseline-ramp", 0, 100000, bc.ramp_steps);
     auto limit_gain = flags.getDouble("--baseline-limit-gain", bc.limit_gain);
@@ -165,7 +181,8 @@ int evalCommand(int argc, char** argv) {
     if (!evaluated.ok()) return fail("eval", evaluated.status());
     rep = *evaluated;
     out = reportJson(rep);
-    out["baseline"] = {{"controller", controller}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}, {"limit_gain", bc.limit_gain}};
+    out["baseline"] = {{"controller", controller}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}, {"limit_gain", bc.limit_gain},
+                       {"ramp_on", ramp_on}};
   } else {
     if (!flags.has("--policy")) return fail("eval", invalidArgument("--policy: required (or --baseline dls, or --table RUN_DIR ...)"));
     auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);
@@ -180,6 +197,8 @@ int evalCommand(int argc, char** argv) {
   }
   out["robot"] = (*model)->name;
   out["seed"] = opt.seed;
+  if (flags.has("--trials-csv"))
+    if (Status st = writeFileAtomically(flags.get("--trials-csv"), trialsCsv(rep)); !st.ok()) return fail("eval", st);
   if (flags.has("--out"))
     if (Status st = writeFileAtomically(flags.get("--out"), out.dump(2) + "\n"); !st.ok()) return fail("eval", st);
   if (flags.has("--json")) {

@@ -40,6 +40,8 @@ Status LearnerConfig::validate() const {
   if (!(residual_speed > 0 && residual_speed <= 1)) return invalidArgument("learner.residual_speed: must be in (0, 1]");
   if (residual_ramp_steps < 0 || residual_ramp_steps > 1000000) return invalidArgument("learner.residual_ramp_steps: must be in [0, 1000000]");
   if (!(residual_limit_gain >= 0 && residual_limit_gain <= 2)) return invalidArgument("learner.residual_limit_gain: must be in [0, 2]");
+  if (residual_ramp_on != "hand" && residual_ramp_on != "sum")
+    return invalidArgument("learner.residual_ramp_on: expected 'hand' or 'sum', got '" + residual_ramp_on + "'");
   if (actor_burn_in < 0) return invalidArgument("learner.actor_burn_in: must be >= 0");
   if (!(residual_scale > 0 && residual_scale <= 1)) return invalidArgument("learner.residual_scale: must be in (0, 1]");
   return Status::Ok();
@@ -127,7 +129,8 @@ Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig
   for (const char* l : {"guided", "balanced", "guarded"})
     if (state_size == ReachEnv::stateSizeFor(l, action_size)) layout = l;
   POISE_DEMAND(!residual() || !layout.empty());
-  base_ = dlsBaseConfigFor(layout, config_.residual_speed, config_.residual_ramp_steps, config_.residual_limit_gain);
+  base_ = dlsBaseConfigFor(layout, config_.residual_speed, config_.residual_ramp_steps, config_.residual_limit_gain,
+                           config_.residual_ramp_on == "sum");
   torch::manual_seed(config_.seed);
   // A residual actor's correction is bounded to residual_scale of the action bound.
   const double actor_bound = residual() ? bound_ * config_.residual_scale : bound_;
@@ -269,6 +272,7 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
     meta.residual_speed = config_.residual_speed;
     meta.residual_ramp_steps = config_.residual_ramp_steps;
     meta.residual_limit_gain = config_.residual_limit_gain;
+    meta.residual_ramp_on_sum = config_.residual_ramp_on == "sum";
   }
   std::vector<Layer> layers;
   if (config_.normalize_states && state_count_ >= 2) {

@@ -63,12 +63,45 @@ TEST(Cli, BadInputGivesOneLineAndExitTwo) {
                                          {"robot --q abs_y=nan", "abs_y"},
                                          {"robot --q abs_y=1e9", "outside the joint limits"},
                                          {"robot --q abs_y", "NAME=RAD"},
-                                         {"robot --bogus", "--bogus"}}) {
+                                         {"robot --bogus", "--bogus"},
+                                         {"eval --baseline dls-guarded --baseline-ramp-on both", "--baseline-ramp-on"}}) {
     const ProcResult r = run(c.args);
     EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
     EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
   }
+}
+
+// `poise eval --trials-csv`: one row per trial that agrees with the report: its success count at
+// 1 cm is the rows with final error under 1 cm and no unsafe step; the JSON names the ramp.
+TEST(Cli, EvalTrialsCsvAgreesWithTheReport) {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::path(::testing::TempDir()) / "poise_trials_csv";
+  fs::create_directories(root);
+  const ProcResult r = run("eval --baseline dls-guarded --baseline-ramp-on sum --trials 30 --seed 5 --json --trials-csv " +
+                           (root / "trials.csv").string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto report = nlohmann::json::parse(r.out);
+  EXPECT_EQ(report["baseline"]["ramp_on"], "sum");
+  std::ifstream in(root / "trials.csv");
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "trial,start_error_m,final_error_m,min_error_m,steps,unstable_steps,colliding_steps,first_unsafe_step,joints_at_limit");
+  int rows = 0, successes = 0;
+  while (std::getline(in, line)) {
+    double start, final_error, min_error;
+    int trial, steps, unstable, colliding, first_unsafe, at_limit;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%d,%lf,%lf,%lf,%d,%d,%d,%d,%d", &trial, &start, &final_error, &min_error, &steps, &unstable,
+                          &colliding, &first_unsafe, &at_limit), 9) << line;
+    EXPECT_EQ(trial, rows);
+    EXPECT_LE(min_error, std::min(start, final_error));
+    EXPECT_EQ(first_unsafe < 0, unstable + colliding == 0) << line;
+    successes += final_error < 0.01 && first_unsafe < 0;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 30);
+  EXPECT_DOUBLE_EQ(report["success_rate"]["0.01"].get<double>(), successes / 30.0);
+  fs::remove_all(root);
 }
 
 // `poise eval --table`: checkpoints of several runs at nearly the same env steps (the service's

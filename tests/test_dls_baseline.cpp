@@ -44,6 +44,7 @@ TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
 TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   for (const std::string layout : {"guided", "balanced", "guarded"}) {
   for (const double limit_gain : {0.0, 0.5}) {
+  for (const bool ramp_on_sum : {false, true}) {
   const bool balance = layout != "guided";
   EnvConfig ec = guided(10);
   ec.state = layout;
@@ -59,6 +60,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   meta.residual_speed = 0.5;
   meta.residual_ramp_steps = 20;
   meta.residual_limit_gain = limit_gain;
+  meta.residual_ramp_on_sum = ramp_on_sum;
   Eigen::VectorXd offset = Eigen::VectorXd::Zero(n);
   auto zero = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
   offset[0] = 0.04;
@@ -69,6 +71,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   bc.balance = balance;
   bc.avoid = layout == "guarded";
   bc.limit_gain = limit_gain;
+  bc.ramp_on_sum = ramp_on_sum;
   const DlsBaseline baseline(bc);
   Eigen::VectorXd a_base;
   for (int t = 0; t < 30; ++t) {
@@ -77,6 +80,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
     const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-env.actionBound()).cwiseMin(env.actionBound());
     EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t << " " << layout << " limit_gain " << limit_gain;
     if (env.step(a_base).done) break;
+  }
   }
   }
   }
@@ -182,6 +186,64 @@ TEST(DlsBaseline, CollisionDamperHoldsAndMakesFewerCollisions) {
   ASSERT_TRUE(plain.ok() && with_damper.ok());
   EXPECT_GT(with_damper->collision_free_fraction, plain->collision_free_fraction);
   EXPECT_GT(with_damper->success_rate[0], plain->success_rate[0]);
+}
+
+// The ramp on the summed step: every executed step still stays under the ramped cap read from the
+// last step, the damper still holds, and the stall it was made for (held-out trial 64, seed 7: the
+// CoM step cancelling the hand step, the cap falling with their sum) is gone. On the same 100
+// selection trials it has more successes than the ramp on the hand step.
+TEST(DlsBaseline, RampOnTheSumKeepsTheCapAndEndsTheBalanceStall) {
+  EnvConfig ec = guided(7);
+  ec.state = "guarded";
+  ReachEnv env(test::defaultRobot(), ec);
+  const int n = env.actionSize();
+  DlsBaselineConfig hand_first;
+  hand_first.balance = hand_first.avoid = true;
+  hand_first.limit_gain = 0.75;
+  DlsBaselineConfig on_sum = hand_first;
+  on_sum.ramp_on_sum = true;
+  const double top = on_sum.speed * env.actionBound();
+  Eigen::VectorXd a;
+  for (int trial = 0; trial <= 64; ++trial) {
+    ASSERT_TRUE(env.reset().ok());
+    if (trial % 8 != 0 && trial != 64) continue;
+    const Eigen::VectorXd q_start = env.q();
+    const Eigen::Vector3d goal = env.goal();
+    double final_error[2] = {0, 0};
+    bool safe[2] = {true, true};
+    for (int k = 0; k < 2; ++k) {
+      ASSERT_TRUE(env.resetTo(q_start, goal).ok());
+      const DlsBaseline baseline(k == 0 ? hand_first : on_sum);
+      StepResult r;
+      double last = 0.0;
+      do {
+        baseline.act(env, a);
+        if (k == 1) {
+          EXPECT_LE(a.cwiseAbs().maxCoeff(), std::min(top, last + top / on_sum.ramp_steps) + 1e-12) << "trial " << trial;
+          const Eigen::VectorXd g = env.state().segment(ReachEnv::collisionOffset(n), n);
+          const double lo = env.state()[ReachEnv::collisionOffset(n) + n];
+          if (lo < 0.0 && g.norm() > 0.0) EXPECT_GE(g.dot(a), lo - 1e-12) << "trial " << trial;
+        }
+        const Eigen::VectorXd q_before = env.q();
+        r = env.step(a);
+        last = (env.q() - q_before).cwiseAbs().maxCoeff();
+        safe[k] = safe[k] && r.stable && r.collision_free;
+      } while (!r.done && !r.truncated);
+      final_error[k] = r.distance;
+    }
+    if (trial == 64) {
+      EXPECT_TRUE(safe[0] && safe[1]);
+      EXPECT_GT(final_error[0], 0.1);   // the stall: 21 cm short after 150 safe steps
+      EXPECT_LT(final_error[1], 0.01);  // reached
+    }
+  }
+  EvalOptions opt;
+  opt.trials = 100;
+  opt.seed = 20240;
+  auto before = evaluateBaseline(DlsBaseline(hand_first), test::defaultRobot(), EnvConfig{}, opt);
+  auto after = evaluateBaseline(DlsBaseline(on_sum), test::defaultRobot(), EnvConfig{}, opt);
+  ASSERT_TRUE(before.ok() && after.ok());
+  EXPECT_GT(after->success_rate[0], before->success_rate[0]) << after->success_rate[0] << " vs " << before->success_rate[0];
 }
 
 // Full speed, no ramp, safety ignored: the least-squares direction alone closes the error.

@@ -77,7 +77,10 @@ void expectExportMatchesTorch(const LearnerConfig& c, int S = 52) {
   Rng rng(4);
   for (int k = 0; k < 5; ++k) agent.update(randomBatch(c.batch_size, S, 13, 0.05, rng));  // non-trivial BN statistics
   PolicyMeta meta;
-  meta.state_layout = S == 52 ? "paper" : S == ReachEnv::stateSizeFor("guided", 13) ? "guided" : "balanced";
+  meta.state_layout = S == 52                                      ? "paper"
+                      : S == ReachEnv::stateSizeFor("guided", 13)   ? "guided"
+                      : S == ReachEnv::stateSizeFor("guarded", 13)  ? "guarded"
+                                                                    : "balanced";
   const Policy policy = agent.exportPolicy(meta);
   EXPECT_EQ(policy.meta().residual, c.residual == "none" ? "" : c.residual);
   // Scaled so some rows' actions reach the bound (the clip of a residual action is exercised).
@@ -121,6 +124,8 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
   c.residual_limit_gain = 0.5;  // and a base with joint-limit avoidance (policy file version 3)
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
+  c.residual_ramp_on = "sum";  // and the ramp on the summed step (version 4), on the guarded layout
+  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
 }
 
 TEST(Agent, ResidualConfigErrorsNameTheField) {
@@ -133,6 +138,10 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
   c.residual_speed = 0.5;
   c.residual_limit_gain = -1;
   EXPECT_NE(c.validate().message().find("learner.residual_limit_gain"), std::string::npos);
+  c.residual_limit_gain = 0.75;
+  c.residual_ramp_on = "both";
+  EXPECT_NE(c.validate().message().find("learner.residual_ramp_on: expected 'hand' or 'sum', got 'both'"), std::string::npos)
+      << c.validate().message();
   TrainConfig t;
   t.learner.residual = "dls";
   t.env.state = "precise";

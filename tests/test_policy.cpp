@@ -529,7 +529,7 @@ TEST(PolicyFile, FutureFormatVersionIsAClearError) {
   auto q = loadPolicy(path);
   ASSERT_FALSE(q.ok());
   EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the versions this build reads (1 to 3)"))
+  EXPECT_TRUE(contains(q.status().message(), path + ": format version 7 is newer than the versions this build reads (1 to 4)"))
       << q.status().message();
   std::filesystem::remove(path);
 }
@@ -612,6 +612,44 @@ TEST(PolicyFile, ResidualWithLimitGainIsVersion3AndRoundTrips) {
   std::filesystem::remove(cut);
 }
 
+// A base whose ramp caps the summed step needs version 4; the flag round-trips and changes the
+// action (with the limit step there is a null-space term for the ramp to treat differently).
+TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
+  const Policy v2 = residualActor(171);
+  PolicyMeta m = v2.meta();
+  m.residual_limit_gain = 0.3;
+  auto v3 = Policy::fromLayers(m, v2.layers());
+  ASSERT_TRUE(v3.ok()) << v3.status().message();
+  m.residual_ramp_on_sum = true;
+  auto p = Policy::fromLayers(m, v2.layers());
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  const std::string path = tempPath("residual_v4");
+  ASSERT_TRUE(savePolicy(*p, path).ok());
+  EXPECT_EQ(readBytes(path)[8], 4);
+  auto q = loadPolicy(path, m.robot_fingerprint, 160);
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  EXPECT_TRUE(q->meta().residual_ramp_on_sum);
+  Rng rng(12);
+  Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
+  states.middleCols(8 * 13 + 17, 26) = states.middleCols(8 * 13 + 17, 26).cwiseAbs().cwiseMin(1.0);
+  states.middleCols(2 * 13 + 13, 13).setZero();  // from rest, so the ramp's cap binds
+  EXPECT_EQ(p->actBatch(states), q->actBatch(states));
+  EXPECT_GT((v3->actBatch(states) - p->actBatch(states)).cwiseAbs().maxCoeff(), 1e-6);
+  // The flag's u32 set to 2 and resealed: corrupt, naming the field.
+  std::vector<char> b = readBytes(path);
+  const std::string name = "dls";
+  const auto residual_at = std::search(b.begin(), b.end(), name.begin(), name.end());
+  ASSERT_NE(residual_at, b.end());
+  *(residual_at + 3 + 24) = 2;
+  reseal(b);
+  writeBytes(path, b);
+  auto r = loadPolicy(path);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kDataLoss);
+  EXPECT_TRUE(contains(r.status().message(), "residual_ramp_on_sum: expected 1 in a version 4 file, got 2")) << r.status().message();
+  std::filesystem::remove(path);
+}
+
 TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   const Policy p = residualActor(151);
   auto with = [&](auto edit) {
@@ -629,6 +667,7 @@ TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_limit_gain = 2.5; }), "residual_limit_gain"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_limit_gain = std::nan(""); }), "residual_limit_gain"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_limit_gain = 0.3; }), "residual_limit_gain: must be 0 without a residual"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_ramp_on_sum = true; }), "residual_ramp_on_sum: must be 0 without a residual"));
   // A residual on a non-guided state size names the layout's size.
   const Policy small = fastActor(152, 52, 13);
   PolicyMeta m = small.meta();

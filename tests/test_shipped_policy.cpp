@@ -99,6 +99,7 @@ TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsAndBeatsItsBaseShielded) {
   base.limit_gain = policy->meta().residual_limit_gain;
   base.speed = policy->meta().residual_speed;
   base.ramp_steps = static_cast<int>(policy->meta().residual_ramp_steps);
+  base.ramp_on_sum = policy->meta().residual_ramp_on_sum;
   auto yardstick = evaluateBaseline(DlsBaseline(base), test::defaultRobot(), EnvConfig{}, opt);
   ASSERT_TRUE(yardstick.ok()) << yardstick.status().message();
   EXPECT_GT(shielded.success_rate[0], yardstick->success_rate[0]);
