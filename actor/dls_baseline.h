@@ -82,6 +82,18 @@ inline DlsBaselineConfig dlsBaseConfigFor(const std::string& layout, double spee
   return c;
 }
 
+// The ramped cap the state allows, min(speed * action_bound, last + speed * action_bound / ramp_steps)
+// with last = max_i |q_i - q_prev_i| read from the state (speed * action_bound without a ramp).
+// A residual policy may clip its summed action to it (PolicyMeta::residual_clip_to_ramp).
+template <typename T>
+double dlsRampCap(const T* state, int n, double action_bound, const DlsBaselineConfig& config) {
+  const T* dq_last = state + 2 * n + 13;  // q - q_prev
+  double last = 0.0;
+  for (int i = 0; i < n; ++i) last = std::max(last, std::abs(double(dq_last[i])));
+  const double top = config.speed * action_bound;
+  return config.ramp_steps > 0 ? std::min(top, last + top / config.ramp_steps) : top;
+}
+
 // The baseline's action from a guided state of n actuated joints (11n + 17 values; 12n + 17, the
 // balanced layout, with config.balance; 13n + 18, the guarded layout, with config.avoid), action n: the one definition the baseline, the Eigen
 // policy and the learner share.
@@ -92,15 +104,13 @@ void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaseline
   const T* e = state + n + 7;  // goal - hand
   const double distance = std::sqrt(double(e[0]) * e[0] + double(e[1]) * e[1] + double(e[2]) * e[2]);
   const T* dq_dls = state + ReachEnv::guidedStepOffset(n);
-  const T* dq_last = state + 2 * n + 13;  // q - q_prev
-  double largest = 0.0, last = 0.0;
+  double largest = 0.0;
   for (int i = 0; i < n; ++i) {
     action[i] = static_cast<T>(dq_dls[i] * (distance + ReachEnv::kPrecisionScale));
     largest = std::max(largest, std::abs(double(action[i])));
-    last = std::max(last, std::abs(double(dq_last[i])));
   }
   const double top = config.speed * action_bound;
-  const double ramp_cap = config.ramp_steps > 0 ? std::min(top, last + top / config.ramp_steps) : top;
+  const double ramp_cap = dlsRampCap(state, n, action_bound, config);
   const double cap = config.ramp_on_sum ? top : ramp_cap;  // for the parts; the sum gets ramp_cap below
   auto capTo = [&](double largest_now) {
     if (largest_now <= cap) return;

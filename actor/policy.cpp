@@ -32,6 +32,7 @@ DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
                           meta.residual_ramp_on_sum);
 }
 
+constexpr uint32_t kRampOnSum = 1u, kClipToRamp = 2u;  // the version 4 residual flags
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
 constexpr size_t kHeaderSize = sizeof(kMagic) + 4;  // magic + format version
 constexpr size_t kChecksumSize = 8;
@@ -336,6 +337,8 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
     return invalidArgument("residual_limit_gain: must be 0 without a residual, got " + std::to_string(meta.residual_limit_gain));
   } else if (meta.residual_ramp_on_sum) {
     return invalidArgument("residual_ramp_on_sum: must be 0 without a residual");
+  } else if (meta.residual_clip_to_ramp) {
+    return invalidArgument("residual_clip_to_ramp: must be 0 without a residual");
   }
 
   Policy p;
@@ -472,8 +475,10 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
     std::copy_n(src, meta_.action_size, action);
     return;
   }
-  dlsBaseAction(state, meta_.action_size, meta_.action_bound, residualBaseConfig(meta_), action);
-  for (int j = 0; j < meta_.action_size; ++j) action[j] = std::clamp(action[j] + src[j], -meta_.action_bound, meta_.action_bound);
+  const DlsBaselineConfig base = residualBaseConfig(meta_);
+  dlsBaseAction(state, meta_.action_size, meta_.action_bound, base, action);
+  const double clip = meta_.residual_clip_to_ramp ? dlsRampCap(state, meta_.action_size, meta_.action_bound, base) : meta_.action_bound;
+  for (int j = 0; j < meta_.action_size; ++j) action[j] = std::clamp(action[j] + src[j], -clip, clip);
 }
 
 void Policy::act(const Eigen::Ref<const Eigen::VectorXd>& state, Eigen::Ref<Eigen::VectorXd> action,
@@ -606,8 +611,9 @@ std::vector<uint8_t> encode(const Policy& p) {
   Writer w;
   w.bytes(kMagic, sizeof(kMagic));
   const PolicyMeta& m = p.meta();
+  const uint32_t flags = (m.residual_ramp_on_sum ? kRampOnSum : 0u) | (m.residual_clip_to_ramp ? kClipToRamp : 0u);
   const uint32_t format = m.residual.empty()                 ? 1
-                          : m.residual_ramp_on_sum            ? 4
+                          : flags != 0                        ? 4
                           : m.residual_limit_gain == 0.0      ? 2
                                                               : 3;  // the oldest that holds it
   w.u32(format);
@@ -625,7 +631,7 @@ std::vector<uint8_t> encode(const Policy& p) {
     w.f64(m.residual_speed);
     w.f64(m.residual_ramp_steps);
     if (format >= 3) w.f64(m.residual_limit_gain);
-    if (format >= 4) w.u32(1);
+    if (format >= 4) w.u32(flags);
   }
   w.u32(static_cast<uint32_t>(p.layers().size()));
   for (const Layer& l : p.layers()) {
@@ -680,11 +686,14 @@ Status decodeBody(Reader& r, uint32_t format, PolicyMeta* meta, std::vector<Laye
   }
   if (format >= 3 && !r.readF64(&meta->residual_limit_gain, "residual_limit_gain")) return truncated();
   if (format >= 4) {
-    uint32_t on_sum = 0;
-    if (!r.readU32(&on_sum, "residual_ramp_on_sum")) return truncated();
-    // Version 4 exists only for the summed ramp; a 0 there is a writer bug, anything else corrupt.
-    if (on_sum != 1) return dataLoss("residual_ramp_on_sum: expected 1 in a version 4 file, got " + std::to_string(on_sum));
-    meta->residual_ramp_on_sum = true;
+    uint32_t flags = 0;
+    if (!r.readU32(&flags, "residual flags")) return truncated();
+    // Version 4 exists only for the flags; none set is a writer bug, an unknown bit corruption.
+    if (flags == 0 || (flags & ~(kRampOnSum | kClipToRamp)) != 0)
+      return dataLoss("residual flags: expected bits 0 (ramp on sum) and 1 (clip to ramp), not none, in a version 4 file, got " +
+                      std::to_string(flags));
+    meta->residual_ramp_on_sum = (flags & kRampOnSum) != 0;
+    meta->residual_clip_to_ramp = (flags & kClipToRamp) != 0;
   }
   // Version 2 and later always write a residual; an empty one there is a writer bug, not a plain policy.
   if (format >= 2 && meta->residual.empty()) return dataLoss("residual: empty in a version " + std::to_string(format) + " file");

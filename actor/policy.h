@@ -21,16 +21,16 @@
 //   therefore differ in the last bits between machines, never between calls on one machine.
 // - Non-finite states give unspecified (typically NaN) actions; callers validate their inputs.
 // - A residual policy (meta.residual == "dls") acts clip(dlsBaseAction(state) + network(state),
-//   +-action_bound): the network learns a correction to the classical step of
+//   +-action_bound) (+-dlsRampCap(state) with meta.residual_clip_to_ramp): the network learns a correction to the classical step of
 //   actor/dls_baseline.h, computed from the state, so an untrained residual policy already acts as
 //   that controller. It needs the guided layout (state_size = 11 * action_size + 17) or the
 //   balanced one (12 * action_size + 17; the base then adds its CoM step) or the guarded one
 //   (13 * action_size + 18; the base also keeps the collision damper).
 //
-// File format, version 4 (version 3 is the same without residual_ramp_on_sum, version 2 also
+// File format, version 4 (version 3 is the same without the residual flags, version 2 also
 // without residual_limit_gain, version 1 without any residual field; a policy is written in the
-// oldest version that holds it: no residual 1, a residual with limit gain 0 and the ramp on the
-// hand step version 2, the ramp on the hand step 3, otherwise 4; all four are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
+// oldest version that holds it: no residual 1, a residual with limit gain 0 and no flag version
+// 2, no flag 3, otherwise 4; all four are read) (all integers and floats little-endian; float64 is IEEE-754 binary64):
 //   offset 0   u8[8]   magic "POISEPOL"
 //              u32     format version (= kPolicyFormatVersion)
 //              u64     meta.robot_fingerprint
@@ -43,7 +43,8 @@
 //              str     meta.residual                       (version 2 and later)
 //              f64     meta.residual_speed, meta.residual_ramp_steps   (version 2 and later)
 //              f64     meta.residual_limit_gain            (version 3 and later)
-//              u32     meta.residual_ramp_on_sum, 0 or 1       (version 4; older files: 0)
+//              u32     residual flags, not 0: bit 0 meta.residual_ramp_on_sum, bit 1
+//                      meta.residual_clip_to_ramp, no other bit  (version 4; older files: none)
 //              u32     layer count
 //              per layer: u32 kind (LayerKind), u32 rows, u32 cols, then its arrays as f64:
 //                kLinear     rows = out, cols = in: weight (rows*cols, ROW-major, i.e. the
@@ -109,6 +110,9 @@ struct PolicyMeta {
   std::string residual;
   double residual_speed = 0.0, residual_ramp_steps = 0.0, residual_limit_gain = 0.0;
   bool residual_ramp_on_sum = false;  // the base's ramp caps the summed step (DlsBaselineConfig::ramp_on_sum)
+  // The summed action base + network is clipped to the base's ramped cap (dlsRampCap) instead of
+  // the action bound, so the correction cannot jump from rest faster than the base's ramp allows.
+  bool residual_clip_to_ramp = false;
 };
 
 class Policy {

@@ -42,6 +42,8 @@ Status LearnerConfig::validate() const {
   if (!(residual_limit_gain >= 0 && residual_limit_gain <= 2)) return invalidArgument("learner.residual_limit_gain: must be in [0, 2]");
   if (residual_ramp_on != "hand" && residual_ramp_on != "sum")
     return invalidArgument("learner.residual_ramp_on: expected 'hand' or 'sum', got '" + residual_ramp_on + "'");
+  if (residual_clip != "bound" && residual_clip != "ramp")
+    return invalidArgument("learner.residual_clip: expected 'bound' or 'ramp', got '" + residual_clip + "'");
   if (actor_burn_in < 0) return invalidArgument("learner.actor_burn_in: must be >= 0");
   if (!(residual_scale > 0 && residual_scale <= 1)) return invalidArgument("learner.residual_scale: must be in (0, 1]");
   return Status::Ok();
@@ -176,15 +178,22 @@ torch::Tensor Agent::normalize(const torch::Tensor& s) const {
   return ((s - state_mean_.to(torch::kFloat32)) / (var + kStateVarFloor).sqrt().to(torch::kFloat32));
 }
 
-torch::Tensor Agent::baseActions(const float* states, int64_t rows) const {
-  torch::Tensor base = torch::empty({rows, action_size_}, torch::kFloat32);
-  float* out = base.data_ptr<float>();
-  for (int64_t r = 0; r < rows; ++r) dlsBaseAction(states + r * state_size_, action_size_, bound_, base_, out + r * action_size_);
+Agent::BaseActions Agent::baseActions(const float* states, int64_t rows) const {
+  BaseActions base{torch::empty({rows, action_size_}, torch::kFloat32), torch::full({rows, 1}, static_cast<float>(bound_))};
+  float* out = base.action.data_ptr<float>();
+  float* clip = base.clip.data_ptr<float>();
+  const bool to_ramp = config_.residual_clip == "ramp";
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* state = states + r * state_size_;
+    dlsBaseAction(state, action_size_, bound_, base_, out + r * action_size_);
+    if (to_ramp) clip[r] = static_cast<float>(dlsRampCap(state, action_size_, bound_, base_));
+  }
   return base;
 }
 
-torch::Tensor Agent::withBase(const torch::Tensor& correction, const torch::Tensor& base) const {
-  return base.defined() ? (base + correction).clamp(-bound_, bound_) : correction;
+torch::Tensor Agent::withBase(const torch::Tensor& correction, const BaseActions& base) const {
+  if (!base.action.defined()) return correction;
+  return torch::min(torch::max(base.action + correction, -base.clip), base.clip);
 }
 
 UpdateMetrics Agent::update(const SampleBatch& b) {
@@ -197,8 +206,8 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
   if (config_.normalize_states) observeStates(s_raw);
   const torch::Tensor s = normalize(s_raw), s2 = normalize(s2_raw);
   // Residual: the actors' base actions for both states (undefined tensors otherwise).
-  const torch::Tensor base = residual() ? baseActions(b.state.data(), B) : torch::Tensor();
-  const torch::Tensor base2 = residual() ? baseActions(b.next_state.data(), B) : torch::Tensor();
+  const BaseActions base = residual() ? baseActions(b.state.data(), B) : BaseActions{};
+  const BaseActions base2 = residual() ? baseActions(b.next_state.data(), B) : BaseActions{};
   torch::Tensor y;
   {
     torch::NoGradGuard ng;
@@ -253,7 +262,7 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
 torch::Tensor Agent::act(const torch::Tensor& states) {
   torch::NoGradGuard ng;
   actor_->eval();
-  torch::Tensor base;
+  BaseActions base;
   if (residual()) {
     const torch::Tensor raw = states.to(torch::kFloat32).contiguous();
     base = baseActions(raw.data_ptr<float>(), raw.size(0));
@@ -273,6 +282,7 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
     meta.residual_ramp_steps = config_.residual_ramp_steps;
     meta.residual_limit_gain = config_.residual_limit_gain;
     meta.residual_ramp_on_sum = config_.residual_ramp_on == "sum";
+    meta.residual_clip_to_ramp = config_.residual_clip == "ramp";
   }
   std::vector<Layer> layers;
   if (config_.normalize_states && state_count_ >= 2) {

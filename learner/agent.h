@@ -98,10 +98,14 @@ class Agent {
   torch::Tensor state_mean_, state_m2_;
   double state_count_ = 0.0;
   torch::Tensor normalize(const torch::Tensor& s) const;
-  // Residual: the base controller's actions for `rows` raw states (row-major), and the executed
+  // Residual: the base controller's actions for `rows` raw states (row-major) with each row's
+  // clip (the action bound, or the base's ramped cap with residual_clip "ramp"), and the executed
   // action clip(base + correction) (the correction itself when base is undefined).
-  torch::Tensor baseActions(const float* states, int64_t rows) const;
-  torch::Tensor withBase(const torch::Tensor& correction, const torch::Tensor& base) const;
+  struct BaseActions {
+    torch::Tensor action, clip;  // rows x action_size, rows x 1
+  };
+  BaseActions baseActions(const float* states, int64_t rows) const;
+  torch::Tensor withBase(const torch::Tensor& correction, const BaseActions& base) const;
   // Every network with its checkpoint key, so save and load cannot drift apart.
   std::vector<std::pair<std::string, torch::nn::Module*>> namedNetworks() const;
   void observeStates(const torch::Tensor& s);

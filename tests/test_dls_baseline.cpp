@@ -45,6 +45,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   for (const std::string layout : {"guided", "balanced", "guarded"}) {
   for (const double limit_gain : {0.0, 0.5}) {
   for (const bool ramp_on_sum : {false, true}) {
+  for (const bool clip_to_ramp : {false, true}) {
   const bool balance = layout != "guided";
   EnvConfig ec = guided(10);
   ec.state = layout;
@@ -61,6 +62,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   meta.residual_ramp_steps = 20;
   meta.residual_limit_gain = limit_gain;
   meta.residual_ramp_on_sum = ramp_on_sum;
+  meta.residual_clip_to_ramp = clip_to_ramp;
   Eigen::VectorXd offset = Eigen::VectorXd::Zero(n);
   auto zero = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
   offset[0] = 0.04;
@@ -76,10 +78,16 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   Eigen::VectorXd a_base;
   for (int t = 0; t < 30; ++t) {
     baseline.act(env, a_base);
-    EXPECT_EQ(zero->act(env.state()), a_base) << "step " << t << " " << layout << " limit_gain " << limit_gain;
-    const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-env.actionBound()).cwiseMin(env.actionBound());
+    // Clipped to the bound, or to the base's ramped cap (which the base itself never exceeds but by
+    // the rounding of its own scaling to the cap: the clip may move such a joint by an ulp).
+    const double clip = clip_to_ramp ? dlsRampCap(env.state().data(), n, env.actionBound(), bc) : env.actionBound();
+    EXPECT_EQ(zero->act(env.state()), a_base.cwiseMax(-clip).cwiseMin(clip)) << "step " << t << " " << layout << " limit_gain " << limit_gain;
+    EXPECT_LE((zero->act(env.state()) - a_base).cwiseAbs().maxCoeff(), 1e-17);
+    EXPECT_LE(a_base.cwiseAbs().maxCoeff(), dlsRampCap(env.state().data(), n, env.actionBound(), bc) + 1e-12);
+    const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-clip).cwiseMin(clip);
     EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t << " " << layout << " limit_gain " << limit_gain;
     if (env.step(a_base).done) break;
+  }
   }
   }
   }

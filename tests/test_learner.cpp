@@ -126,6 +126,8 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
   c.residual_ramp_on = "sum";  // and the ramp on the summed step (version 4), on the guarded layout
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
+  c.residual_clip = "ramp";  // and the sum clipped to the base's ramped cap
+  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
 }
 
 TEST(Agent, ResidualConfigErrorsNameTheField) {
@@ -141,6 +143,10 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
   c.residual_limit_gain = 0.75;
   c.residual_ramp_on = "both";
   EXPECT_NE(c.validate().message().find("learner.residual_ramp_on: expected 'hand' or 'sum', got 'both'"), std::string::npos)
+      << c.validate().message();
+  c.residual_ramp_on = "sum";
+  c.residual_clip = "cap";
+  EXPECT_NE(c.validate().message().find("learner.residual_clip: expected 'bound' or 'ramp', got 'cap'"), std::string::npos)
       << c.validate().message();
   TrainConfig t;
   t.learner.residual = "dls";

@@ -612,8 +612,9 @@ TEST(PolicyFile, ResidualWithLimitGainIsVersion3AndRoundTrips) {
   std::filesystem::remove(cut);
 }
 
-// A base whose ramp caps the summed step needs version 4; the flag round-trips and changes the
-// action (with the limit step there is a null-space term for the ramp to treat differently).
+// A base whose ramp caps the summed step, or a sum clipped to the ramp, needs version 4; the flags
+// round-trip and change the action (with the limit step there is a null-space term for the ramp
+// to treat differently).
 TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   const Policy v2 = residualActor(171);
   PolicyMeta m = v2.meta();
@@ -635,18 +636,31 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   states.middleCols(2 * 13 + 13, 13).setZero();  // from rest, so the ramp's cap binds
   EXPECT_EQ(p->actBatch(states), q->actBatch(states));
   EXPECT_GT((v3->actBatch(states) - p->actBatch(states)).cwiseAbs().maxCoeff(), 1e-6);
-  // The flag's u32 set to 2 and resealed: corrupt, naming the field.
+  // Clipped to the ramped cap too: both flags round-trip; from rest the action stays under the
+  // ramp's first step (0.5 * 0.05 / 20), where the bound-clipped one does not.
+  m.residual_clip_to_ramp = true;
+  auto clipped = Policy::fromLayers(m, v2.layers());
+  ASSERT_TRUE(clipped.ok()) << clipped.status().message();
+  ASSERT_TRUE(savePolicy(*clipped, path).ok());
+  auto c = loadPolicy(path, m.robot_fingerprint, 160);
+  ASSERT_TRUE(c.ok()) << c.status().message();
+  EXPECT_TRUE(c->meta().residual_ramp_on_sum && c->meta().residual_clip_to_ramp);
+  EXPECT_EQ(clipped->actBatch(states), c->actBatch(states));
+  EXPECT_LE(c->actBatch(states).cwiseAbs().maxCoeff(), 0.5 * 0.05 / 20 + 1e-15);
+  EXPECT_GT(p->actBatch(states).cwiseAbs().maxCoeff(), 0.5 * 0.05 / 20 + 1e-6);
+  // The flags' u32 given an unknown bit and resealed: corrupt, naming the field.
   std::vector<char> b = readBytes(path);
   const std::string name = "dls";
   const auto residual_at = std::search(b.begin(), b.end(), name.begin(), name.end());
   ASSERT_NE(residual_at, b.end());
-  *(residual_at + 3 + 24) = 2;
+  EXPECT_EQ(*(residual_at + 3 + 24), 3);
+  *(residual_at + 3 + 24) = 4;
   reseal(b);
   writeBytes(path, b);
   auto r = loadPolicy(path);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kDataLoss);
-  EXPECT_TRUE(contains(r.status().message(), "residual_ramp_on_sum: expected 1 in a version 4 file, got 2")) << r.status().message();
+  EXPECT_TRUE(contains(r.status().message(), "residual flags: expected bits 0 (ramp on sum) and 1 (clip to ramp)")) << r.status().message();
   std::filesystem::remove(path);
 }
 
@@ -668,6 +682,7 @@ TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual_limit_gain = std::nan(""); }), "residual_limit_gain"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_limit_gain = 0.3; }), "residual_limit_gain: must be 0 without a residual"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_ramp_on_sum = true; }), "residual_ramp_on_sum: must be 0 without a residual"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_clip_to_ramp = true; }), "residual_clip_to_ramp: must be 0 without a residual"));
   // A residual on a non-guided state size names the layout's size.
   const Policy small = fastActor(152, 52, 13);
   PolicyMeta m = small.meta();
