@@ -32,7 +32,7 @@ DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
                           meta.residual_ramp_on_sum);
 }
 
-constexpr uint32_t kRampOnSum = 1u, kClipToRamp = 2u;  // the version 4 residual flags
+constexpr uint32_t kRampOnSum = 1u, kClipToRamp = 2u, kCorrectionRamped = 4u;  // the version 4 residual flags
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
 constexpr size_t kHeaderSize = sizeof(kMagic) + 4;  // magic + format version
 constexpr size_t kChecksumSize = 8;
@@ -339,6 +339,8 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
     return invalidArgument("residual_ramp_on_sum: must be 0 without a residual");
   } else if (meta.residual_clip_to_ramp) {
     return invalidArgument("residual_clip_to_ramp: must be 0 without a residual");
+  } else if (meta.residual_correction_ramped) {
+    return invalidArgument("residual_correction_ramped: must be 0 without a residual");
   }
 
   Policy p;
@@ -477,8 +479,10 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
   }
   const DlsBaselineConfig base = residualBaseConfig(meta_);
   dlsBaseAction(state, meta_.action_size, meta_.action_bound, base, action);
-  const double clip = meta_.residual_clip_to_ramp ? dlsRampCap(state, meta_.action_size, meta_.action_bound, base) : meta_.action_bound;
-  for (int j = 0; j < meta_.action_size; ++j) action[j] = std::clamp(action[j] + src[j], -clip, clip);
+  const double cap = dlsRampCap(state, meta_.action_size, meta_.action_bound, base);
+  const double clip = meta_.residual_clip_to_ramp ? cap : meta_.action_bound;
+  const double k = meta_.residual_correction_ramped ? cap / (base.speed * meta_.action_bound) : 1.0;
+  for (int j = 0; j < meta_.action_size; ++j) action[j] = std::clamp(action[j] + k * src[j], -clip, clip);
 }
 
 void Policy::act(const Eigen::Ref<const Eigen::VectorXd>& state, Eigen::Ref<Eigen::VectorXd> action,
@@ -611,7 +615,8 @@ std::vector<uint8_t> encode(const Policy& p) {
   Writer w;
   w.bytes(kMagic, sizeof(kMagic));
   const PolicyMeta& m = p.meta();
-  const uint32_t flags = (m.residual_ramp_on_sum ? kRampOnSum : 0u) | (m.residual_clip_to_ramp ? kClipToRamp : 0u);
+  const uint32_t flags = (m.residual_ramp_on_sum ? kRampOnSum : 0u) | (m.residual_clip_to_ramp ? kClipToRamp : 0u) |
+                         (m.residual_correction_ramped ? kCorrectionRamped : 0u);
   const uint32_t format = m.residual.empty()                 ? 1
                           : flags != 0                        ? 4
                           : m.residual_limit_gain == 0.0      ? 2
@@ -689,11 +694,12 @@ Status decodeBody(Reader& r, uint32_t format, PolicyMeta* meta, std::vector<Laye
     uint32_t flags = 0;
     if (!r.readU32(&flags, "residual flags")) return truncated();
     // Version 4 exists only for the flags; none set is a writer bug, an unknown bit corruption.
-    if (flags == 0 || (flags & ~(kRampOnSum | kClipToRamp)) != 0)
-      return dataLoss("residual flags: expected bits 0 (ramp on sum) and 1 (clip to ramp), not none, in a version 4 file, got " +
-                      std::to_string(flags));
+    if (flags == 0 || (flags & ~(kRampOnSum | kClipToRamp | kCorrectionRamped)) != 0)
+      return dataLoss("residual flags: expected bits 0 (ramp on sum), 1 (clip to ramp) and 2 (correction ramped), not none, "
+                      "in a version 4 file, got " + std::to_string(flags));
     meta->residual_ramp_on_sum = (flags & kRampOnSum) != 0;
     meta->residual_clip_to_ramp = (flags & kClipToRamp) != 0;
+    meta->residual_correction_ramped = (flags & kCorrectionRamped) != 0;
   }
   // Version 2 and later always write a residual; an empty one there is a writer bug, not a plain policy.
   if (format >= 2 && meta->residual.empty()) return dataLoss("residual: empty in a version " + std::to_string(format) + " file");

@@ -20,8 +20,9 @@
 //   inside float32 training's own rounding); other CPUs use the SSE2 double kernel. Results may
 //   therefore differ in the last bits between machines, never between calls on one machine.
 // - Non-finite states give unspecified (typically NaN) actions; callers validate their inputs.
-// - A residual policy (meta.residual == "dls") acts clip(dlsBaseAction(state) + network(state),
-//   +-action_bound) (+-dlsRampCap(state) with meta.residual_clip_to_ramp): the network learns a correction to the classical step of
+// - A residual policy (meta.residual == "dls") acts clip(dlsBaseAction(state) + k * network(state),
+//   +-action_bound) (+-dlsRampCap(state) with meta.residual_clip_to_ramp; k = 1, or
+//   dlsRampCap(state) / (speed * action_bound) with meta.residual_correction_ramped): the network learns a correction to the classical step of
 //   actor/dls_baseline.h, computed from the state, so an untrained residual policy already acts as
 //   that controller. It needs the guided layout (state_size = 11 * action_size + 17) or the
 //   balanced one (12 * action_size + 17; the base then adds its CoM step) or the guarded one
@@ -44,7 +45,8 @@
 //              f64     meta.residual_speed, meta.residual_ramp_steps   (version 2 and later)
 //              f64     meta.residual_limit_gain            (version 3 and later)
 //              u32     residual flags, not 0: bit 0 meta.residual_ramp_on_sum, bit 1
-//                      meta.residual_clip_to_ramp, no other bit  (version 4; older files: none)
+//                      meta.residual_clip_to_ramp, bit 2 meta.residual_correction_ramped, no
+//                      other bit  (version 4; older files: none)
 //              u32     layer count
 //              per layer: u32 kind (LayerKind), u32 rows, u32 cols, then its arrays as f64:
 //                kLinear     rows = out, cols = in: weight (rows*cols, ROW-major, i.e. the
@@ -113,6 +115,10 @@ struct PolicyMeta {
   // The summed action base + network is clipped to the base's ramped cap (dlsRampCap) instead of
   // the action bound, so the correction cannot jump from rest faster than the base's ramp allows.
   bool residual_clip_to_ramp = false;
+  // The network's correction is scaled by dlsRampCap / (speed * action_bound): a fraction of the
+  // base's current cap, not of the bound, so where the base moves slowly the correction is small
+  // too and cannot hold the ramp's cap down by cancelling the base's step.
+  bool residual_correction_ramped = false;
 };
 
 class Policy {

@@ -28,7 +28,8 @@ learner:
   residual: dls            # the actor adds a correction to the guarded yardstick's step (actor/dls_baseline.h)
   residual_limit_gain: 0.75  # the base's joint-limit step (picked on the selection trials)
   residual_ramp_on: sum    # the base's ramp caps the summed step, not the hand step first (stalls less; docs/learning.md, finding 15)
-  residual_clip: ramp      # base + correction clipped to the base's ramped cap: no jump from rest (finding 15)
+  residual_clip: ramp      # base + correction clipped to the base's ramped cap: no jump from rest (finding 16)
+  residual_correction: ramped  # the correction's bound is a fraction of the base's ramped cap, not of the bound (finding 16)
   residual_scale: 0.1      # the correction's bound, 0.1 of the action bound: unbounded, it learned to undo its base
   actor_burn_in: 20000     # critic-only updates first, so the untrained critic does not pull the actor off its base
 replay:

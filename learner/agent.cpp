@@ -44,6 +44,8 @@ Status LearnerConfig::validate() const {
     return invalidArgument("learner.residual_ramp_on: expected 'hand' or 'sum', got '" + residual_ramp_on + "'");
   if (residual_clip != "bound" && residual_clip != "ramp")
     return invalidArgument("learner.residual_clip: expected 'bound' or 'ramp', got '" + residual_clip + "'");
+  if (residual_correction != "fixed" && residual_correction != "ramped")
+    return invalidArgument("learner.residual_correction: expected 'fixed' or 'ramped', got '" + residual_correction + "'");
   if (actor_burn_in < 0) return invalidArgument("learner.actor_burn_in: must be >= 0");
   if (!(residual_scale > 0 && residual_scale <= 1)) return invalidArgument("learner.residual_scale: must be in (0, 1]");
   return Status::Ok();
@@ -179,21 +181,25 @@ torch::Tensor Agent::normalize(const torch::Tensor& s) const {
 }
 
 Agent::BaseActions Agent::baseActions(const float* states, int64_t rows) const {
-  BaseActions base{torch::empty({rows, action_size_}, torch::kFloat32), torch::full({rows, 1}, static_cast<float>(bound_))};
+  BaseActions base{torch::empty({rows, action_size_}, torch::kFloat32), torch::full({rows, 1}, static_cast<float>(bound_)),
+                   torch::ones({rows, 1}, torch::kFloat32)};
   float* out = base.action.data_ptr<float>();
   float* clip = base.clip.data_ptr<float>();
-  const bool to_ramp = config_.residual_clip == "ramp";
+  float* scale = base.scale.data_ptr<float>();
+  const bool to_ramp = config_.residual_clip == "ramp", ramped = config_.residual_correction == "ramped";
   for (int64_t r = 0; r < rows; ++r) {
     const float* state = states + r * state_size_;
     dlsBaseAction(state, action_size_, bound_, base_, out + r * action_size_);
-    if (to_ramp) clip[r] = static_cast<float>(dlsRampCap(state, action_size_, bound_, base_));
+    const double cap = dlsRampCap(state, action_size_, bound_, base_);
+    if (to_ramp) clip[r] = static_cast<float>(cap);
+    if (ramped) scale[r] = static_cast<float>(cap / (base_.speed * bound_));
   }
   return base;
 }
 
 torch::Tensor Agent::withBase(const torch::Tensor& correction, const BaseActions& base) const {
   if (!base.action.defined()) return correction;
-  return torch::min(torch::max(base.action + correction, -base.clip), base.clip);
+  return torch::min(torch::max(base.action + base.scale * correction, -base.clip), base.clip);
 }
 
 UpdateMetrics Agent::update(const SampleBatch& b) {
@@ -283,6 +289,7 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
     meta.residual_limit_gain = config_.residual_limit_gain;
     meta.residual_ramp_on_sum = config_.residual_ramp_on == "sum";
     meta.residual_clip_to_ramp = config_.residual_clip == "ramp";
+    meta.residual_correction_ramped = config_.residual_correction == "ramped";
   }
   std::vector<Layer> layers;
   if (config_.normalize_states && state_count_ >= 2) {

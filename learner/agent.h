@@ -102,7 +102,7 @@ class Agent {
   // clip (the action bound, or the base's ramped cap with residual_clip "ramp"), and the executed
   // action clip(base + correction) (the correction itself when base is undefined).
   struct BaseActions {
-    torch::Tensor action, clip;  // rows x action_size, rows x 1
+    torch::Tensor action, clip, scale;  // rows x action_size, rows x 1 (the clip), rows x 1 (the correction's factor)
   };
   BaseActions baseActions(const float* states, int64_t rows) const;
   torch::Tensor withBase(const torch::Tensor& correction, const BaseActions& base) const;

@@ -38,6 +38,7 @@ struct LearnerConfig {
   double residual_limit_gain = 0.0; // the base's null-space joint-limit avoidance (0 = off)
   std::string residual_ramp_on = "hand";  // the base's ramp caps the hand step ("hand") or the summed step ("sum")
   std::string residual_clip = "bound";    // base + correction clipped to the action bound ("bound") or the base's ramped cap ("ramp")
+  std::string residual_correction = "fixed";  // the correction's bound: residual_scale of the action bound ("fixed") or of the base's ramped cap ("ramped")
   double residual_scale = 1.0;      // the correction's bound, as a fraction of the action bound
   int actor_burn_in = 0;            // critic-only updates before the actor's first: the untrained critic's
                                     // gradient would first pull a residual actor off its (good) base
@@ -66,6 +67,7 @@ struct LearnerConfig {
     b.bind(p + "residual_limit_gain", &residual_limit_gain);
     b.bind(p + "residual_ramp_on", &residual_ramp_on);
     b.bind(p + "residual_clip", &residual_clip);
+    b.bind(p + "residual_correction", &residual_correction);
     b.bind(p + "actor_burn_in", &actor_burn_in);
     b.bind(p + "residual_scale", &residual_scale);
     b.bind(p + "seed", &seed);

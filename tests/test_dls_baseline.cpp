@@ -46,6 +46,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   for (const double limit_gain : {0.0, 0.5}) {
   for (const bool ramp_on_sum : {false, true}) {
   for (const bool clip_to_ramp : {false, true}) {
+  for (const bool correction_ramped : {false, true}) {
   const bool balance = layout != "guided";
   EnvConfig ec = guided(10);
   ec.state = layout;
@@ -63,6 +64,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   meta.residual_limit_gain = limit_gain;
   meta.residual_ramp_on_sum = ramp_on_sum;
   meta.residual_clip_to_ramp = clip_to_ramp;
+  meta.residual_correction_ramped = correction_ramped;
   Eigen::VectorXd offset = Eigen::VectorXd::Zero(n);
   auto zero = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
   offset[0] = 0.04;
@@ -84,9 +86,12 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
     EXPECT_EQ(zero->act(env.state()), a_base.cwiseMax(-clip).cwiseMin(clip)) << "step " << t << " " << layout << " limit_gain " << limit_gain;
     EXPECT_LE((zero->act(env.state()) - a_base).cwiseAbs().maxCoeff(), 1e-17);
     EXPECT_LE(a_base.cwiseAbs().maxCoeff(), dlsRampCap(env.state().data(), n, env.actionBound(), bc) + 1e-12);
-    const Eigen::VectorXd expected = (a_base + offset).cwiseMax(-clip).cwiseMin(clip);
+    // The correction as is, or scaled by the cap over the top speed.
+    const double k = correction_ramped ? dlsRampCap(env.state().data(), n, env.actionBound(), bc) / (bc.speed * env.actionBound()) : 1.0;
+    const Eigen::VectorXd expected = (a_base + k * offset).cwiseMax(-clip).cwiseMin(clip);
     EXPECT_EQ(shifted->act(env.state()), expected) << "step " << t << " " << layout << " limit_gain " << limit_gain;
     if (env.step(a_base).done) break;
+  }
   }
   }
   }

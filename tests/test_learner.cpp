@@ -128,6 +128,8 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
   c.residual_clip = "ramp";  // and the sum clipped to the base's ramped cap
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
+  c.residual_correction = "ramped";  // and the correction scaled to that cap
+  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
 }
 
 TEST(Agent, ResidualConfigErrorsNameTheField) {
@@ -147,6 +149,10 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
   c.residual_ramp_on = "sum";
   c.residual_clip = "cap";
   EXPECT_NE(c.validate().message().find("learner.residual_clip: expected 'bound' or 'ramp', got 'cap'"), std::string::npos)
+      << c.validate().message();
+  c.residual_clip = "ramp";
+  c.residual_correction = "relative";
+  EXPECT_NE(c.validate().message().find("learner.residual_correction: expected 'fixed' or 'ramped', got 'relative'"), std::string::npos)
       << c.validate().message();
   TrainConfig t;
   t.learner.residual = "dls";

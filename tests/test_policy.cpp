@@ -648,19 +648,34 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   EXPECT_EQ(clipped->actBatch(states), c->actBatch(states));
   EXPECT_LE(c->actBatch(states).cwiseAbs().maxCoeff(), 0.5 * 0.05 / 20 + 1e-15);
   EXPECT_GT(p->actBatch(states).cwiseAbs().maxCoeff(), 0.5 * 0.05 / 20 + 1e-6);
+  // And the correction scaled to the ramp: all three flags round-trip, and from rest (cap 1/20 of
+  // the top) the ramped correction moves the action less than the fixed one.
+  m.residual_correction_ramped = true;
+  auto ramped = Policy::fromLayers(m, v2.layers());
+  ASSERT_TRUE(ramped.ok()) << ramped.status().message();
+  ASSERT_TRUE(savePolicy(*ramped, path).ok());
+  auto d = loadPolicy(path, m.robot_fingerprint, 160);
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  EXPECT_TRUE(d->meta().residual_ramp_on_sum && d->meta().residual_clip_to_ramp && d->meta().residual_correction_ramped);
+  EXPECT_EQ(ramped->actBatch(states), d->actBatch(states));
+  PolicyMeta base_only = m;
+  auto zero_net = Policy::fromLayers(base_only, {Layer::linear(Eigen::MatrixXd::Zero(13, 160), Eigen::VectorXd::Zero(13))});
+  ASSERT_TRUE(zero_net.ok()) << zero_net.status().message();
+  const Eigen::MatrixXd base_actions = zero_net->actBatch(states);
+  EXPECT_LT((d->actBatch(states) - base_actions).cwiseAbs().sum(), (c->actBatch(states) - base_actions).cwiseAbs().sum());
   // The flags' u32 given an unknown bit and resealed: corrupt, naming the field.
   std::vector<char> b = readBytes(path);
   const std::string name = "dls";
   const auto residual_at = std::search(b.begin(), b.end(), name.begin(), name.end());
   ASSERT_NE(residual_at, b.end());
-  EXPECT_EQ(*(residual_at + 3 + 24), 3);
-  *(residual_at + 3 + 24) = 4;
+  EXPECT_EQ(*(residual_at + 3 + 24), 7);
+  *(residual_at + 3 + 24) = 8;
   reseal(b);
   writeBytes(path, b);
   auto r = loadPolicy(path);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kDataLoss);
-  EXPECT_TRUE(contains(r.status().message(), "residual flags: expected bits 0 (ramp on sum) and 1 (clip to ramp)")) << r.status().message();
+  EXPECT_TRUE(contains(r.status().message(), "residual flags: expected bits 0 (ramp on sum), 1 (clip to ramp) and 2 (correction ramped)")) << r.status().message();
   std::filesystem::remove(path);
 }
 
@@ -683,6 +698,7 @@ TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_limit_gain = 0.3; }), "residual_limit_gain: must be 0 without a residual"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_ramp_on_sum = true; }), "residual_ramp_on_sum: must be 0 without a residual"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_clip_to_ramp = true; }), "residual_clip_to_ramp: must be 0 without a residual"));
+  EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_correction_ramped = true; }), "residual_correction_ramped: must be 0 without a residual"));
   // A residual on a non-guided state size names the layout's size.
   const Policy small = fastActor(152, 52, 13);
   PolicyMeta m = small.meta();
