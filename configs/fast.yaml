@@ -27,9 +27,13 @@ learner:
   action_l2: 20.0          # keeps the actor off the action box's corners (measured on the tiny task: 32% vs 4% at 5 cm after 20k steps with 1.0)
   residual: dls            # the actor adds a correction to the guarded yardstick's step (actor/dls_baseline.h)
   residual_limit_gain: 0.75  # the base's joint-limit step (picked on the selection trials)
-  residual_ramp_on: sum    # the base's ramp caps the summed step, not the hand step first (stalls less; docs/learning.md, finding 15)
-  residual_clip: ramp      # base + correction clipped to the base's ramped cap: no jump from rest (finding 16)
-  residual_correction: ramped  # the correction's bound is a fraction of the base's ramped cap, not of the bound (finding 16)
+  # The shipped policy's base and composition. The summed ramp (`sum`: a stronger base, 95.3% raw
+  # alone held out), the sum clipped to the ramp (`ramp`) and the correction scaled to it
+  # (`ramped`) were trained too, two seeds each: none passed its base, and none beat the shipped
+  # policy through the shield (docs/learning.md, findings 15 and 16).
+  residual_ramp_on: hand
+  residual_clip: bound
+  residual_correction: fixed
   residual_scale: 0.1      # the correction's bound, 0.1 of the action bound: unbounded, it learned to undo its base
   actor_burn_in: 20000     # critic-only updates first, so the untrained critic does not pull the actor off its base
 replay:

@@ -188,6 +188,9 @@ TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
   EXPECT_EQ(shipped->meta().state_layout, fast.env.state);
   EXPECT_EQ(shipped->meta().residual_limit_gain, fast.learner.residual_limit_gain);
   EXPECT_EQ(shipped->meta().residual_speed, fast.learner.residual_speed);
+  EXPECT_EQ(shipped->meta().residual_ramp_on_sum, fast.learner.residual_ramp_on == "sum");
+  EXPECT_EQ(shipped->meta().residual_clip_to_ramp, fast.learner.residual_clip == "ramp");
+  EXPECT_EQ(shipped->meta().residual_correction_ramped, fast.learner.residual_correction == "ramped");
 }
 
 TEST(Agent, ActorWaitsForItsBurnIn) {
