@@ -24,7 +24,7 @@
 // are added. Why: the CoM step and the hand step can point against each other in joint space
 // (both move the CoM, one out, one back), so their sum is smaller than either; the ramp then reads
 // that small last step, lowers the hand step's cap, and the two settle into a stall with the hand
-// 20 cm short and every step safe (held-out trial 64: 1 mm per step after 20 steps). Capping the
+// 21 cm short and every step safe (held-out trial 64: 0.2 mm per step after 20 steps). Capping the
 // sum keeps the hand step at full size inside it, and the ramp still bounds the executed step's
 // growth. Measured on the selection trials it adds 1 point (95.3 to 96.3% at 1 cm on the guarded
 // yardstick), held out 2 (93.3 to 95.3%), on Poppy 5 (docs/learning.md, finding 15).

@@ -114,6 +114,7 @@ int evalCommand(int argc, char** argv) {
   opt.shield = flags.has("--shield");
 
   if (!flags.all("--table").empty()) {
+    if (flags.has("--trials-csv")) return fail("eval", invalidArgument("--trials-csv: not with --table (it records one evaluation's trials)"));
     // Paper Table I: several training seeds (run folders), min / max / mean success per checkpoint.
     // Checkpoints are grouped by env steps rounded to the nearest 1,000: the service's learner
     // evaluates at the replay's count, a few dozen steps past each mark. Each run counts once per

@@ -64,7 +64,8 @@ TEST(Cli, BadInputGivesOneLineAndExitTwo) {
                                          {"robot --q abs_y=1e9", "outside the joint limits"},
                                          {"robot --q abs_y", "NAME=RAD"},
                                          {"robot --bogus", "--bogus"},
-                                         {"eval --baseline dls-guarded --baseline-ramp-on both", "--baseline-ramp-on"}}) {
+                                         {"eval --baseline dls-guarded --baseline-ramp-on both", "--baseline-ramp-on"},
+                                         {"eval --table /tmp --trials-csv /tmp/t.csv", "--trials-csv: not with --table"}}) {
     const ProcResult r = run(c.args);
     EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
     EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
