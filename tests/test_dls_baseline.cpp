@@ -40,7 +40,8 @@ TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
 }
 
 // An untrained residual policy is the baseline: a network that outputs zero leaves the baseline's
-// action, and a constant output adds to it, clipped to the bound.
+// action, and a constant output adds to it (scaled to the ramp with residual_correction_ramped),
+// clipped to the bound (or the ramped cap with residual_clip_to_ramp).
 TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   for (const std::string layout : {"guided", "balanced", "guarded"}) {
   for (const double limit_gain : {0.0, 0.5}) {
@@ -161,6 +162,17 @@ TEST(DlsBaseline, BalanceStepMakesFewerUnsafeTrials) {
   EXPECT_GT(with_balance->success_rate[0], plain->success_rate[0]);
 }
 
+// Where the guarded state's damper acts above its target distance (lo_collision < 0), the action
+// keeps g_collision . a >= lo_collision. Returns whether it acted on this state.
+bool expectDamperHolds(const ReachEnv& env, const Eigen::VectorXd& a) {
+  const int n = env.actionSize();
+  const Eigen::VectorXd g = env.state().segment(ReachEnv::collisionOffset(n), n);
+  const double lo = env.state()[ReachEnv::collisionOffset(n) + n];
+  if (!(lo < 0.0 && g.norm() > 0.0)) return false;
+  EXPECT_GE(g.dot(a), lo - 1e-12);
+  return true;
+}
+
 // The collision damper: every guarded step keeps g_collision . a >= lo_collision where the damper
 // acts above its target distance, and on the same trials the guarded yardstick has fewer
 // collision-unsafe steps and more successes than the balanced one.
@@ -168,7 +180,6 @@ TEST(DlsBaseline, CollisionDamperHoldsAndMakesFewerCollisions) {
   EnvConfig ec = guided(12);
   ec.state = "guarded";
   ReachEnv env(test::defaultRobot(), ec);
-  const int n = env.actionSize();
   DlsBaselineConfig guarded;
   guarded.balance = guarded.avoid = true;
   const DlsBaseline baseline(guarded);
@@ -179,12 +190,7 @@ TEST(DlsBaseline, CollisionDamperHoldsAndMakesFewerCollisions) {
     StepResult r;
     do {
       baseline.act(env, a);
-      const Eigen::VectorXd g = env.state().segment(ReachEnv::collisionOffset(n), n);
-      const double lo = env.state()[ReachEnv::collisionOffset(n) + n];
-      if (lo < 0.0 && g.norm() > 0.0) {
-        EXPECT_GE(g.dot(a), lo - 1e-12);
-        ++damped;
-      }
+      damped += expectDamperHolds(env, a);
       r = env.step(a);
     } while (!r.done && !r.truncated);
   }
@@ -209,7 +215,6 @@ TEST(DlsBaseline, RampOnTheSumKeepsTheCapAndEndsTheBalanceStall) {
   EnvConfig ec = guided(7);
   ec.state = "guarded";
   ReachEnv env(test::defaultRobot(), ec);
-  const int n = env.actionSize();
   DlsBaselineConfig hand_first;
   hand_first.balance = hand_first.avoid = true;
   hand_first.limit_gain = 0.75;
@@ -233,9 +238,7 @@ TEST(DlsBaseline, RampOnTheSumKeepsTheCapAndEndsTheBalanceStall) {
         baseline.act(env, a);
         if (k == 1) {
           EXPECT_LE(a.cwiseAbs().maxCoeff(), std::min(top, last + top / on_sum.ramp_steps) + 1e-12) << "trial " << trial;
-          const Eigen::VectorXd g = env.state().segment(ReachEnv::collisionOffset(n), n);
-          const double lo = env.state()[ReachEnv::collisionOffset(n) + n];
-          if (lo < 0.0 && g.norm() > 0.0) EXPECT_GE(g.dot(a), lo - 1e-12) << "trial " << trial;
+          expectDamperHolds(env, a);
         }
         const Eigen::VectorXd q_before = env.q();
         r = env.step(a);
