@@ -162,6 +162,19 @@ TEST(DlsBaseline, BalanceStepMakesFewerUnsafeTrials) {
   EXPECT_GT(with_balance->success_rate[0], plain->success_rate[0]);
 }
 
+// The guarded layout's environment and its yardstick (CoM step and collision damper).
+EnvConfig guardedEnv(uint64_t seed) {
+  EnvConfig c = guided(seed);
+  c.state = "guarded";
+  return c;
+}
+DlsBaselineConfig guardedBase(double limit_gain = 0.0) {
+  DlsBaselineConfig c;
+  c.balance = c.avoid = true;
+  c.limit_gain = limit_gain;
+  return c;
+}
+
 // Where the guarded state's damper acts above its target distance (lo_collision < 0), the action
 // keeps g_collision . a >= lo_collision. Returns whether it acted on this state.
 bool expectDamperHolds(const ReachEnv& env, const Eigen::VectorXd& a) {
@@ -177,12 +190,8 @@ bool expectDamperHolds(const ReachEnv& env, const Eigen::VectorXd& a) {
 // acts above its target distance, and on the same trials the guarded yardstick has fewer
 // collision-unsafe steps and more successes than the balanced one.
 TEST(DlsBaseline, CollisionDamperHoldsAndMakesFewerCollisions) {
-  EnvConfig ec = guided(12);
-  ec.state = "guarded";
-  ReachEnv env(test::defaultRobot(), ec);
-  DlsBaselineConfig guarded;
-  guarded.balance = guarded.avoid = true;
-  const DlsBaseline baseline(guarded);
+  ReachEnv env(test::defaultRobot(), guardedEnv(12));
+  const DlsBaseline baseline(guardedBase());
   Eigen::VectorXd a;
   int damped = 0;
   for (int e = 0; e < 30; ++e) {
@@ -212,12 +221,8 @@ TEST(DlsBaseline, CollisionDamperHoldsAndMakesFewerCollisions) {
 // CoM step cancelling the hand step, the cap falling with their sum) is gone. On the same 100
 // selection trials it has more successes than the ramp on the hand step.
 TEST(DlsBaseline, RampOnTheSumKeepsTheCapAndEndsTheBalanceStall) {
-  EnvConfig ec = guided(7);
-  ec.state = "guarded";
-  ReachEnv env(test::defaultRobot(), ec);
-  DlsBaselineConfig hand_first;
-  hand_first.balance = hand_first.avoid = true;
-  hand_first.limit_gain = 0.75;
+  ReachEnv env(test::defaultRobot(), guardedEnv(7));
+  const DlsBaselineConfig hand_first = guardedBase(0.75);
   DlsBaselineConfig on_sum = hand_first;
   on_sum.ramp_on_sum = true;
   const double top = on_sum.speed * env.actionBound();
