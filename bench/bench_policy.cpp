@@ -90,7 +90,8 @@ const poise::Policy& fastActor() {
 
 // The shipped residual policy's shape: the fast actor on the guarded layout (13 * 13 + 18 = 187
 // values), whose action adds the classical base step (actor/dls_baseline.h: the hand step, the CoM
-// step, the joint-limit step and the collision damper) to the network's.
+// step, the joint-limit step and the collision damper) to the network's, with its composition: the
+// ramp on the summed step and the sum clipped to the ramp's cap.
 const poise::Policy& residualActor() {
   static const poise::Policy p = [] {
     poise::Rng rng(5);
@@ -103,6 +104,8 @@ const poise::Policy& residualActor() {
     m.residual_speed = 0.5;
     m.residual_ramp_steps = 20;
     m.residual_limit_gain = 0.75;
+    m.residual_ramp_on_sum = true;
+    m.residual_clip_to_ramp = true;
     return build(std::move(l), m);
   }();
   return p;

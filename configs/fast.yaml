@@ -1,8 +1,10 @@
 # The faster preset: TD3 (twin critics, target policy smoothing, delayed actor updates) with
 # hindsight goal relabeling at sample time, the goal-relative guarded state, smaller ReLU
 # networks and a larger batch, and a residual actor: a small learned correction on the classical
-# step the state carries. Same environment and reward as the paper preset. Three seeds, 150k env
-# steps: 95.3-95.7% at 1 cm through the shield for two, 93.7% for the third (docs/training_results.md).
+# step the state carries, with that step's ramp on the summed step and the sum clipped to the
+# ramp's cap. Same environment and reward as the paper preset. Two seeds, 300k env steps: the
+# shipped policy (seed 1, 250k) 95.7% at 1 cm raw held out, 96.3% through the shield
+# (docs/training_results.md, docs/learning.md finding 17).
 preset: fast
 env:
   state: guarded           # extended (goal-relative terms, velocity, J^T (goal - hand), J), direction and
@@ -27,12 +29,13 @@ learner:
   action_l2: 20.0          # keeps the actor off the action box's corners (measured on the tiny task: 32% vs 4% at 5 cm after 20k steps with 1.0)
   residual: dls            # the actor adds a correction to the guarded yardstick's step (actor/dls_baseline.h)
   residual_limit_gain: 0.75  # the base's joint-limit step (picked on the selection trials)
-  # The shipped policy's base and composition. The summed ramp (`sum`: a stronger base, 95.3% raw
-  # alone held out), the sum clipped to the ramp (`ramp`) and the correction scaled to it
-  # (`ramped`) were trained too, two seeds each: none passed its base, and none beat the shipped
-  # policy through the shield (docs/learning.md, findings 15 and 16).
-  residual_ramp_on: hand
-  residual_clip: bound
+  # The shipped policy's base and composition (findings 15-17): the base's ramp on the summed
+  # step (the hand-step ramp, `hand`, was the shipped policy's before), the sum clipped to that
+  # ramp's cap so the correction cannot jump from rest (`bound` clips to the action bound), and a
+  # correction bounded by a fixed fraction of the bound (`ramped` scales it by the cap: a lower
+  # ceiling, two seeds).
+  residual_ramp_on: sum
+  residual_clip: ramp
   residual_correction: fixed
   residual_scale: 0.1      # the correction's bound, 0.1 of the action bound: unbounded, it learned to undo its base
   actor_burn_in: 20000     # critic-only updates first, so the untrained critic does not pull the actor off its base

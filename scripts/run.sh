@@ -4,7 +4,7 @@
 # and two poise-actor processes over DDS on loopback, `poise train`), evaluates the shipped policy
 # (paper Table I measure, reproduces models/poise_fast_policy.eval.json; then through the safety
 # shield, reproducing models/poise_fast_policy.shielded.eval.json), the most accurate policy (residual)
-# and the guided one through the shield and the three classical yardsticks on the same trials, and serves one IK
+# raw and through the shield, the guided one through the shield and the classical yardsticks on the same trials, and serves one IK
 # query through poise-ik-server with the `poise ik` client.
 # TRAIN_MINUTES (default 3) sets the length of the training run.
 set -euo pipefail
@@ -31,7 +31,8 @@ if e.get('available'):
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7
 echo "through the safety shield:"
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7 --shield
-echo "the most accurate policy (residual on the guarded yardstick, models/poise_fast_residual_policy.bin), through the shield:"
+echo "the most accurate policy (residual on the guarded yardstick, models/poise_fast_residual_policy.bin), raw and through the shield:"
+$BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7
 $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7 --shield
 echo "the best whole-action policy (guided state, models/poise_fast_guided_policy.bin), through the shield:"
 $BIN/poise eval --policy models/poise_fast_guided_policy.bin --trials 300 --seed 7 --shield
@@ -39,6 +40,8 @@ echo "the classical yardsticks on the same trials (poise eval --baseline dls; dl
 $BIN/poise eval --baseline dls --trials 300 --seed 7
 $BIN/poise eval --baseline dls-balanced --trials 300 --seed 7
 $BIN/poise eval --baseline dls-guarded --baseline-limit-gain 0.75 --trials 300 --seed 7
+echo "the residual policy's base alone (the guarded yardstick with its ramp on the summed step):"
+$BIN/poise eval --baseline dls-guarded --baseline-limit-gain 0.75 --baseline-ramp-on sum --trials 300 --seed 7
 
 # The IK service: a real server on a free loopback port, one query, then a clean stop.
 port_file=$(mktemp)

@@ -82,10 +82,12 @@ TEST(ShippedPolicy, GuidedLayoutPolicyReproducesItsReportsAndBeatsTheYardstickSh
 }
 
 // The residual policy (a bounded correction on the guarded yardstick, actor/dls_baseline.h): its
-// reports reproduce, and through the shield it beats its own base, shielded, on the same trials.
-TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsAndBeatsItsBaseShielded) {
+// reports reproduce, raw it meets the `fast` target (95% at 1 cm, issue 3), and through the
+// shield it beats its own base, shielded, on the same trials.
+TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsMeetsTheTargetAndBeatsItsBaseShielded) {
   EvalReport raw, shielded;
   expectBothReportsReproduce("poise_fast_residual_policy", &raw, &shielded);
+  EXPECT_GE(raw.success_rate[0], 0.95);
   auto policy = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin");
   ASSERT_TRUE(policy.ok()) << policy.status().message();
   EXPECT_EQ(policy->meta().residual, "dls");
