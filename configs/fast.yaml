@@ -2,9 +2,9 @@
 # hindsight goal relabeling at sample time, the goal-relative guarded state, smaller ReLU
 # networks and a larger batch, and a residual actor: a small learned correction on the classical
 # step the state carries, with that step's ramp on the summed step and the sum clipped to the
-# ramp's cap. Same environment and reward as the paper preset. Two seeds, 300k env steps: the
-# shipped policy (seed 1, 250k) 95.7% at 1 cm raw held out, 96.3% through the shield
-# (docs/training_results.md, docs/learning.md finding 17).
+# ramp's cap. Same environment and reward as the paper preset. Three seeds, 300 held-out trials,
+# 1 cm at 250k env steps: 94.3-95.7%, mean 95.1% raw (its base alone 95.3%); the shipped policy
+# (seed 1, 250k) 95.7% raw, 96.3% through the shield (docs/training_results.md, finding 17).
 preset: fast
 env:
   state: guarded           # extended (goal-relative terms, velocity, J^T (goal - hand), J), direction and
