@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -547,6 +548,19 @@ Policy residualActor(uint64_t seed) {
   return std::move(p).value();
 }
 
+// Builds a policy from meta and layers, saves it to path and loads it back, checking the robot
+// fingerprint and the 160 state values; a failed step fails the test.
+void buildSaveLoad(const PolicyMeta& m, const std::vector<Layer>& layers, const std::string& path,
+                   std::optional<Policy>* built, std::optional<Policy>* loaded) {
+  auto b = Policy::fromLayers(m, layers);
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  ASSERT_TRUE(savePolicy(*b, path).ok());
+  auto l = loadPolicy(path, m.robot_fingerprint, 160);
+  ASSERT_TRUE(l.ok()) << l.status().message();
+  built->emplace(std::move(b).value());
+  loaded->emplace(std::move(l).value());
+}
+
 TEST(PolicyFile, ResidualPolicyIsVersion2AndRoundTrips) {
   const Policy p = residualActor(141);
   const std::string path = tempPath("residual");
@@ -622,13 +636,10 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   auto v3 = Policy::fromLayers(m, v2.layers());
   ASSERT_TRUE(v3.ok()) << v3.status().message();
   m.residual_ramp_on_sum = true;
-  auto p = Policy::fromLayers(m, v2.layers());
-  ASSERT_TRUE(p.ok()) << p.status().message();
   const std::string path = tempPath("residual_v4");
-  ASSERT_TRUE(savePolicy(*p, path).ok());
+  std::optional<Policy> p, q;
+  ASSERT_NO_FATAL_FAILURE(buildSaveLoad(m, v2.layers(), path, &p, &q));
   EXPECT_EQ(readBytes(path)[8], 4);
-  auto q = loadPolicy(path, m.robot_fingerprint, 160);
-  ASSERT_TRUE(q.ok()) << q.status().message();
   EXPECT_TRUE(q->meta().residual_ramp_on_sum);
   Rng rng(12);
   Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
@@ -639,11 +650,8 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   // Clipped to the ramped cap too: both flags round-trip; from rest the action stays under the
   // ramp's first step (0.5 * 0.05 / 20), where the bound-clipped one does not.
   m.residual_clip_to_ramp = true;
-  auto clipped = Policy::fromLayers(m, v2.layers());
-  ASSERT_TRUE(clipped.ok()) << clipped.status().message();
-  ASSERT_TRUE(savePolicy(*clipped, path).ok());
-  auto c = loadPolicy(path, m.robot_fingerprint, 160);
-  ASSERT_TRUE(c.ok()) << c.status().message();
+  std::optional<Policy> clipped, c;
+  ASSERT_NO_FATAL_FAILURE(buildSaveLoad(m, v2.layers(), path, &clipped, &c));
   EXPECT_TRUE(c->meta().residual_ramp_on_sum && c->meta().residual_clip_to_ramp);
   EXPECT_EQ(clipped->actBatch(states), c->actBatch(states));
   EXPECT_LE(c->actBatch(states).cwiseAbs().maxCoeff(), 0.5 * 0.05 / 20 + 1e-15);
@@ -651,11 +659,8 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   // And the correction scaled to the ramp: all three flags round-trip, and from rest (cap 1/20 of
   // the top) the ramped correction moves the action less than the fixed one.
   m.residual_correction_ramped = true;
-  auto ramped = Policy::fromLayers(m, v2.layers());
-  ASSERT_TRUE(ramped.ok()) << ramped.status().message();
-  ASSERT_TRUE(savePolicy(*ramped, path).ok());
-  auto d = loadPolicy(path, m.robot_fingerprint, 160);
-  ASSERT_TRUE(d.ok()) << d.status().message();
+  std::optional<Policy> ramped, d;
+  ASSERT_NO_FATAL_FAILURE(buildSaveLoad(m, v2.layers(), path, &ramped, &d));
   EXPECT_TRUE(d->meta().residual_ramp_on_sum && d->meta().residual_clip_to_ramp && d->meta().residual_correction_ramped);
   EXPECT_EQ(ramped->actBatch(states), d->actBatch(states));
   PolicyMeta base_only = m;
