@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "actor/evaluation.h"
+#include "common/config.h"
 #include "learner/agent.h"
 #include "learner/trainer.h"
 #include "tests/test_support.h"
@@ -191,6 +192,25 @@ TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
   EXPECT_EQ(shipped->meta().residual_ramp_on_sum, fast.learner.residual_ramp_on == "sum");
   EXPECT_EQ(shipped->meta().residual_clip_to_ramp, fast.learner.residual_clip == "ramp");
   EXPECT_EQ(shipped->meta().residual_correction_ramped, fast.learner.residual_correction == "ramped");
+}
+
+// `paper_td3` is the paper preset with exactly the additions its header and docs/learning.md
+// (finding 18) name, and nothing else: every other value, seeds included, is paper.yaml's.
+TEST(Presets, PaperTd3IsThePaperPresetWithItsNamedAdditionsOnly) {
+  const std::string configs = std::filesystem::path(POISE_MODELS_DIR).parent_path().string() + "/configs/";
+  auto dump = [](const std::string& path, const std::vector<std::string>& overrides) {
+    TrainConfig c;
+    const Status st = loadTrainConfig(path, overrides, &c);
+    EXPECT_TRUE(st.ok()) << st.message();
+    ConfigBinder b;
+    c.bind(b);
+    return b.dump();
+  };
+  const std::string paper_plus = dump(configs + "paper.yaml",
+                                      {"preset=paper_td3", "learner.twin_critics=true", "learner.target_noise=0.2",
+                                       "learner.target_noise_clip=0.5", "learner.policy_delay=2", "replay.her_fraction=0.8",
+                                       "env.state=guarded", "env.unsafe_penalty=add", "train.total_steps=205000"});
+  EXPECT_EQ(dump(configs + "paper_td3.yaml", {}), paper_plus);
 }
 
 TEST(Agent, ActorWaitsForItsBurnIn) {
