@@ -2,15 +2,19 @@
 // policy exported from a LibTorch float32 network has): single-state act() for
 // the paper actor (52 -> Linear 400 BN CReLU -> Linear 300 BN CReLU -> Linear 13 Tanh Scale) and the
 // fast actor (52 -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale), the same shape as a residual policy on
-// the balanced layout (173 inputs, plus its base step), and actBatch() over 256 states.
+// the balanced layout (173 inputs, plus its base step), and actBatch() over 256 states; and one
+// control step of the shipped paper-network policy on the default robot, raw and through the shield.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <vector>
 
 #include "actor/policy.h"
+#include "actor/safety_shield.h"
+#include "common/environment.h"
 #include "common/rng.h"
 
 namespace {
@@ -145,11 +149,48 @@ void BM_ActResidual(benchmark::State& s) { actSingle(s, residualActor()); }
 void BM_ActBatchPaper(benchmark::State& s) { actBatch(s, paperActor()); }
 void BM_ActBatchFast(benchmark::State& s) { actBatch(s, fastActor()); }
 
+// One control step of the shipped paper-network policy (models/poise_paper_td3_policy.bin) on the
+// default robot, raw (act + step) and through the safety shield (act + filter + step): what the
+// shield, which previews each candidate and a way to stop after it, costs a controller per step.
+// Episodes (seed 7, the held-out trials) restart outside the timing.
+void controlStep(benchmark::State& state, bool shielded) {
+  auto model = poise::loadRobotModel(poise::defaultRobotConfigPath());
+  if (!model.ok()) return state.SkipWithError(model.status().message().c_str());
+  const std::string path =
+      std::filesystem::path(poise::defaultRobotConfigPath()).parent_path().string() + "/poise_paper_td3_policy.bin";
+  auto policy = poise::loadPolicy(path, (*model)->fingerprint);
+  if (!policy.ok()) return state.SkipWithError(policy.status().message().c_str());
+  poise::EnvConfig cfg;
+  cfg.state = policy->meta().state_layout;
+  cfg.seed = 7;
+  auto env = poise::ReachEnv::create(*model, cfg);
+  if (!env.ok() || !env->reset().ok()) return state.SkipWithError("environment reset failed");
+  poise::SafetyShield shield;
+  poise::Policy::Workspace ws;
+  Eigen::VectorXd a(env->actionSize());
+  for (auto _ : state) {
+    policy->act(env->state(), a, ws);
+    if (shielded) shield.filter(*env, a);
+    const poise::StepResult r = env->step(a);
+    benchmark::DoNotOptimize(r);
+    if (r.done || r.truncated) {
+      state.PauseTiming();
+      (void)env->reset();
+      state.ResumeTiming();
+    }
+  }
+  state.counters["interventions_per_step"] = benchmark::Counter(static_cast<double>(shield.interventions()) / state.iterations());
+}
+void BM_ControlStepPaperTd3(benchmark::State& s) { controlStep(s, false); }
+void BM_ControlStepPaperTd3Shielded(benchmark::State& s) { controlStep(s, true); }
+
 BENCHMARK(BM_ActPaper)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ActFast)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ActResidual)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ActBatchPaper)->Arg(256)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ActBatchFast)->Arg(256)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ControlStepPaperTd3)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControlStepPaperTd3Shielded)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

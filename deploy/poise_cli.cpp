@@ -20,7 +20,7 @@ void usage() {
                "usage: poise <command> [flags]\n"
                "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
                "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
-               "  learn    [--preset paper|fast|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
+               "  learn    [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
                "           [--resume CKPT] [--set key=value ...]    in-process training\n"
                "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--shield] [--json] [--out FILE] [--trials-csv FILE]\n"
                "  eval     --baseline dls|dls-balanced|dls-guarded [--baseline-speed 0.5] [--baseline-ramp 20] [--baseline-limit-gain 0]\n"

@@ -17,7 +17,7 @@ const char* kUsage =
     "usage: poise-learner [--domain N] [--id N] [--robot CFG] [--preset NAME|FILE] [--set key=value]...\n"
     "                     [--out DIR] [--publish-every K] [--checkpoint-every N] [--prefetch D]\n"
     "                     [--minutes M] [--stats PATH] [--resume CHECKPOINT]\n"
-    "presets: configs/NAME.yaml (paper, fast) or a YAML file; keys: learner.*, train.*, env.*, replay.*\n";
+    "presets: configs/NAME.yaml (paper, fast, paper_td3) or a YAML file; keys: learner.*, train.*, env.*, replay.*\n";
 
 int usage(const std::string& error) {
   std::fprintf(stderr, "poise-learner: %s\n%s", error.c_str(), kUsage);

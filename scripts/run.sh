@@ -4,8 +4,9 @@
 # and two poise-actor processes over DDS on loopback, `poise train`), evaluates the shipped policy
 # (paper Table I measure, reproduces models/poise_fast_policy.eval.json; then through the safety
 # shield, reproducing models/poise_fast_policy.shielded.eval.json), the most accurate policy (residual)
-# raw and through the shield, the guided one through the shield and the classical yardsticks on the same trials, and serves one IK
-# query through poise-ik-server with the `poise ik` client.
+# raw and through the shield, the guided one through the shield, the paper networks' one (configs/paper_td3.yaml) raw
+# and through the shield, and the classical yardsticks on the same trials, and serves one IK query through
+# poise-ik-server with the `poise ik` client.
 # TRAIN_MINUTES (default 3) sets the length of the training run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -36,6 +37,9 @@ $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --se
 $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7 --shield
 echo "the best whole-action policy (guided state, models/poise_fast_guided_policy.bin), through the shield:"
 $BIN/poise eval --policy models/poise_fast_guided_policy.bin --trials 300 --seed 7 --shield
+echo "the paper's networks with TD3's critic and hindsight (models/poise_paper_td3_policy.bin), raw and through the shield:"
+$BIN/poise eval --policy models/poise_paper_td3_policy.bin --trials 300 --seed 7
+$BIN/poise eval --policy models/poise_paper_td3_policy.bin --trials 300 --seed 7 --shield
 echo "the classical yardsticks on the same trials (poise eval --baseline dls; dls-balanced with its CoM step; dls-guarded also with its collision damper and limit step):"
 $BIN/poise eval --baseline dls --trials 300 --seed 7
 $BIN/poise eval --baseline dls-balanced --trials 300 --seed 7

@@ -1,5 +1,5 @@
-// The shipped policies (the default, the precise-layout one, the guided-layout one, and the
-// residual one on the guarded layout, the most accurate through the shield):
+// The shipped policies (the default, the precise-layout one, the guided-layout one, the paper
+// networks' one, and the residual one on the guarded layout, the most accurate):
 // each loads against the default robot, and `poise eval` reproduces its committed reports, raw and
 // through the safety shield (same seed, same trials: the evaluation is
 // deterministic, so within rounding; the tolerance absorbs a trial or two flipping when a
@@ -105,6 +105,21 @@ TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsMeetsTheTargetAndBeatsItsB
   auto yardstick = evaluateBaseline(DlsBaseline(base), test::defaultRobot(), EnvConfig{}, opt);
   ASSERT_TRUE(yardstick.ok()) << yardstick.status().message();
   EXPECT_GT(shielded.success_rate[0], yardstick->success_rate[0]);
+}
+
+// The paper's networks (400-300 CReLU with batch norm) trained by `configs/paper_td3.yaml`: its
+// reports reproduce, and through the shield it reaches the paper's 90% at 2 cm on the held-out
+// trials, every trial safe (docs/learning.md, finding 18). Raw it does not, and the test says so,
+// so a retrained file that quietly became safe raw would be noticed and documented.
+TEST(ShippedPolicy, PaperNetworksPolicyReproducesItsReportsAndReachesThePaperFigureShielded) {
+  EvalReport raw, shielded;
+  expectBothReportsReproduce("poise_paper_td3_policy", &raw, &shielded);
+  auto policy = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_paper_td3_policy.bin");
+  ASSERT_TRUE(policy.ok()) << policy.status().message();
+  EXPECT_EQ(policy->meta().preset, "paper_td3");
+  EXPECT_EQ(policy->meta().residual, "");
+  EXPECT_GE(shielded.success_rate[1], 0.90);
+  EXPECT_LT(raw.success_rate[1], 0.90);
 }
 
 TEST(ShippedPolicy, CorruptCopyIsRejected) {
