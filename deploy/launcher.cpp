@@ -264,24 +264,26 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   std::string stop_reason;
   const auto started = Clock::now();
 
-  // Replay first (so the actors' first batches find a reader), then learner, then actors.
+  // Waits (bounded) for a child's first stats file. A stop request during start-up ends the run as
+  // a stop, not as a start-up failure: with Ctrl-C the children get the signal too and may already
+  // have exited.
+  auto awaitFirstStats = [](Child& c, int seconds) -> Status {
+    const auto deadline = Clock::now() + std::chrono::seconds(seconds);
+    while (!fs::exists(c.stats_path) && Clock::now() < deadline && !g_stop_signal && !c.reap())
+      std::this_thread::sleep_for(milliseconds(50));
+    if (g_stop_signal) return Status::Ok();
+    if (!c.running()) return Status(StatusCode::kUnavailable, "poise-" + c.name + " exited at start; see " + c.log_path);
+    if (!fs::exists(c.stats_path))
+      return Status(StatusCode::kDeadlineExceeded,
+                    "poise-" + c.name + ": no stats within " + std::to_string(seconds) + " s; see " + c.log_path);
+    return Status::Ok();
+  };
+  // Replay first (so the actors' first batches find a reader), then learner, then actors. The
+  // learner loads LibTorch and builds its networks: actors start once it reports (bounded).
   error = replay.spawn();
-  if (error.ok()) {
-    const auto deadline = Clock::now() + std::chrono::seconds(15);
-    while (!fs::exists(replay.stats_path) && Clock::now() < deadline && !g_stop_signal && !replay.reap())
-      std::this_thread::sleep_for(milliseconds(50));
-    if (!replay.running()) error = Status(StatusCode::kUnavailable, "poise-replay exited at start; see " + replay.log_path);
-    else if (!fs::exists(replay.stats_path)) error = Status(StatusCode::kDeadlineExceeded, "poise-replay: no stats within 15 s; see " + replay.log_path);
-  }
-  if (error.ok()) error = learner.spawn();
-  if (error.ok()) {
-    // The learner loads LibTorch and builds its networks: actors start once it reports (bounded).
-    const auto deadline = Clock::now() + std::chrono::seconds(60);
-    while (!fs::exists(learner.stats_path) && Clock::now() < deadline && !g_stop_signal && !learner.reap())
-      std::this_thread::sleep_for(milliseconds(50));
-    if (!learner.running()) error = Status(StatusCode::kUnavailable, "poise-learner exited at start; see " + learner.log_path);
-    else if (!fs::exists(learner.stats_path)) error = Status(StatusCode::kDeadlineExceeded, "poise-learner: no stats within 60 s; see " + learner.log_path);
-  }
+  if (error.ok()) error = awaitFirstStats(replay, 15);
+  if (error.ok() && !g_stop_signal) error = learner.spawn();
+  if (error.ok() && !g_stop_signal) error = awaitFirstStats(learner, 60);
   for (auto& a : actors)
     if (error.ok() && !g_stop_signal) error = a.spawn();
 

@@ -156,8 +156,9 @@ class DdsIntegration : public ::testing::Test {
     else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
   }
   // Each test its own domain: a per-process base from the pid plus a per-test offset (0..4, one per
-  // test: ctest runs two tests side by side, in processes whose bases can coincide). 40..219.
-  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 36) * 5 + offset; }
+  // test: ctest runs two tests side by side, in processes whose bases can coincide). 40..214; the
+  // launcher test uses 217..231.
+  uint32_t domain(uint32_t offset) const { return 40 + static_cast<uint32_t>(::getpid() % 35) * 5 + offset; }
   std::string path(const std::string& name) const { return dir_ + "/" + name; }
 
   std::string dir_;

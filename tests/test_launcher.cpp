@@ -112,9 +112,10 @@ class LauncherTest : public ::testing::Test {
             "--set", "train.warmup_steps=256", "--out", run_};
   }
   // A domain of its own per test (each test its own offset: ctest runs two tests side by side, in
-  // processes whose pid-based bases can coincide) and per process (the base). 220..231; the DDS
-  // integration test uses 40..219, the IK reload test 1..39.
-  uint32_t domain(uint32_t offset) const { return 220 + static_cast<uint32_t>(::getpid() % 3) * 4 + offset; }
+  // processes whose pid-based bases can coincide) and per process (the base). Offsets 0..4, so
+  // 217..231 (Cyclone's highest domain is 232); the DDS integration test uses 40..214, the IK
+  // reload test 1..39.
+  uint32_t domain(uint32_t offset) const { return 217 + static_cast<uint32_t>(::getpid() % 3) * 5 + offset; }
   nlohmann::json summary() const {
     std::ifstream in(run_ + "/summary.json");
     if (!in) return nullptr;
@@ -209,6 +210,28 @@ TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
   const auto s = summary();
   ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
   EXPECT_EQ(s["stop_reason"], "SIGINT");
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// Ctrl-C while the learner is still loading (it reports its first stats only once LibTorch and
+// its networks are up, seconds on this machine) is a stop, not a start-up failure. Found when a
+// loaded machine stretched the start-up past the test above's 5 s and the run ended "no stats".
+TEST_F(LauncherTest, SigintDuringStartUpIsAStopNotAnError) {
+  Launcher l(args("100000000", "10", domain(4)), dir_ + "/launcher.log");
+  ASSERT_GT(l.pid, 0);
+  // The replay reports first; the learner then needs seconds: stop in between.
+  const auto deadline = std::chrono::steady_clock::now() + seconds(30);
+  while (!fs::exists(run_ + "/replay.json") && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(milliseconds(10));
+  ASSERT_TRUE(fs::exists(run_ + "/replay.json")) << slurp(dir_ + "/launcher.log");
+  ASSERT_FALSE(fs::exists(run_ + "/learner.json")) << "the learner reported before the stop: this test needs it still loading";
+  ::kill(l.pid, SIGINT);
+  ASSERT_TRUE(l.waitExit(seconds(15))) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+  EXPECT_EQ(s["stop_reason"], "SIGINT") << s.dump();
+  EXPECT_EQ(s["error"], "") << s.dump();
   EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
 }
 
