@@ -179,7 +179,7 @@ void controlStep(benchmark::State& state, bool shielded) {
       state.ResumeTiming();
     }
   }
-  state.counters["interventions_per_step"] = benchmark::Counter(static_cast<double>(shield.interventions()) / state.iterations());
+  if (shielded) state.counters["changed_per_step"] = static_cast<double>(shield.interventions()) / state.iterations();
 }
 void BM_ControlStepPaperTd3(benchmark::State& s) { controlStep(s, false); }
 void BM_ControlStepPaperTd3Shielded(benchmark::State& s) { controlStep(s, true); }
