@@ -9,7 +9,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <filesystem>
 #include <vector>
 
 #include "actor/policy.h"
@@ -156,9 +155,7 @@ void BM_ActBatchFast(benchmark::State& s) { actBatch(s, fastActor()); }
 void controlStep(benchmark::State& state, bool shielded) {
   auto model = poise::loadRobotModel(poise::defaultRobotConfigPath());
   if (!model.ok()) return state.SkipWithError(model.status().message().c_str());
-  const std::string path =
-      std::filesystem::path(poise::defaultRobotConfigPath()).parent_path().string() + "/poise_paper_td3_policy.bin";
-  auto policy = poise::loadPolicy(path, (*model)->fingerprint);
+  auto policy = poise::loadPolicy(poise::modelsDir() + "/poise_paper_td3_policy.bin", (*model)->fingerprint);
   if (!policy.ok()) return state.SkipWithError(policy.status().message().c_str());
   poise::EnvConfig cfg;
   cfg.state = policy->meta().state_layout;
