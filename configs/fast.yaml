@@ -53,3 +53,4 @@ train:
   eval_every: 25000
   eval_trials: 100
   checkpoint_every: 50000
+  best_tolerance: 0.01      # policy_best.bin is picked on success at 1 cm, the preset's target

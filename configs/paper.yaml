@@ -32,3 +32,4 @@ train:
   eval_every: 25000
   eval_trials: 100
   checkpoint_every: 50000
+  best_tolerance: 0.02      # policy_best.bin is picked on the paper's measure, success at 2 cm

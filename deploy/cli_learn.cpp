@@ -59,8 +59,9 @@ std::map<int64_t, std::string> runCheckpoints(const std::string& dir) {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
-    if (name.rfind("policy_", 0) == 0 && name.size() > 11 && name.substr(name.size() - 4) == ".bin")
-      out[std::stoll(name.substr(7, name.size() - 11))] = e.path().string();
+    if (name.rfind("policy_", 0) != 0 || name.size() <= 11 || name.substr(name.size() - 4) != ".bin") continue;
+    const std::string steps = name.substr(7, name.size() - 11);  // not policy_best.bin
+    if (steps.find_first_not_of("0123456789") == std::string::npos) out[std::stoll(steps)] = e.path().string();
   }
   return out;
 }
@@ -91,6 +92,10 @@ int learnCommand(int argc, char** argv) {
               {"minutes", summary->minutes},
               {"policy", summary->policy_path},
               {"checkpoint", summary->checkpoint_path},
+              {"best_policy", summary->best_policy_path},
+              {"best_env_steps", summary->best_env_steps},
+              {"best_tolerance", cfg.best_tolerance},
+              {"best_success", summary->best_success},
               {"final_eval", reportJson(summary->final_eval)}};
   if (Status st = writeFileAtomically(cfg.out_dir + "/summary.json", out.dump(2) + "\n"); !st.ok()) return fail("learn", st);
   std::printf("%s\n", out.dump().c_str());

@@ -462,6 +462,8 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   }
   const fs::path final_policy = run / "learner" / "policy.bin";
   s["policy_path"] = fs::exists(final_policy) ? final_policy.string() : "";
+  const fs::path best_policy = run / "learner" / "policy_best.bin";  // actor/best_policy.h
+  s["best_policy_path"] = fs::exists(best_policy) ? best_policy.string() : "";
   const std::string summary = file("summary.json");
   const Status ws = writeFileAtomically(summary, s.dump(2) + "\n");
   if (!ws.ok()) return ws.withContext("summary");

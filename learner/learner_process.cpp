@@ -111,6 +111,9 @@ Status LearnerProcess::start() {
            "successful_stable_fraction,minutes\n";
     if (!csv) return invalidArgument("--out: cannot write " + evals);
   }
+  auto best = BestPolicyRecord::open(config_.out_dir, train_.best_tolerance, !config_.resume.empty());
+  if (!best.ok()) return best.status();
+  best_ = std::move(best).value();
   // An untrained residual actor is its base controller, better than the actors' uniform warm-up
   // actions: publish it now (the weights topic is transient-local, so late actors get it too).
   if (agent_->residual()) POISE_RETURN_IF_ERROR(publishWeights());
@@ -212,6 +215,11 @@ Status LearnerProcess::evaluate(uint64_t env_steps) {
                       {"success_0.05", rep->success_rate[2]},
                       {"mean_final_error", rep->mean_final_error},
                       {"stable_fraction", rep->stable_fraction}};
+  auto kept = best_->offer(policy, *rep, static_cast<int64_t>(env_steps), agent_->updates());
+  if (!kept.ok()) return kept.status();
+  e["best_env_steps"] = best_->envSteps();
+  e["best_success"] = best_->success();
+  e["best_tolerance"] = best_->tolerance();
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     eval_json_ = e.dump();

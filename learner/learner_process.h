@@ -22,7 +22,9 @@
 //   train.eval_every env steps (and at stop) the exported actor runs train.eval_trials trials
 //   (actor/evaluation.h, seed train.eval_seed) in the learn thread; a row goes to
 //   out_dir/evals.csv (the trainer's columns; episodes is -1: the learner does not see episodes)
-//   and the policy to out_dir/policy_<env_steps>.bin, so `poise eval --table1` reads service runs.
+//   and the policy to out_dir/policy_<env_steps>.bin, so `poise eval --table` reads service runs;
+//   the best of them so far is out_dir/policy_best.bin (actor/best_policy.h, train.best_tolerance),
+//   and the stats' "eval" object names its env steps and success.
 // - resume: a checkpoint path (--resume) restores networks, optimizers, counters and RNG before
 //   start; weights versions continue from its update count; evals.csv is appended to.
 // - Every publish_every updates (and once at stop): exportPolicy with version = update count and
@@ -51,10 +53,12 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "actor/best_policy.h"
 #include "common/robot_model.h"
 #include "common/status.h"
 #include "learner/trainer.h"
@@ -115,6 +119,7 @@ class LearnerProcess {
   std::unique_ptr<Agent> agent_;  // learn thread only once started
   PolicyMeta meta_;
   std::string checkpoint_file_;
+  std::optional<BestPolicyRecord> best_;  // learn thread only once started
 
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Writer> request_writer_, weights_writer_, heartbeat_writer_, priority_writer_;

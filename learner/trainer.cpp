@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "actor/best_policy.h"
 #include "actor/dls_baseline.h"
 #include "common/atomic_file.h"
 #include "learner/agent.h"
@@ -36,6 +37,7 @@ void TrainConfig::bind(ConfigBinder& b) {
   b.bind("train.eval_trials", &eval_trials);
   b.bind("train.eval_shield", &eval_shield);
   b.bind("train.eval_seed", &eval_seed);
+  b.bind("train.best_tolerance", &best_tolerance);
   b.bind("train.checkpoint_every", &checkpoint_every);
   b.bind("train.max_minutes", &max_minutes);
   b.bind("train.threads", &threads);
@@ -52,6 +54,9 @@ Status TrainConfig::validate() const {
   if (warmup_steps < learner.batch_size) return invalidArgument("train.warmup_steps: must be >= learner.batch_size");
   if (updates_per_step < 0 || weights_every < 1 || eval_every < 1 || eval_trials < 1 || checkpoint_every < 1 || threads < 1)
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
+  if (best_tolerance != 0.01 && best_tolerance != 0.02 && best_tolerance != 0.05)
+    return invalidArgument("train.best_tolerance: must be one of the evaluation's tolerances 0.01, 0.02, 0.05 (got " +
+                           std::to_string(best_tolerance) + ")");
   if (replay.her_fraction > 0) POISE_RETURN_IF_ERROR(ReachEnv::checkRelabeling(env));
   if (learner.residual != "none" && !dlsBaseReadsLayout(env.state))
     return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided, balanced or guarded (got '" + env.state + "')");
@@ -132,6 +137,9 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg) {
   uint64_t acting_version = agent.updates();
   Policy::Workspace ws;
 
+  auto best = BestPolicyRecord::open(cfg.out_dir, cfg.best_tolerance, resuming);
+  if (!best.ok()) return best.status();
+
   const auto t0 = Clock::now();
   TrainSummary summary;
   Eigen::VectorXd action(A);
@@ -153,6 +161,8 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg) {
     std::fprintf(stderr, "[eval] steps %lld  success 1cm %.2f  2cm %.2f  5cm %.2f  mean err %.4f m  stable %.4f  (%.1f min)\n",
                  static_cast<long long>(env_steps), rep->success_rate[0], rep->success_rate[1], rep->success_rate[2], rep->mean_final_error,
                  rep->stable_fraction, minutesSince(t0));
+    auto kept = best->offer(p, *rep, env_steps, agent.updates());
+    if (!kept.ok()) return kept.status();
     return savePolicy(p, cfg.out_dir + "/policy_" + std::to_string(env_steps) + ".bin");
   };
   auto checkpoint = [&]() -> Status {
@@ -226,6 +236,11 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg) {
   summary.updates = agent.updates();
   summary.minutes = minutesSince(t0);
   summary.final_eval = last_eval;
+  if (!best->empty()) {
+    summary.best_policy_path = best->policyPath();
+    summary.best_env_steps = best->envSteps();
+    summary.best_success = best->success();
+  }
   return summary;
 }
 

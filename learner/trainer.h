@@ -8,6 +8,8 @@
 //   evals.csv             env_steps, episodes, updates, success_0.01, success_0.02, success_0.05, mean_final_error, stable_fraction, minutes
 //   policy_<steps>.bin    the exported actor at each evaluation (for the Table I mode of `poise eval`)
 //   policy.bin            the final exported actor
+//   policy_best.bin       the best evaluated actor so far, with best.json (actor/best_policy.h:
+//                         success at train.best_tolerance on the evaluation trials)
 //   checkpoint.bin        networks, optimizers, counters, RNG state (+ replay.bin); resume with `resume`
 // Blocks until done; stops at total_steps or max_minutes.
 #pragma once
@@ -37,6 +39,7 @@ struct TrainConfig {
   int eval_trials = 100;
   bool eval_shield = false;   // evaluations act through SafetyShield (for policies trained with actor.shield)
   uint64_t eval_seed = 20240;
+  double best_tolerance = 0.01;     // m; which success rate picks policy_best.bin (0.01, 0.02 or 0.05)
   int checkpoint_every = 50000;     // env steps
   double max_minutes = 0.0;         // 0 = no limit
   int threads = 1;                  // LibTorch intra-op threads
@@ -53,6 +56,9 @@ struct TrainSummary {
   double minutes = 0.0;
   EvalReport final_eval;
   std::string policy_path, checkpoint_path;
+  std::string best_policy_path;    // empty when no evaluation ran
+  int64_t best_env_steps = -1;
+  double best_success = 0.0;       // at best_tolerance
 };
 
 // Loads a preset YAML (configs/*.yaml) and then `--set key=value` overrides into `config`.

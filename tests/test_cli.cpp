@@ -107,7 +107,8 @@ TEST(Cli, EvalTrialsCsvAgreesWithTheReport) {
 
 // `poise eval --table`: checkpoints of several runs at nearly the same env steps (the service's
 // learner evaluates a few dozen steps past each mark) share a row; min / max / mean over seeds.
-// A run counts once per row, even when (resumed) it wrote two checkpoints that round alike.
+// A run counts once per row, even when (resumed) it wrote two checkpoints that round alike, and
+// its policy_best.bin is not read as a checkpoint.
 TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
   namespace fs = std::filesystem;
   const fs::path root = fs::path(::testing::TempDir()) / "poise_table";
@@ -123,6 +124,7 @@ TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
   fs::create_directories(root / "c");
   fs::copy_file(policy, root / "c" / "policy_50031.bin");
   fs::copy_file(policy, root / "c" / "policy_50108.bin");  // the resumed run's first checkpoint
+  fs::copy_file(policy, root / "c" / "policy_best.bin");   // a copy of one of them, not a checkpoint of its own
   const ProcResult r = run(args);
   ASSERT_EQ(r.code, 0) << r.out;
   std::ifstream in(root / "table.json");

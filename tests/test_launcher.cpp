@@ -161,6 +161,9 @@ TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
   ASSERT_TRUE(s["evaluation"]["available"].get<bool>()) << s.dump();
   EXPECT_GE(s["evaluation"]["success_0.05"].get<double>(), 0.0);
   EXPECT_TRUE(fs::exists(s["policy_path"].get<std::string>())) << s.dump();
+  // Its one evaluation is the run's best so far (actor/best_policy.h), kept beside the final policy.
+  EXPECT_TRUE(fs::exists(s["best_policy_path"].get<std::string>())) << s.dump();
+  EXPECT_EQ(s["evaluation"]["best_env_steps"], s["evaluation"]["env_steps"]) << s.dump();
   EXPECT_GT(s["replay"]["rate_limiter"]["samples_per_insert"].get<double>(), 0.0) << s.dump();
 }
 

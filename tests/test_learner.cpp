@@ -366,6 +366,10 @@ TEST(Training, SeededShortRunReducesTheError) {
       << "success at 1 cm before " << before->success_rate[0] << " after " << after.success_rate[0];
   EXPECT_TRUE(std::filesystem::exists(summary->policy_path));
   EXPECT_TRUE(loadPolicy(summary->policy_path, (*model)->fingerprint).ok());
+  // One evaluation (the final one): it is the run's best so far, kept beside it.
+  EXPECT_EQ(summary->best_env_steps, summary->env_steps);
+  EXPECT_DOUBLE_EQ(summary->best_success, after.success_rate[0]);
+  EXPECT_TRUE(loadPolicy(summary->best_policy_path, (*model)->fingerprint).ok());
 }
 
 }  // namespace

@@ -26,7 +26,7 @@ echo "# $trials trials, seed $seed; success at 1 / 2 / 5 cm (%), raw | shielded"
 for run in "$@"; do
   dir=$run/learner
   [[ -d $dir ]] || dir=$run
-  mapfile -t policies < <(ls "$dir"/policy_*.bin 2>/dev/null | sort -V)
+  mapfile -t policies < <(ls "$dir"/policy_[0-9]*.bin 2>/dev/null | sort -V)
   [[ ${#policies[@]} -gt 0 ]] || { echo "eval_checkpoints: no policy_<steps>.bin under $dir" >&2; exit 1; }
   for p in "${policies[@]}"; do
     raw=$("$poise" eval --policy "$p" --trials "$trials" --seed "$seed" --json | /usr/bin/python3 -c "$summarise")
