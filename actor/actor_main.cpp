@@ -10,7 +10,7 @@
 #include "common/cli_flags.h"
 #include "common/config.h"
 #include "common/robot_model.h"
-#include "proto/shutdown_signal.h"
+#include "common/shutdown_signal.h"
 
 namespace {
 

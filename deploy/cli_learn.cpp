@@ -6,6 +6,7 @@
 #include "actor/evaluation.h"
 #include "common/atomic_file.h"
 #include "common/cli_flags.h"
+#include "common/shutdown_signal.h"
 #include "learner/trainer.h"
 
 namespace poise::cli {
@@ -83,13 +84,19 @@ int learnCommand(int argc, char** argv) {
   }
   TrainConfig cfg;
   if (Status st = loadTrainConfig(presetPath(flags.get("--preset", "fast")), overrides, &cfg); !st.ok()) return fail("learn", st);
-  auto summary = runTraining(cfg);
+  // Ctrl-C or SIGTERM ends the run at the next episode boundary with its evaluation and checkpoint.
+  auto signal = ShutdownSignal::create();
+  if (!signal.ok()) return fail("learn", signal.status());
+  auto summary = runTraining(cfg, [&] { return (*signal)->requested(); });
   if (!summary.ok()) return fail("learn", summary.status());
+  std::string stop_reason = summary->stop_reason;
+  if (stop_reason == "requested") stop_reason = (*signal)->signalNumber() == SIGTERM ? "SIGTERM" : "SIGINT";
   json out = {{"preset", cfg.preset},
               {"env_steps", summary->env_steps},
               {"episodes", summary->episodes},
               {"updates", summary->updates},
               {"minutes", summary->minutes},
+              {"stop_reason", stop_reason},
               {"policy", summary->policy_path},
               {"checkpoint", summary->checkpoint_path},
               {"best_policy", summary->best_policy_path},

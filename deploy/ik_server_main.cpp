@@ -5,8 +5,8 @@
 
 #include "common/atomic_file.h"
 #include "common/cli_flags.h"
+#include "common/shutdown_signal.h"
 #include "deploy/ik_server.h"
-#include "proto/shutdown_signal.h"
 
 namespace {
 

@@ -8,8 +8,8 @@
 #include <vector>
 
 #include "common/cli_flags.h"
+#include "common/shutdown_signal.h"
 #include "learner/learner_process.h"
-#include "proto/shutdown_signal.h"
 
 namespace {
 

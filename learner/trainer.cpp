@@ -71,7 +71,7 @@ Status loadTrainConfig(const std::string& preset_path, const std::vector<std::st
   return config->validate();
 }
 
-Result<TrainSummary> runTraining(const TrainConfig& cfg) {
+Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<bool()>& stop_requested) {
   POISE_RETURN_IF_ERROR(cfg.validate());
   tuneMallocForTraining();
   torch::set_num_threads(cfg.threads);
@@ -173,7 +173,20 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg) {
     return agent.saveCheckpoint(summary.checkpoint_path, extra.str());
   };
 
-  while (env_steps < cfg.total_steps && (cfg.max_minutes <= 0 || minutesSince(t0) < cfg.max_minutes)) {
+  for (;;) {
+    if (env_steps >= cfg.total_steps) {
+      summary.stop_reason = "steps";
+      break;
+    }
+    if (cfg.max_minutes > 0 && minutesSince(t0) >= cfg.max_minutes) {
+      summary.stop_reason = "minutes";
+      break;
+    }
+    if (stop_requested && stop_requested()) {
+      summary.stop_reason = "requested";
+      std::fprintf(stderr, "stop requested at %lld env steps: final evaluation and checkpoint\n", static_cast<long long>(env_steps));
+      break;
+    }
     POISE_RETURN_IF_ERROR(env.reset());
     double ret = 0.0, q_sum = 0.0;
     int q_count = 0, unsafe = 0;

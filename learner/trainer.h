@@ -11,9 +11,12 @@
 //   policy_best.bin       the best evaluated actor so far, with best.json (actor/best_policy.h:
 //                         success at train.best_tolerance on the evaluation trials)
 //   checkpoint.bin        networks, optimizers, counters, RNG state (+ replay.bin); resume with `resume`
-// Blocks until done; stops at total_steps or max_minutes.
+// Blocks until done; stops at total_steps, at max_minutes, or when `stop_requested` (polled
+// between episodes) says so; each stop ends with an evaluation, a checkpoint and policy.bin, so a
+// stopped run resumes where it stopped.
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include "actor/evaluation.h"
@@ -59,11 +62,12 @@ struct TrainSummary {
   std::string best_policy_path;    // empty when no evaluation ran
   int64_t best_env_steps = -1;
   double best_success = 0.0;       // at best_tolerance
+  std::string stop_reason;         // "steps", "minutes" or "requested"
 };
 
 // Loads a preset YAML (configs/*.yaml) and then `--set key=value` overrides into `config`.
 Status loadTrainConfig(const std::string& preset_path, const std::vector<std::string>& overrides, TrainConfig* config);
 
-Result<TrainSummary> runTraining(const TrainConfig& config);
+Result<TrainSummary> runTraining(const TrainConfig& config, const std::function<bool()>& stop_requested = nullptr);
 
 }  // namespace poise

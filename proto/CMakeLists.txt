@@ -11,7 +11,7 @@ file(READ ${CMAKE_SOURCE_DIR}/deploy/cyclonedds.xml POISE_DDS_LOOPBACK_XML)
 string(STRIP "${POISE_DDS_LOOPBACK_XML}" POISE_DDS_LOOPBACK_XML)
 configure_file(dds_loopback_config.h.in ${CMAKE_CURRENT_BINARY_DIR}/dds_loopback_config.h @ONLY)
 
-add_library(poise_dds STATIC dds_transport.cpp wire_convert.cpp shutdown_signal.cpp heartbeat.cpp)
+add_library(poise_dds STATIC dds_transport.cpp wire_convert.cpp heartbeat.cpp)
 # The generated sources compile into poise_dds (PRIVATE); its headers are public for consumers.
 target_link_libraries(poise_dds PUBLIC CycloneDDS::ddsc poise_common poise_replay poise_policy PRIVATE poise_wire_idl)
 target_include_directories(poise_dds PUBLIC ${CMAKE_CURRENT_BINARY_DIR})

@@ -1,5 +1,6 @@
 // `poise robot` end to end as a process: JSON fields, overrides, and clear errors with exit code 2;
-// `poise eval --table` (paper Table I layout) over several run folders.
+// `poise eval --table` (paper Table I layout) over several run folders; `poise learn` stopped by
+// SIGINT ends cleanly and resumes.
 #include <nlohmann/json.hpp>
 
 #include <array>
@@ -7,7 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <thread>
 
+#include "tests/poise_process.h"
 #include "tests/test_support.h"
 
 namespace poise {
@@ -140,6 +143,55 @@ TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
     EXPECT_DOUBLE_EQ(rows[0][tol]["mean"].get<double>(), rows[0][tol]["min"].get<double>());
   }
   fs::remove_all(root);
+}
+
+// Ctrl-C during `poise learn` stops at the next episode boundary with the final evaluation, the
+// checkpoint and the summary (stop_reason SIGINT, exit 0), and the checkpoint resumes the run.
+TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
+  namespace fs = std::filesystem;
+  using namespace std::chrono_literals;
+  const fs::path dir = fs::path(::testing::TempDir()) / ("poise_learn_stop_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::vector<std::string> small = {"--set", "learner.hidden=32,32", "--set", "learner.batch_size=32",
+                                          "--set", "train.warmup_steps=500", "--set", "train.eval_trials=5",
+                                          "--out", dir.string()};
+  std::vector<std::string> args = {"learn", "--preset", "fast", "--steps", "1000000"};
+  args.insert(args.end(), small.begin(), small.end());
+  nlohmann::json first;
+  {
+    test::PoiseProcess learn(args, dir.string() + ".log");
+    ASSERT_GT(learn.pid, 0);
+    // config.txt is written once the run (and its signal handling) is set up.
+    for (int i = 0; i < 600 && !fs::exists(dir / "config.txt"); ++i) std::this_thread::sleep_for(50ms);
+    ASSERT_TRUE(fs::exists(dir / "config.txt")) << test::slurp(dir.string() + ".log");
+    std::this_thread::sleep_for(1s);  // into the first episodes
+    ASSERT_EQ(::kill(learn.pid, SIGINT), 0);
+    ASSERT_TRUE(learn.waitExit(60s)) << test::slurp(dir.string() + ".log");
+    ASSERT_TRUE(learn.exitedWith(0)) << test::slurp(dir.string() + ".log");
+    std::ifstream in(dir / "summary.json");
+    first = nlohmann::json::parse(in);
+  }
+  EXPECT_EQ(first["stop_reason"], "SIGINT") << first.dump();
+  const int64_t stopped_at = first["env_steps"].get<int64_t>();
+  EXPECT_GT(stopped_at, 0);
+  EXPECT_LT(stopped_at, 1000000);
+  EXPECT_TRUE(fs::exists(dir / "checkpoint.bin"));
+  EXPECT_TRUE(fs::exists(dir / "policy.bin"));
+  EXPECT_EQ(first["best_env_steps"].get<int64_t>(), stopped_at) << first.dump();  // its one evaluation
+
+  args = {"learn", "--preset", "fast", "--steps", std::to_string(stopped_at + 300), "--resume", (dir / "checkpoint.bin").string()};
+  args.insert(args.end(), small.begin(), small.end());
+  test::PoiseProcess resumed(args, dir.string() + ".resume.log");
+  ASSERT_TRUE(resumed.waitExit(120s)) << test::slurp(dir.string() + ".resume.log");
+  ASSERT_TRUE(resumed.exitedWith(0)) << test::slurp(dir.string() + ".resume.log");
+  std::ifstream in(dir / "summary.json");
+  const nlohmann::json second = nlohmann::json::parse(in);
+  EXPECT_EQ(second["stop_reason"], "steps") << second.dump();
+  EXPECT_GE(second["env_steps"].get<int64_t>(), stopped_at + 300) << second.dump();
+  EXPECT_GT(second["updates"].get<int64_t>(), first["updates"].get<int64_t>()) << second.dump();
+  fs::remove_all(dir);
+  fs::remove(dir.string() + ".log");
+  fs::remove(dir.string() + ".resume.log");
 }
 
 TEST(Cli, PoppyRobot) {

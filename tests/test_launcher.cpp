@@ -3,12 +3,8 @@
 // replay received their transitions, the learner updated and the actors ended on learned weights,
 // and no poise-replay / poise-learner / poise-actor with the run folder in its command line is
 // left. A second test stops the launcher with SIGINT and expects the same clean end.
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/syscall.h>
 #include <sys/wait.h>
-#include <poll.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -20,9 +16,8 @@
 #include <thread>
 #include <vector>
 
+#include "poise_process.h"
 #include "test_support.h"
-
-extern char** environ;
 
 namespace poise {
 namespace {
@@ -31,48 +26,8 @@ namespace fs = std::filesystem;
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 
-// Spawns `poise train ...` (stdout+stderr to log); waitExit polls a pidfd with a timeout.
-struct Launcher {
-  pid_t pid = -1;
-  int status = 0;
-  bool exited = false;
-  Launcher(const std::vector<std::string>& args, const std::string& log) {
-    const std::string exe = std::string(POISE_BIN_DIR) + "/poise";
-    std::vector<char*> argv{const_cast<char*>(exe.c_str())};
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    if (posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ) != 0) pid = -1;
-    posix_spawn_file_actions_destroy(&fa);
-  }
-  bool waitExit(milliseconds timeout) {
-    if (exited || pid <= 0) return exited;
-    const int fd = static_cast<int>(::syscall(SYS_pidfd_open, pid, 0));
-    if (fd >= 0) {
-      pollfd p{fd, POLLIN, 0};
-      ::poll(&p, 1, static_cast<int>(timeout.count()));
-      ::close(fd);
-    }
-    if (::waitpid(pid, &status, fd >= 0 ? WNOHANG : 0) == pid) exited = true;
-    return exited;
-  }
-  ~Launcher() {
-    if (pid > 0 && !exited) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, nullptr, 0);
-    }
-  }
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using Launcher = test::PoiseProcess;  // `poise train ...`
+using test::slurp;
 
 // Processes whose command line mentions `needle` and runs one of the service binaries.
 std::vector<std::string> leftovers(const std::string& needle) {

@@ -1,4 +1,4 @@
-#include "proto/shutdown_signal.h"
+#include "common/shutdown_signal.h"
 
 #include <fcntl.h>
 #include <poll.h>
