@@ -234,8 +234,8 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
     episodes_csv << episodes << ',' << env_steps << ',' << agent.updates() << ',' << ret << ',' << (q_count ? q_sum / q_count : 0.0) << ','
                  << r.distance << ',' << r.done << ',' << unsafe << ',' << noise.sigma(static_cast<double>(env_steps)) << ','
                  << (agent.updates() - acting_version) << ',' << minutesSince(t0) << '\n';
+    episodes_csv.flush();  // one small write per episode, so a killed run keeps every finished episode
     if (episodes % 200 == 0) {
-      episodes_csv.flush();
       std::fprintf(stderr, "episode %lld  steps %lld  updates %llu  return %.1f  final err %.3f  %.1f min\n", static_cast<long long>(episodes),
                    static_cast<long long>(env_steps), static_cast<unsigned long long>(agent.updates()), ret, r.distance, minutesSince(t0));
     }
