@@ -47,11 +47,12 @@ double networkMacs(const poise::LearnerConfig& c, int in, int out, int joins_at_
 
 // Flops per sample of one update: target actor and target critic(s) forward; critic(s) forward
 // and backward (backward ~2x forward: input and weight gradients); the actor's update (actor
-// forward + backward, one critic forward + backward) every policy_delay updates.
+// forward + backward, one critic forward + its input gradients only: Agent::update skips the
+// critic's weight gradients there) every policy_delay updates.
 double updateFlopsPerSample(const poise::LearnerConfig& c, int S, int A) {
   const double actor = networkMacs(c, S, A, 0), critic = networkMacs(c, S, 1, A);
   const int critics = c.twin_critics ? 2 : 1;
-  const double macs = actor + critics * critic + critics * 3 * critic + 3 * (actor + critic) / c.policy_delay;
+  const double macs = actor + critics * critic + critics * 3 * critic + (3 * actor + 2 * critic) / c.policy_delay;
   return 2.0 * macs;
 }
 

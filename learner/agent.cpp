@@ -251,7 +251,10 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
       // On the correction: a residual actor is kept near its base, a plain one off the box's corners.
       if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (correction / bound_).pow(2).mean();
       actor_opt_->zero_grad();
-      actor_loss.backward();
+      // The critic is only the path to dQ/da here: skipping its weight gradients saves about a
+      // tenth of an update's multiply-adds, and they were discarded anyway (the critic's own
+      // step zeroes them first).
+      actor_loss.backward({}, /*retain_graph=*/false, /*create_graph=*/false, actor_->parameters());
       actor_opt_->step();
       m.actor_loss = actor_loss.item<double>();
       m.actor_updated = true;
