@@ -115,6 +115,11 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
     if (!ss) return dataLoss(cfg.resume + ": extra state unreadable");
     POISE_RETURN_IF_ERROR(replay.load(fs::path(cfg.resume).parent_path().string() + "/replay.bin"));
   }
+  char limit[48] = "";
+  if (cfg.max_minutes > 0) std::snprintf(limit, sizeof limit, " or %g minutes", cfg.max_minutes);
+  std::fprintf(stderr, "training preset %s (seed %llu) into %s: up to %lld env steps%s, from %lld; BLAS %s\n", cfg.preset.c_str(),
+               static_cast<unsigned long long>(cfg.env.seed), cfg.out_dir.c_str(), static_cast<long long>(cfg.total_steps), limit,
+               static_cast<long long>(env_steps), blas.c_str());
 
   std::ofstream episodes_csv(cfg.out_dir + "/episodes.csv", resuming ? std::ios::app : std::ios::trunc);
   std::ofstream evals_csv(cfg.out_dir + "/evals.csv", resuming ? std::ios::app : std::ios::trunc);
