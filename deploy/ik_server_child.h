@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "common/process_wait.h"
 #include "common/status.h"
 
 extern char** environ;
@@ -123,18 +124,7 @@ class IkServerChild {
  private:
   IkServerChild() = default;
   bool waitExit(std::chrono::milliseconds timeout) {
-    if (exited_) return true;
-    const int fd = static_cast<int>(::syscall(SYS_pidfd_open, pid_, 0));
-    if (fd >= 0) {
-      pollfd p{fd, POLLIN, 0};
-      ::poll(&p, 1, static_cast<int>(timeout.count()));
-      ::close(fd);
-    }
-    int st = 0;
-    if (::waitpid(pid_, &st, fd >= 0 ? WNOHANG : 0) == pid_) {
-      exited_ = true;
-      status_ = st;
-    }
+    if (!exited_) exited_ = waitChildExit(pid_, timeout, &status_);
     return exited_;
   }
 

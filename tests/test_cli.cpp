@@ -10,7 +10,7 @@
 #include <memory>
 #include <thread>
 
-#include "tests/poise_process.h"
+#include "tests/child_process.h"
 #include "tests/test_support.h"
 
 namespace poise {
@@ -159,13 +159,13 @@ TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
   args.insert(args.end(), small.begin(), small.end());
   nlohmann::json first;
   {
-    test::PoiseProcess learn(args, dir.string() + ".log");
-    ASSERT_GT(learn.pid, 0);
+    test::ChildProcess learn("poise", args, dir.string() + ".log");
+    ASSERT_GT(learn.pid(), 0);
     // config.txt is written once the run (and its signal handling) is set up.
     for (int i = 0; i < 600 && !fs::exists(dir / "config.txt"); ++i) std::this_thread::sleep_for(50ms);
     ASSERT_TRUE(fs::exists(dir / "config.txt")) << test::slurp(dir.string() + ".log");
     std::this_thread::sleep_for(1s);  // into the first episodes
-    ASSERT_EQ(::kill(learn.pid, SIGINT), 0);
+    ASSERT_EQ(::kill(learn.pid(), SIGINT), 0);
     ASSERT_TRUE(learn.waitExit(60s)) << test::slurp(dir.string() + ".log");
     ASSERT_TRUE(learn.exitedWith(0)) << test::slurp(dir.string() + ".log");
     std::ifstream in(dir / "summary.json");
@@ -181,7 +181,7 @@ TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
 
   args = {"learn", "--preset", "fast", "--steps", std::to_string(stopped_at + 300), "--resume", (dir / "checkpoint.bin").string()};
   args.insert(args.end(), small.begin(), small.end());
-  test::PoiseProcess resumed(args, dir.string() + ".resume.log");
+  test::ChildProcess resumed("poise", args, dir.string() + ".resume.log");
   ASSERT_TRUE(resumed.waitExit(120s)) << test::slurp(dir.string() + ".resume.log");
   ASSERT_TRUE(resumed.exitedWith(0)) << test::slurp(dir.string() + ".resume.log");
   std::ifstream in(dir / "summary.json");

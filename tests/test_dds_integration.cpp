@@ -2,12 +2,7 @@
 // poise-actor started from POISE_BIN_DIR on a DDS domain of their own (loopback), checked through
 // their stats files and the DDS topics, stopped with SIGTERM. Every child must exit by itself
 // within its timeout; one that needs SIGKILL fails the test (and is killed and reaped anyway).
-#include <fcntl.h>
-#include <poll.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/syscall.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -25,9 +20,8 @@
 #include "proto/dds_transport.h"
 #include "proto/wire_convert.h"
 #include "replay/replay_buffer.h"
+#include "child_process.h"
 #include "test_support.h"
-
-extern char** environ;
 
 namespace poise {
 namespace {
@@ -37,78 +31,7 @@ using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 
-// A child process: posix_spawn with stdout+stderr to a log file; reaped in every path.
-class Child {
- public:
-  Child(const std::string& name, const std::vector<std::string>& args, const std::string& log_path) : name_(name), log_(log_path) {
-    std::vector<char*> argv;
-    const std::string exe = std::string(POISE_BIN_DIR) + "/" + name;
-    argv.push_back(const_cast<char*>(exe.c_str()));
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    const int rc = posix_spawn(&pid_, exe.c_str(), &fa, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    if (rc != 0) {
-      ADD_FAILURE() << "posix_spawn " << exe << ": " << std::strerror(rc);
-      pid_ = -1;
-    }
-  }
-  ~Child() {
-    if (running()) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-  }
-  bool running() const { return pid_ > 0 && !exited_; }
-  void terminate() {
-    if (running()) ::kill(pid_, SIGTERM);
-  }
-  // Waits for the exit (pidfd + poll, so no sleep loop); true and the status when it exited in time.
-  bool waitExit(milliseconds timeout) {
-    if (!running()) return exited_;
-    const int fd = static_cast<int>(::syscall(SYS_pidfd_open, pid_, 0));
-    if (fd >= 0) {
-      pollfd p{fd, POLLIN, 0};
-      ::poll(&p, 1, static_cast<int>(timeout.count()));
-      ::close(fd);
-    }
-    int st = 0;
-    const pid_t r = ::waitpid(pid_, &st, fd >= 0 ? WNOHANG : 0);
-    if (r == pid_) {
-      exited_ = true;
-      status_ = st;
-    }
-    return exited_;
-  }
-  // SIGTERM, then wait; SIGKILL as a last resort (a test failure). Returns the exit code or -1.
-  int stop(milliseconds timeout = milliseconds(10000)) {
-    terminate();
-    if (!waitExit(timeout)) {
-      ADD_FAILURE() << name_ << " (pid " << pid_ << ") did not exit within " << timeout.count() << " ms of SIGTERM; SIGKILL\n" << log();
-      ::kill(pid_, SIGKILL);
-      waitExit(milliseconds(5000));
-      return -1;
-    }
-    return WIFEXITED(status_) ? WEXITSTATUS(status_) : -1;
-  }
-  std::string log() const {
-    std::ifstream in(log_);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return name_ + " log:\n" + ss.str();
-  }
-  pid_t pid() const { return pid_; }
-
- private:
-  std::string name_, log_;
-  pid_t pid_ = -1;
-  bool exited_ = false;
-  int status_ = 0;
-};
+using Child = test::ChildProcess;
 
 nlohmann::json readJson(const std::string& path) {
   std::ifstream in(path);

@@ -16,7 +16,7 @@
 #include <thread>
 #include <vector>
 
-#include "poise_process.h"
+#include "child_process.h"
 #include "test_support.h"
 
 namespace poise {
@@ -26,7 +26,10 @@ namespace fs = std::filesystem;
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 
-using Launcher = test::PoiseProcess;  // `poise train ...`
+// `poise train ...` as a real process.
+struct Launcher : test::ChildProcess {
+  Launcher(const std::vector<std::string>& args, const std::string& log) : test::ChildProcess("poise", args, log) {}
+};
 using test::slurp;
 
 // Processes whose command line mentions `needle` and runs one of the service binaries.
@@ -88,9 +91,9 @@ TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
   // out within ~1 s, while an actor that had received weights was still held by flow control, so
   // it ended without having acted on any (seen once under a parallel CI run).
   Launcher l(args("6000", "1", domain(0)), dir_ + "/launcher.log");
-  ASSERT_GT(l.pid, 0);
+  ASSERT_GT(l.pid(), 0);
   ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher.log");
-  ASSERT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
+  ASSERT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
   const auto s = summary();
   ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
   EXPECT_EQ(s["stop_reason"], "steps");
@@ -126,7 +129,7 @@ TEST_F(LauncherTest, ResumeContinuesTheRun) {
   {
     Launcher first(args("2000", "1", domain(1)), dir_ + "/launcher1.log");
     ASSERT_TRUE(first.waitExit(seconds(90))) << slurp(dir_ + "/launcher1.log");
-    ASSERT_TRUE(WIFEXITED(first.status) && WEXITSTATUS(first.status) == 0) << slurp(dir_ + "/launcher1.log");
+    ASSERT_TRUE(first.exitedWith(0)) << slurp(dir_ + "/launcher1.log");
   }
   const auto s1 = summary();
   ASSERT_FALSE(s1.is_null());
@@ -134,7 +137,7 @@ TEST_F(LauncherTest, ResumeContinuesTheRun) {
   again.push_back("--resume");
   Launcher second(again, dir_ + "/launcher2.log");
   ASSERT_TRUE(second.waitExit(seconds(90))) << slurp(dir_ + "/launcher2.log");
-  ASSERT_TRUE(WIFEXITED(second.status) && WEXITSTATUS(second.status) == 0) << slurp(dir_ + "/launcher2.log");
+  ASSERT_TRUE(second.exitedWith(0)) << slurp(dir_ + "/launcher2.log");
   const auto s2 = summary();
   ASSERT_FALSE(s2.is_null());
   EXPECT_EQ(s2["learner"]["resumed_from"].get<std::string>(), run_ + "/learner/checkpoint.bin") << s2.dump();
@@ -153,18 +156,18 @@ TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
   a.push_back("--resume");
   Launcher l(a, dir_ + "/launcher.log");
   ASSERT_TRUE(l.waitExit(seconds(30)));
-  EXPECT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 2) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(2)) << slurp(dir_ + "/launcher.log");
   EXPECT_NE(slurp(dir_ + "/launcher.log").find("--resume"), std::string::npos) << slurp(dir_ + "/launcher.log");
 }
 
 TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
   Launcher l(args("100000000", "10", domain(3)), dir_ + "/launcher.log");
-  ASSERT_GT(l.pid, 0);
+  ASSERT_GT(l.pid(), 0);
   std::this_thread::sleep_for(seconds(5));
   ASSERT_FALSE(l.waitExit(milliseconds(1))) << slurp(dir_ + "/launcher.log");
-  ::kill(l.pid, SIGINT);
+  ::kill(l.pid(), SIGINT);
   ASSERT_TRUE(l.waitExit(seconds(15))) << slurp(dir_ + "/launcher.log");
-  EXPECT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
   const auto s = summary();
   ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
   EXPECT_EQ(s["stop_reason"], "SIGINT");
@@ -176,16 +179,16 @@ TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
 // loaded machine stretched the start-up past the test above's 5 s and the run ended "no stats".
 TEST_F(LauncherTest, SigintDuringStartUpIsAStopNotAnError) {
   Launcher l(args("100000000", "10", domain(4)), dir_ + "/launcher.log");
-  ASSERT_GT(l.pid, 0);
+  ASSERT_GT(l.pid(), 0);
   // The replay reports first; the learner then needs seconds: stop in between.
   const auto deadline = std::chrono::steady_clock::now() + seconds(30);
   while (!fs::exists(run_ + "/replay.json") && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(milliseconds(10));
   ASSERT_TRUE(fs::exists(run_ + "/replay.json")) << slurp(dir_ + "/launcher.log");
   ASSERT_FALSE(fs::exists(run_ + "/learner.json")) << "the learner reported before the stop: this test needs it still loading";
-  ::kill(l.pid, SIGINT);
+  ::kill(l.pid(), SIGINT);
   ASSERT_TRUE(l.waitExit(seconds(15))) << slurp(dir_ + "/launcher.log");
-  EXPECT_TRUE(WIFEXITED(l.status) && WEXITSTATUS(l.status) == 0) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
   const auto s = summary();
   ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
   EXPECT_EQ(s["stop_reason"], "SIGINT") << s.dump();
