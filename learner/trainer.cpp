@@ -1,5 +1,6 @@
 #include "learner/trainer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -54,7 +55,8 @@ Status TrainConfig::validate() const {
   if (warmup_steps < learner.batch_size) return invalidArgument("train.warmup_steps: must be >= learner.batch_size");
   if (updates_per_step < 0 || weights_every < 1 || eval_every < 1 || eval_trials < 1 || checkpoint_every < 1 || threads < 1)
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
-  if (best_tolerance != 0.01 && best_tolerance != 0.02 && best_tolerance != 0.05)
+  const std::vector<double> tolerances = EvalOptions{}.tolerances;  // what every evaluation reports
+  if (std::find(tolerances.begin(), tolerances.end(), best_tolerance) == tolerances.end())
     return invalidArgument("train.best_tolerance: must be one of the evaluation's tolerances 0.01, 0.02, 0.05 (got " +
                            std::to_string(best_tolerance) + ")");
   if (replay.her_fraction > 0) POISE_RETURN_IF_ERROR(ReachEnv::checkRelabeling(env));
