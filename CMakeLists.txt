@@ -28,11 +28,14 @@ set(POISE_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared)
 
 include_directories(${CMAKE_SOURCE_DIR})
 
+# Layers, each using only those above it in this list: common < proto < replay, actor < learner;
+# ik (the IK solver) uses actor; deploy wires processes, the CLI and the IK server.
 add_subdirectory(common)
+add_subdirectory(proto)
 add_subdirectory(replay)
 add_subdirectory(actor)
 add_subdirectory(learner)
-add_subdirectory(proto)
+add_subdirectory(ik)
 add_subdirectory(deploy)
 add_subdirectory(bench)
 

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include "actor/policy_wire.h"
 #include "common/atomic_file.h"
 #include "proto/heartbeat.h"
 

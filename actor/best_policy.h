@@ -1,5 +1,5 @@
 // BestPolicyRecord: the best policy a training run has evaluated so far, kept beside the run so a
-// run that peaks and then falls back (docs/learning.md, finding 18: two of three paper_td3 seeds
+// run that peaks and then falls back (docs/research/22_paper_td3_shield.md, finding 18: two of three paper_td3 seeds
 // collapse after 175k env steps) still hands over its peak as out_dir/policy_best.bin.
 //
 // Contract:

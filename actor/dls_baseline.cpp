@@ -15,7 +15,7 @@ Status DlsBaselineConfig::validate() const {
 DlsBaseline::DlsBaseline(DlsBaselineConfig config) : config_(config) { POISE_DEMAND(config_.validate().ok()); }
 
 void DlsBaseline::act(const ReachEnv& env, Eigen::VectorXd& action) const {
-  POISE_DEMAND(env.config().state == config_.layout());
+  POISE_DEMAND(env.config().state == DlsBaselineConfig::kLayout);
   action.resize(env.actionSize());
   dlsBaseAction(env.state().data(), env.actionSize(), env.actionBound(), config_, action.data());
 }

@@ -1,7 +1,7 @@
 // DlsBaseline: a classical, non-learned controller for the reaching task, the yardstick the
-// learned policy is measured against (`poise eval --baseline dls`, docs/learning.md).
+// learned policy is measured against (`poise eval --baseline dls`, docs/presets.md).
 //
-// Each step moves the joints along the guided layout's limit-weighted damped least-squares step
+// Each step moves the joints along the guarded layout's limit-weighted damped least-squares step
 // (ReachEnv, common/environment.h) scaled to the whole error, J^+ (goal - hand): one step would
 // close the error if J were constant. That step is capped so no joint moves more than
 //   min(speed * action_bound, last + speed * action_bound / ramp_steps),  last = max_i |q_i - q_prev_i|:
@@ -9,7 +9,7 @@
 // acceleration (the dynamic ZMP's swing) small, and the speed cap keeps the motion slow enough to
 // stay balanced. Plain, it knows nothing of the ZMP or of collisions: what an engineer would
 // write first, not a solution.
-// With `balance` (the balanced layout) the capped step also adds the state's dq_balance, the
+// With `balance` the capped step also adds the state's dq_balance, the
 // null-space step that moves the CoM back inside the support polygon, and is capped again:
 // `poise eval --baseline dls-balanced`, the stronger yardstick.
 // With `limit_gain` > 0 it also adds a joint-limit avoidance step in the hand task's null space,
@@ -18,7 +18,7 @@
 // first order), and is capped again. Why: the greedy step's main remaining failure is a stall in
 // front of a reachable goal with the arm stretched (elbow at its straight limit, shoulder at its
 // own): the error then lies along J's weakest direction and no joint step the limits allow closes
-// it (docs/learning.md, finding 11). Backing off the limits keeps the arm out of that corner.
+// it (docs/research/15_guarded_yardstick.md, finding 11). Backing off the limits keeps the arm out of that corner.
 // With `ramp_on_sum` the speed and ramp cap is applied once, to the sum of the uncapped hand step
 // (capped at the top speed only) and the null-space terms, instead of to the hand step before they
 // are added. Why: the CoM step and the hand step can point against each other in joint space
@@ -27,16 +27,16 @@
 // 21 cm short and every step safe (held-out trial 64: 0.2 mm per step after 20 steps). Capping the
 // sum keeps the hand step at full size inside it, and the ramp still bounds the executed step's
 // growth. Measured on the selection trials it adds 1 point (95.3 to 96.3% at 1 cm on the guarded
-// yardstick), held out 2 (93.3 to 95.3%), on Poppy 5 (docs/learning.md, finding 15).
-// With `avoid` (the guarded layout, which includes the balanced terms) the step is last projected
+// yardstick), held out 2 (93.3 to 95.3%), on Poppy 5 (docs/research/19_summed_ramp.md, finding 15).
+// With `avoid` (which needs `balance`) the step is last projected
 // onto the state's collision velocity damper, g_collision . a >= lo_collision (the least change
 // that satisfies it), and capped again: the hand step keeps its part along the torso's surface
 // instead of pressing into it, where the shield could only hold. `poise eval --baseline dls-guarded`.
 // The action is a function of the state alone (the ramp reads the last step from it), so a
 // policy can carry it as its base: a residual policy outputs base + network (actor/policy.h).
 //
-// Contract: act() needs an environment with the guided layout, or the balanced one with
-// `balance` (it reads the terms from the state); it is const and thread-safe. Deterministic.
+// Contract: act() needs an environment with the guarded layout (it reads the terms from the
+// state); it is const and thread-safe. Deterministic.
 // dlsBaseAction() is the same action from a raw state (float for the learner's batches, double
 // for the Eigen policy).
 #pragma once
@@ -54,30 +54,30 @@ namespace poise {
 struct DlsBaselineConfig {
   double speed = 0.5;  // largest joint step as a fraction of the action bound (picked on the selection trials, seed 20240)
   int ramp_steps = 20; // steps over which the cap rises linearly from rest
-  bool balance = false; // add the balanced layout's CoM step (needs env.state: balanced)
+  bool balance = false; // add the guarded layout's CoM step
   double limit_gain = 0.0;  // null-space joint-limit avoidance, fraction of the action bound (0 = off)
-  bool avoid = false;       // the guarded layout's collision damper (needs balance and env.state: guarded)
+  bool avoid = false;       // the guarded layout's collision damper (needs balance)
   bool ramp_on_sum = false; // cap the summed step once (true) or the hand step first (false, the original yardstick)
-  const char* layout() const { return avoid ? "guarded" : balance ? "balanced" : "guided"; }  // the env layout it reads
+  static constexpr const char* kLayout = "guarded";  // the env layout every variant reads
   Status validate() const;
 };
 
-// The layouts whose state carries the base's terms: guided, balanced and guarded.
-inline bool dlsBaseReadsLayout(const std::string& layout) {
-  return layout == "guided" || layout == "balanced" || layout == "guarded";
-}
+// Whether a state layout carries the base's terms (only the guarded layout does).
+inline bool dlsBaseReadsLayout(const std::string& layout) { return layout == DlsBaselineConfig::kLayout; }
 
-// The base for a state layout (dlsBaseReadsLayout): the balanced and guarded layouts add the CoM
-// step, the guarded one also the collision damper. The one mapping the yardstick's CLI, the
-// residual policy and the learner share.
-inline DlsBaselineConfig dlsBaseConfigFor(const std::string& layout, double speed, int ramp_steps, double limit_gain,
+// The base of a named controller: "dls" (the hand step alone), "dls-balanced" (with the CoM step)
+// or "dls-guarded" (also the collision damper; the residual policies' base). The one mapping the
+// yardstick's CLI, the residual policy and the learner share. Unknown names give dls-guarded's
+// terms; callers validate the name first (isDlsController).
+inline bool isDlsController(const std::string& name) { return name == "dls" || name == "dls-balanced" || name == "dls-guarded"; }
+inline DlsBaselineConfig dlsBaseConfigFor(const std::string& controller, double speed, int ramp_steps, double limit_gain,
                                           bool ramp_on_sum) {
   DlsBaselineConfig c;
   c.ramp_on_sum = ramp_on_sum;
   c.speed = speed;
   c.ramp_steps = ramp_steps;
-  c.avoid = layout == "guarded";
-  c.balance = c.avoid || layout == "balanced";
+  c.avoid = controller != "dls" && controller != "dls-balanced";
+  c.balance = controller != "dls";
   c.limit_gain = limit_gain;
   return c;
 }
@@ -94,9 +94,8 @@ double dlsRampCap(const T* state, int n, double action_bound, const DlsBaselineC
   return config.ramp_steps > 0 ? std::min(top, last + top / config.ramp_steps) : top;
 }
 
-// The baseline's action from a guided state of n actuated joints (11n + 17 values; 12n + 17, the
-// balanced layout, with config.balance; 13n + 18, the guarded layout, with config.avoid), action n: the one definition the baseline, the Eigen
-// policy and the learner share.
+// The baseline's action from a guarded state of n actuated joints (13n + 18 values), action n: the
+// one definition the baseline, the Eigen policy and the learner share.
 template <typename T>
 void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaselineConfig& config, T* action) {
   // The guided step solves for u = e / (|e| + scale); the same system solved for e is that step
@@ -182,7 +181,7 @@ void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaseline
 class DlsBaseline {
  public:
   explicit DlsBaseline(DlsBaselineConfig config = {});
-  // Writes the action for the environment's current state. env.config().state must be "guided".
+  // Writes the action for the environment's current state. env.config().state must be "guarded".
   void act(const ReachEnv& env, Eigen::VectorXd& action) const;
   const DlsBaselineConfig& config() const { return config_; }
 

@@ -23,7 +23,7 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
 }
 
 Result<EvalReport> evaluateBaseline(const DlsBaseline& baseline, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
-  env.state = baseline.config().layout();
+  env.state = DlsBaselineConfig::kLayout;
   return evaluateController([&](const ReachEnv& e, Eigen::VectorXd& action) { baseline.act(e, action); }, std::move(model), env, opt);
 }
 

@@ -28,7 +28,7 @@ namespace {
 
 // The base controller of a residual policy (validated by fromLayers()).
 DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
-  return dlsBaseConfigFor(meta.state_layout, meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.residual_limit_gain,
+  return dlsBaseConfigFor("dls-guarded", meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.residual_limit_gain,
                           meta.residual_ramp_on_sum);
 }
 
@@ -322,7 +322,7 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
   if (!meta.residual.empty()) {
     if (meta.residual != "dls") return invalidArgument("residual: expected \"\" or \"dls\", got '" + meta.residual + "'");
     if (!dlsBaseReadsLayout(meta.state_layout))
-      return invalidArgument("residual: the dls base needs state_layout guided, balanced or guarded, got '" + meta.state_layout + "'");
+      return invalidArgument("residual: the dls base needs state_layout guarded, got '" + meta.state_layout + "'");
     const int layout_size = ReachEnv::stateSizeFor(meta.state_layout, meta.action_size);
     if (meta.state_size != layout_size)
       return invalidArgument("residual: the dls base needs the " + meta.state_layout + " layout's " + std::to_string(layout_size) +

@@ -103,7 +103,7 @@ struct PolicyMeta {
   uint64_t version = 0;            // policy version (learner update count or weights version)
   int state_size = 0, action_size = 0;
   double action_bound = 0.0;       // rad per step
-  std::string state_layout;        // "paper", "extended", "precise", "guided", "balanced" or "guarded" (common/environment.h)
+  std::string state_layout;        // "paper", "extended" or "guarded" (common/environment.h)
   std::string hand;                // end effector name, e.g. "right"
   std::string preset;              // "paper" / "fast" ...
   std::string notes;               // free text: training steps, date, command

@@ -21,7 +21,7 @@
 // (same configuration and step count); otherwise the shield starts afresh. With no safe candidate
 // and no plan (the robot already outside, where holding stays unsafe) it takes the collision-free
 // candidate with the largest ZMP margin and reports `safe` false. Measured effect on the shipped
-// policy: docs/training_results.md.
+// policy: docs/research/06_safety_shield.md.
 // One shield per thread and per episode being acted (it owns a scratch environment and the plan).
 #pragma once
 

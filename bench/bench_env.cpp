@@ -20,10 +20,10 @@ poise::RobotModelPtr model() {
   return m;
 }
 
-// One step in a state layout: 0 extended, 1 precise, 2 guided (the fast preset's).
+// One step in a state layout: 0 extended (the IK warm start policy's), 1 guarded (the fast preset's).
 void BM_EnvStep(benchmark::State& state) {
   poise::EnvConfig cfg;
-  const char* layouts[] = {"extended", "precise", "guided", "balanced", "guarded"};
+  const char* layouts[] = {"extended", "guarded"};
   cfg.state = layouts[state.range(0)];
   state.SetLabel(cfg.state);
   poise::ReachEnv env(model(), cfg);
@@ -41,7 +41,7 @@ void BM_EnvStep(benchmark::State& state) {
     }
   }
 }
-BENCHMARK(BM_EnvStep)->DenseRange(0, 4);
+BENCHMARK(BM_EnvStep)->DenseRange(0, 1);
 
 void BM_ForwardKinematics(benchmark::State& state) {
   poise::KinematicsData data(*model());

@@ -1,4 +1,4 @@
-// IK baselines side by side (issue 5 item 7) on the same random reachable goals of the default robot
+// IK baselines side by side on the same random reachable goals of the default robot
 // (EnvConfig seed 4242, right hand, tolerance 1 mm), one process, one thread:
 //   (b) IkSolver in-process (shipped policy + safe refinement), the other order of its two routes
 //       (refinement first), and its refinement alone
@@ -27,7 +27,7 @@
 
 #include "common/kinematics.h"
 #include "common/self_collision.h"
-#include "deploy/ik_solver.h"
+#include "ik/ik_solver.h"
 #ifdef POISE_HAVE_KDL
 #include "bench/kdl_chain.h"
 #endif

@@ -1,4 +1,4 @@
-// The gRPC IK service end to end over loopback (issue 5 item 7a), on the same random reachable
+// The gRPC IK service end to end over loopback, on the same random reachable
 // goals as bench_ik (EnvConfig seed 4242, ReachEnv::reset(), right hand, tolerance 1 mm):
 // "srv" columns: the solver's wall time inside the server (solve_time_ms).
 //   1. one client, sequential, trajectories returned: round-trip latency (mean, p50, p99), success
@@ -22,7 +22,7 @@
 #include <vector>
 
 #include "common/environment.h"
-#include "deploy/ik_solver.h"
+#include "ik/ik_solver.h"
 #include "deploy/ik_client.h"
 #include "deploy/ik_server_child.h"
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Service benchmarks (issue 4): real poise-replay, poise-learner and poise-actor processes on
+# Service benchmarks: real poise-replay, poise-learner and poise-actor processes on
 # loopback through `poise train`, each configuration for a fixed time, figures read back from
 # the run's summary.json and stats files.
 #   1. aggregate env steps/s with 1, 2 and 4 actors (rate limiter off, so the actors run free);

@@ -10,6 +10,7 @@ add_library(poise_common STATIC
   zmp.cpp
   self_collision.cpp
   environment.cpp
+  transition.cpp
   shutdown_signal.cpp)
 target_link_libraries(poise_common PUBLIC Eigen3::Eigen PRIVATE yaml-cpp urdfdom::urdfdom_model)
 target_compile_definitions(poise_common PRIVATE POISE_MODELS_DIR_DEFAULT="${POISE_MODELS_DIR}")

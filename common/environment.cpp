@@ -29,8 +29,8 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
 }
 
 Status EnvConfig::validate() const {
-  if (state != "paper" && state != "extended" && state != "precise" && state != "guided" && state != "balanced" && state != "guarded")
-    return invalidArgument("env.state: expected 'paper', 'extended', 'precise', 'guided', 'balanced' or 'guarded', got '" + state + "'");
+  if (state != "paper" && state != "extended" && state != "guarded")
+    return invalidArgument("env.state: expected 'paper', 'extended' or 'guarded', got '" + state + "'");
   if (max_steps <= 0) return invalidArgument("env.max_steps: must be > 0");
   if (!(action_bound > 0.0 && action_bound < 1.0)) return invalidArgument("env.action_bound: must be in (0, 1) rad per step");
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
@@ -53,19 +53,17 @@ double ReachEnv::rewardOf(const EnvConfig& c, bool safe, double distance, double
 
 int ReachEnv::stateSizeFor(const std::string& layout, int n) {
   if (layout == "paper") return n + 7;
-  if (layout == "guided") return 11 * n + 17;
-  if (layout == "balanced") return 12 * n + 17;
   if (layout == "guarded") return 13 * n + 18;
-  return layout == "precise" ? 8 * n + 17 : 7 * n + 13;
+  return 7 * n + 13;
 }
 
 bool ReachEnv::layoutHasGoalTerms(const std::string& layout) {
-  return layout == "extended" || layout == "precise" || layout == "guided" || layout == "balanced" || layout == "guarded";
+  return layout == "extended" || layout == "guarded";
 }
 
 Status ReachEnv::checkRelabeling(const EnvConfig& c) {
   if (layoutHasGoalTerms(c.state)) return Status::Ok();
-  return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state extended, precise, guided, balanced or guarded "
+  return invalidArgument("replay.her_fraction: hindsight relabeling needs env.state extended or guarded "
                          "(the reward needs goal - hand and the motion term in the state), got '" + c.state + "'");
 }
 
@@ -77,9 +75,6 @@ ReachEnv::ReachEnv(RobotModelPtr model, const EnvConfig& config)
   extended_ = layoutHasGoalTerms(config_.state);
   guarded_ = config_.state == "guarded";
   motion_per_step_ = config_.motion == "step";
-  balanced_ = config_.state == "balanced" || guarded_;
-  guided_ = config_.state == "guided" || balanced_;
-  precise_ = config_.state == "precise" || guided_;
   state_size_ = stateSizeFor(config_.state, model_->numActuated());
   state_ = Eigen::VectorXd::Zero(state_size_);
   J_W_hand_ = Eigen::MatrixXd::Zero(3, model_->numActuated());
@@ -215,16 +210,16 @@ void ReachEnv::computeState(bool done) {
   endEffectorJacobian(*model_, data_, hand_, J_W_hand_);
   state_.segment(3 * n + 13, n) = J_W_hand_.transpose() * (p_W_goal_ - hand);
   for (int r = 0; r < 3; ++r) state_.segment(4 * n + 13 + r * n, n) = J_W_hand_.row(r).transpose();
-  if (precise_) writePrecisionTerms(n, state_.data());
-  if (!guided_) return;
+  if (!guarded_) return;
+  writePrecisionTerms(n, state_.data());
   for (int a = 0; a < n; ++a) {
     constexpr double kPerRad = 1.0 / kLimitZone;  // multiplies instead of 26 divisions per step
     state_[8 * n + 17 + a] = std::clamp((upper_[a] - q_[a]) * kPerRad, 0.0, 1.0);
     state_[9 * n + 17 + a] = std::clamp((q_[a] - lower_[a]) * kPerRad, 0.0, 1.0);
   }
   writeGuidanceTerms(n, state_.data());
-  if (balanced_) writeBalanceTerms();
-  if (guarded_) writeCollisionTerms();
+  writeBalanceTerms();
+  writeCollisionTerms();
 }
 
 void ReachEnv::writeBalanceTerms() {
@@ -347,11 +342,11 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
       x[3 * n + 13 + a] = static_cast<float>(v);
     }
   // dq_balance and the collision terms do not depend on the goal: they stay.
-  const bool guided = c.state == "guided" || c.state == "balanced" || c.state == "guarded";
-  if (c.state == "precise" || guided)
-    for (float* x : {s, s2}) writePrecisionTerms(n, x);
-  if (guided)
-    for (float* x : {s, s2}) writeGuidanceTerms(n, x);
+  if (c.state == "guarded")
+    for (float* x : {s, s2}) {
+      writePrecisionTerms(n, x);
+      writeGuidanceTerms(n, x);
+    }
   const double dist = std::sqrt(dist2);
   double r = rewardOf(c, safe, dist, std::sqrt(motion2));
   const bool reached = safe && dist < c.reach_threshold;

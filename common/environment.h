@@ -16,39 +16,42 @@
 //   extended: paper + [p_W_goal - p_W_hand (3), zmp_W (2), margin (1),
 //                      q - q_start (n), q - q_prev (n),
 //                      J_W_hand^T (p_W_goal - p_W_hand) (n), J_W_hand (3n, row-major)] = 7n + 13
-//   precise:  extended + [u = e / (|e| + 1 cm) (3), log((|e| + 1 mm) / 1 cm) (1),
-//                         J_W_hand^T u (n)], e = p_W_goal - p_W_hand             = 8n + 17
-//   guided:   precise + [room_up (n), room_down (n), dq_dls (n)]                   = 11n + 17
+//   guarded:  extended + the four groups below                                       = 13n + 18
+//     precision (from 7n + 13): [u = e / (|e| + 1 cm) (3), log((|e| + 1 mm) / 1 cm) (1),
+//                                J_W_hand^T u (n)], e = p_W_goal - p_W_hand
+//     guidance (from 8n + 17):  [room_up (n), room_down (n), dq_dls (n)]
 //             room = distance to the upper / lower joint limit over 0.2 rad, clipped to [0, 1];
 //             dq_dls = W J^T (J W J^T + (0.1 m)^2 I)^-1 u, the damped least-squares joint step
 //             towards the goal, with W the room in the direction a first, unweighted pass moves
 //             each joint (so joints run down against a limit stop pulling the solution); a joint
 //             the weighted pass reverses is scaled by its room in the new direction.
-//   balanced: guided + [dq_balance (n)]                                             = 12n + 17
+//     balance (from 11n + 17):  [dq_balance (n)]
 //             dq_balance = N J_c^T (J_c J_c^T + (1 cm)^2 I)^-1 dc, the joint step that moves the
 //             static CoM c (xy) by dc = 0.5 (2 cm - margin_c) towards the support polygon's
 //             centre when its margin margin_c is under 2 cm (zero otherwise), projected by
 //             N = I - J^T (J J^T + (1 cm)^2 I)^-1 J into the hand task's null space: balance
 //             through the 10 redundant joints without moving the hand (to first order).
-//   guarded:  balanced + [g_collision (n), lo_collision (1)]                         = 13n + 18
+//     collision (from 12n + 17): [g_collision (n), lo_collision (1)]
 //             for the nearest pair of capsules the actuated joints move (dynamic pairs) whose
 //             surface distance d is under 3 cm: g_collision = d d / d q = (p_a - p_b)^T (J_a - J_b)
 //             / |p_a - p_b| at the closest points, and lo_collision = -0.3 (d - 1 cm), a velocity
 //             damper: a step a with g_collision . a >= lo_collision closes at most 30% of the gap
 //             above 1 cm per step (and backs off below it); both zero with no pair that near.
+//   The classical yardsticks (actor/dls_baseline.h) read the guarded layout: dls uses the
+//   guidance step, dls-balanced adds the balance step, dls-guarded also the collision damper.
 // The Jacobian terms give the critic the local map from joint steps to hand motion, which it
 // otherwise has to learn from data (the action moves the hand by J a, centimetres at most).
-// The precise terms keep the direction to the goal and its distance readable near the goal: the
+// The precision terms keep the direction to the goal and its distance readable near the goal: the
 // normalised extended terms shrink with the error, so at 1 cm they are ~1/30 of their spread and
 // the policy cannot tell 0.8 cm from 1.5 cm (where the shipped policy dithers).
-// The guided terms hand the policy the classical IK step: J^T u is a gradient that stalls against
+// The guidance terms hand the policy the classical IK step: J^T u is a gradient that stalls against
 // joint limits, and a greedy limit-weighted DLS controller reaches 293 of the 300 held-out goals
 // (ignoring safety) where the precise policy reaches ~80%; what is left to learn is the speed
-// profile that keeps the ZMP inside and the detours around collisions (docs/learning.md).
-// The balanced term fixes the classical step's main failure: half of its unsafe trials end at
-// the goal in a pose whose CoM is outside the support polygon (docs/learning.md, finding 9).
-// The guarded terms address what is left after it: the forearm pressed against the torso on its way
-// to the goal, where the shield can only hold (docs/learning.md, finding 11).
+// profile that keeps the ZMP inside and the detours around collisions (docs/research/12_guided_state.md).
+// The balance term fixes the classical step's main failure: half of its unsafe trials end at
+// the goal in a pose whose CoM is outside the support polygon (docs/research/13_balanced_yardstick.md, finding 9).
+// The collision terms address what is left after it: the forearm pressed against the torso on its way
+// to the goal, where the shield can only hold (docs/research/15_guarded_yardstick.md, finding 11).
 // One environment per thread; deterministic for a given seed.
 #pragma once
 
@@ -66,7 +69,7 @@ namespace poise {
 
 struct EnvConfig {
   std::string hand = "right";     // end effector the goal refers to
-  std::string state = "extended"; // "paper", "extended", "precise", "guided", "balanced" or "guarded" (layouts above)
+  std::string state = "extended"; // "paper", "extended" or "guarded" (layouts above)
   int max_steps = 150;
   double action_bound = 0.05;     // rad per control period
   double control_period = 0.1;    // s, for the dynamic ZMP
@@ -145,12 +148,12 @@ class ReachEnv {
   // Ok when relabelGoal() can recompute this config's reward from a stored state; else an error
   // naming replay.her_fraction (the trainer and the replay server check it alike).
   static Status checkRelabeling(const EnvConfig& config);
-  static constexpr double kPrecisionScale = 0.01;  // m: the distance below which the precise terms shrink
-  static constexpr double kLimitZone = 0.2;        // rad: guided layout, room to a joint limit saturates here
-  static constexpr double kDlsDamping = 0.1;       // m: guided layout, damping of the least-squares step
-  static constexpr double kBalanceZone = 0.02;     // m: balanced layout, CoM margin under which the balance step acts
-  static constexpr double kBalanceGain = 0.5;      // balanced layout: CoM step per metre of margin missing
-  static constexpr double kBalanceDamping = 0.01;  // m: balanced layout, damping of both least-squares solves
+  static constexpr double kPrecisionScale = 0.01;  // m: the distance below which the precision terms shrink
+  static constexpr double kLimitZone = 0.2;        // rad: guidance terms, room to a joint limit saturates here
+  static constexpr double kDlsDamping = 0.1;       // m: guidance terms, damping of the least-squares step
+  static constexpr double kBalanceZone = 0.02;     // m: balance term, CoM margin under which the balance step acts
+  static constexpr double kBalanceGain = 0.5;      // balance term: CoM step per metre of margin missing
+  static constexpr double kBalanceDamping = 0.01;  // m: balance term, damping of both least-squares solves
   static constexpr double kCollisionZone = 0.03;    // m: guarded layout, capsule distance under which the damper acts
   static constexpr double kCollisionTarget = 0.01;  // m: guarded layout, the distance the damper keeps
   static constexpr double kCollisionDamper = 0.3;   // guarded layout: fraction of the gap above the target closed per step
@@ -165,11 +168,11 @@ class ReachEnv {
   // Offsets into the state vector (all layouts): where the hand and the goal are.
   static int handOffset(int num_actuated) { return num_actuated; }
   static int goalOffset(int num_actuated) { return num_actuated + 3; }
-  // Guided and balanced layouts: where dq_dls starts (num_actuated values).
+  // Guarded layout: where dq_dls starts (num_actuated values).
   static int guidedStepOffset(int num_actuated) { return 10 * num_actuated + 17; }
-  // Balanced and guarded layouts: where dq_balance starts (num_actuated values).
+  // Guarded layout: where dq_balance starts (num_actuated values).
   static int balanceStepOffset(int num_actuated) { return 11 * num_actuated + 17; }
-  // Guarded layout only: where g_collision starts (num_actuated values, then lo_collision).
+  // Guarded layout: where g_collision starts (num_actuated values, then lo_collision).
   static int collisionOffset(int num_actuated) { return 12 * num_actuated + 17; }
 
  private:
@@ -186,9 +189,6 @@ class ReachEnv {
   EnvConfig config_;
   int hand_ = 0;
   bool extended_ = true;
-  bool precise_ = false;
-  bool guided_ = false;
-  bool balanced_ = false;  // balanced or guarded
   bool guarded_ = false;
   bool motion_per_step_ = false;  // env.motion == "step"
   Eigen::Vector2d polygon_centre_W_ = Eigen::Vector2d::Zero();  // mean of the support polygon's vertices

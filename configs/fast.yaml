@@ -1,16 +1,17 @@
+# Purpose: the most accurate policy in the least time; the preset to train your own robot with.
 # The faster preset: TD3 (twin critics, target policy smoothing, delayed actor updates) with
 # hindsight goal relabeling at sample time, the goal-relative guarded state, smaller ReLU
 # networks and a larger batch, and a residual actor: a small learned correction on the classical
 # step the state carries, with that step's ramp on the summed step and the sum clipped to the
 # ramp's cap. Same environment and reward as the paper preset. Three seeds, 300 held-out trials,
 # 1 cm at 250k env steps: 94.3-95.7%, mean 95.1% raw (its base alone 95.3%); the shipped policy
-# (seed 1, 250k) 95.7% raw, 96.3% through the shield (docs/training_results.md, finding 17).
+# (seed 1, 250k) 95.7% raw, 96.3% through the shield (docs/research/21_residual_long_shipped.md, finding 17).
 preset: fast
 env:
   state: guarded           # extended (goal-relative terms, velocity, J^T (goal - hand), J), direction and
                            # log-distance terms readable near the goal, the limit-weighted damped
                            # least-squares step towards it, the CoM's null-space step and the nearest
-                           # capsule pair's collision damper (common/environment.h); docs/learning.md
+                           # capsule pair's collision damper (common/environment.h); docs/presets.md
   unsafe_penalty: add      # -kappa on top of distance and motion, so the distance gradient survives unsafe steps
 learner:
   hidden: "256,256"

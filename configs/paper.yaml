@@ -1,3 +1,4 @@
+# Purpose: the paper's DDPG as published (section III), for reproduction; it does not learn on this robot.
 # The paper's DDPG (section III): 400-300 CReLU + batch norm, tau 0.001, replay 5e5, uniform
 # sampling, decaying Gaussian noise, the paper's 20-value state.
 preset: paper
@@ -5,7 +6,7 @@ env:
   state: paper
   motion: start            # Eq. (4)'s motion term as the text defines it, norm(q - q_start), though this state
                            # does not hold q_start; read per step (`step`) it stopped the paper's networks
-                           # learning under TD3 and hindsight (docs/learning.md, finding 14)
+                           # learning under TD3 and hindsight (docs/research/18_paper_divergence_bisected.md, finding 14)
 learner:
   hidden: "400,300"
   activation: crelu

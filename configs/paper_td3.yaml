@@ -1,12 +1,14 @@
-# The paper's networks and optimiser with the four additions that made them learn here (not the
-# paper: `paper.yaml` is the paper, and it does not learn on this robot; docs/learning.md,
-# findings 13, 14 and 18): TD3's critic (twin critics, target policy smoothing, actor every 2nd
-# update), hindsight goal relabeling, the goal-relative guarded state, and -kappa on top of the
-# shaped terms. Everything else is paper.yaml's: 400-300 CReLU with batch norm, tau 0.001, Adam
-# 1e-4 / 1e-3, gamma 0.99, batch 64, Eq. (4) with the motion term from the episode's start, the
-# decaying Gaussian noise. Raw, its policies learn to reach and to hurry: more of their trials
-# make an unsafe step as training goes on. Through the safety shield (`poise eval --shield`,
-# actor/safety_shield.h) they meet the paper's 90% at 2 cm (figures: docs/training_results.md).
+# Purpose: the paper's networks (400-300 CReLU) trained so they learn here; use it for the paper's figure.
+# The paper's networks and optimiser with the four additions that made them learn on this robot
+# (`paper.yaml` is the paper, and it does not learn here; docs/research/17_paper_preset_diagnosis.md,
+# 18_paper_divergence_bisected.md and 22_paper_td3_shield.md, findings 13, 14 and 18): TD3's critic
+# (twin critics, target policy smoothing, actor every 2nd update), hindsight goal relabeling, the
+# goal-relative guarded state, and -kappa on top of the shaped terms. Everything else is
+# paper.yaml's: 400-300 CReLU with batch norm, tau 0.001, Adam 1e-4 / 1e-3, gamma 0.99, batch 64,
+# Eq. (4) with the motion term from the episode's start, the decaying Gaussian noise. Raw, its
+# policies learn to reach and to hurry: more of their trials make an unsafe step as training goes
+# on. Through the safety shield (`poise eval --shield`, actor/safety_shield.h) they meet the
+# paper's 90% at 2 cm (figures: docs/research/22_paper_td3_shield.md).
 preset: paper_td3
 env:
   state: guarded

@@ -1,5 +1,5 @@
 // IK proto conversion: the one place that converts between poise.ik.v1 messages
-// (proto/ik_service.proto) and the solver's types (deploy/ik_solver.h), and validates every
+// (proto/ik_service.proto) and the solver's types (ik/ik_solver.h), and validates every
 // incoming query before it reaches the solver.
 //
 // Contract:
@@ -24,7 +24,7 @@
 #include <string>
 
 #include "common/status.h"
-#include "deploy/ik_solver.h"
+#include "ik/ik_solver.h"
 #include "proto/ik_service.pb.h"
 
 namespace poise::ikrpc {

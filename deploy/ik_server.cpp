@@ -18,6 +18,7 @@
 #include <mutex>
 #include <thread>
 
+#include "actor/policy_wire.h"
 #include "common/atomic_file.h"
 #include "proto/dds_transport.h"
 #include "proto/ik_service.grpc.pb.h"

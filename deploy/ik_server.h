@@ -36,7 +36,7 @@
 #include "common/environment.h"
 #include "common/status.h"
 #include "deploy/ik_convert.h"
-#include "deploy/ik_solver.h"
+#include "ik/ik_solver.h"
 
 namespace poise::ikrpc {
 

@@ -1,14 +1,21 @@
-// `poise`: the project's command-line front end. main only dispatches to subcommands.
+// `poise`: the project's command-line front end. main only dispatches to subcommands. None of
+// them loads LibTorch, so they start in milliseconds; `poise learn`, the one that trains, is the
+// executable poise-learn beside this one, which replaces this process (same pid, so signals sent
+// to `poise learn` reach the trainer).
+#include <unistd.h>
+
+#include <cerrno>
+#include <climits>
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <vector>
 
 #include "common/cli_flags.h"
 
 namespace poise::cli {
 int robotCommand(int argc, char** argv);
 int episodeCommand(int argc, char** argv);
-int learnCommand(int argc, char** argv);
 int evalCommand(int argc, char** argv);
 int trainCommand(int argc, char** argv);
 int ikCommand(int argc, char** argv);
@@ -32,6 +39,24 @@ void usage() {
                "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
                "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n");
 }
+// Replaces this process with poise-learn from this executable's folder, passing the flags after
+// "learn". Returns only on failure.
+int execLearn(int argc, char** argv) {
+  char self[PATH_MAX];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0) {
+    std::fprintf(stderr, "poise learn: error: cannot find this executable (/proc/self/exe): %s\n", std::strerror(errno));
+    return poise::cli::kExitFailure;
+  }
+  std::string path(self, static_cast<size_t>(n));
+  path = path.substr(0, path.rfind('/') + 1) + "poise-learn";
+  std::vector<char*> args = {path.data()};
+  for (int i = 2; i < argc; ++i) args.push_back(argv[i]);
+  args.push_back(nullptr);
+  ::execv(path.c_str(), args.data());
+  std::fprintf(stderr, "poise learn: error: cannot start %s: %s\n", path.c_str(), std::strerror(errno));
+  return poise::cli::kExitFailure;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -42,7 +67,7 @@ int main(int argc, char** argv) {
   const std::string cmd = argv[1];
   if (cmd == "robot") return poise::cli::robotCommand(argc, argv);
   if (cmd == "episode") return poise::cli::episodeCommand(argc, argv);
-  if (cmd == "learn") return poise::cli::learnCommand(argc, argv);
+  if (cmd == "learn") return execLearn(argc, argv);
   if (cmd == "eval") return poise::cli::evalCommand(argc, argv);
   if (cmd == "train") return poise::cli::trainCommand(argc, argv);
   if (cmd == "ik") return poise::cli::ikCommand(argc, argv);

@@ -7,7 +7,7 @@ target_compile_options(poise_learner PRIVATE -Wno-unused-parameter)
 # poise-learner: the distributed learner (DDS sample requests -> Agent -> PolicyWeights). The only
 # DDS target that includes LibTorch headers.
 add_library(poise_learner_process STATIC learner_process.cpp)
-target_link_libraries(poise_learner_process PUBLIC poise_learner poise_dds PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(poise_learner_process PUBLIC poise_learner poise_policy_wire PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(poise_learner_process PRIVATE -Wno-unused-parameter)
 add_executable(poise-learner learner_main.cpp)
 target_link_libraries(poise-learner PRIVATE poise_learner_process)

@@ -128,12 +128,9 @@ void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, doub
 Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig config)
     : state_size_(state_size), action_size_(action_size), bound_(action_bound), config_(std::move(config)) {
   POISE_DEMAND(config_.validate().ok());
-  // The residual base's layout, from the state size (the agent is given sizes, not the env config).
-  std::string layout;
-  for (const char* l : {"guided", "balanced", "guarded"})
-    if (state_size == ReachEnv::stateSizeFor(l, action_size)) layout = l;
-  POISE_DEMAND(!residual() || !layout.empty());
-  base_ = dlsBaseConfigFor(layout, config_.residual_speed, config_.residual_ramp_steps, config_.residual_limit_gain,
+  // A residual actor reads the guarded layout (the agent is given sizes, not the env config).
+  POISE_DEMAND(!residual() || state_size == ReachEnv::stateSizeFor(DlsBaselineConfig::kLayout, action_size));
+  base_ = dlsBaseConfigFor("dls-guarded", config_.residual_speed, config_.residual_ramp_steps, config_.residual_limit_gain,
                            config_.residual_ramp_on == "sum");
   torch::manual_seed(config_.seed);
   // A residual actor's correction is bounded to residual_scale of the action bound.

@@ -24,7 +24,7 @@ struct LearnerConfig {
   int policy_delay = 1;             // TD3: actor and targets update every policy_delay critic updates
   double critic_grad_clip = 0.0;    // 0 = off
   double critic_weight_decay = 0.0; // L2 on the critic's parameters (DDPG used 1e-2); on the paper preset it
-                                    // did not stop the critic's overestimation (docs/learning.md, finding 13)
+                                    // did not stop the critic's overestimation (docs/research/17_paper_preset_diagnosis.md, finding 13)
   double action_l2 = 0.0;           // actor loss += action_l2 * mean((a / bound)^2): keeps the actor off the
                                     // corners of the action box where a ReLU critic extrapolates upwards (HER's fix)
   bool normalize_states = false;    // running mean/std normalisation of the state (exported as the first layer)

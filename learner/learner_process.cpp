@@ -11,6 +11,7 @@
 
 #include "actor/evaluation.h"
 
+#include "actor/policy_wire.h"
 #include "common/atomic_file.h"
 #include "common/periodic.h"
 #include "proto/heartbeat.h"

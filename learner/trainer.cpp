@@ -61,7 +61,7 @@ Status TrainConfig::validate() const {
                            std::to_string(best_tolerance) + ")");
   if (replay.her_fraction > 0) POISE_RETURN_IF_ERROR(ReachEnv::checkRelabeling(env));
   if (learner.residual != "none" && !dlsBaseReadsLayout(env.state))
-    return invalidArgument("learner.residual: the " + learner.residual + " base reads the guided state; set env.state: guided, balanced or guarded (got '" + env.state + "')");
+    return invalidArgument("learner.residual: the " + learner.residual + " base reads the guarded state; set env.state: guarded (got '" + env.state + "')");
   return Status::Ok();
 }
 

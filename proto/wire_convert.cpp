@@ -56,9 +56,6 @@ uint64_t wireFingerprint(uint64_t robot_fingerprint, const std::string& state_la
   return fnv1a64(sizes, sizeof sizes, h);
 }
 
-uint64_t wireFingerprintOf(const PolicyMeta& meta) {
-  return wireFingerprint(meta.robot_fingerprint, meta.state_layout, meta.state_size, meta.action_size);
-}
 
 // ---- TransitionRows ----
 
@@ -184,18 +181,18 @@ Result<std::vector<TransitionView>> transitionsFromWire(const poise_wire_Transit
 
 // ---- PolicyWeights ----
 
-void weightsToWire(const std::vector<uint8_t>& encoded, const PolicyMeta& meta, uint64_t learner_updates,
-                   poise_wire_PolicyWeights* out) {
+void weightsEnvelopeToWire(const WeightsEnvelope& envelope, uint64_t fingerprint, poise_wire_PolicyWeights* out) {
   *out = poise_wire_PolicyWeights{};
   out->format_version = kFormatVersion;
-  out->fingerprint = wireFingerprintOf(meta);
-  out->version = meta.version;
-  out->learner_updates = learner_updates;
-  pointTo(encoded, &out->policy);
+  out->fingerprint = fingerprint;
+  out->version = envelope.version;
+  out->learner_updates = envelope.learner_updates;
+  out->policy._maximum = out->policy._length = static_cast<uint32_t>(envelope.payload_size);
+  out->policy._buffer = const_cast<uint8_t*>(envelope.payload);
+  out->policy._release = false;
 }
 
-Result<Policy> policyFromWire(const poise_wire_PolicyWeights& m, uint64_t expected_fingerprint, uint64_t robot_fingerprint,
-                              int state_size, int action_size) {
+Result<WeightsEnvelope> weightsEnvelopeFromWire(const poise_wire_PolicyWeights& m, uint64_t expected_fingerprint) {
   if (m.format_version != kFormatVersion)
     return invalidArgument("PolicyWeights.format_version: expected " + std::to_string(kFormatVersion) + ", got " +
                            std::to_string(m.format_version));
@@ -203,16 +200,12 @@ Result<Policy> policyFromWire(const poise_wire_PolicyWeights& m, uint64_t expect
     return invalidArgument("PolicyWeights.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint) +
                            " (another robot, state layout or action size)");
   if (m.policy._length == 0 || m.policy._buffer == nullptr) return invalidArgument("PolicyWeights.policy: empty");
-  std::vector<uint8_t> bytes(m.policy._buffer, m.policy._buffer + m.policy._length);
-  auto p = decodePolicy(bytes, "weights v" + std::to_string(m.version), robot_fingerprint, state_size);
-  if (!p.ok()) return p.status().withContext("PolicyWeights.policy");
-  if (p->actionSize() != action_size)
-    return invalidArgument("PolicyWeights.policy: action_size " + std::to_string(p->actionSize()) + ", expected " +
-                           std::to_string(action_size));
-  if (p->meta().version != m.version)
-    return invalidArgument("PolicyWeights.version: " + std::to_string(m.version) + " but the policy says " +
-                           std::to_string(p->meta().version));
-  return p;
+  WeightsEnvelope e;
+  e.version = m.version;
+  e.learner_updates = m.learner_updates;
+  e.payload = m.policy._buffer;
+  e.payload_size = m.policy._length;
+  return e;
 }
 
 // ---- SampleRequest / SampleReply ----

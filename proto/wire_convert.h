@@ -21,10 +21,9 @@
 #include <string>
 #include <vector>
 
-#include "actor/policy.h"
 #include "common/status.h"
+#include "common/transition.h"
 #include "poise_wire.h"
-#include "replay/replay_buffer.h"
 
 namespace poise::wire {
 
@@ -32,8 +31,6 @@ inline constexpr uint32_t kFormatVersion = poise_wire_kWireFormatVersion;
 inline constexpr uint32_t kMaxBatchRows = 1u << 16;  // larger TransitionBatch counts are rejected
 
 uint64_t wireFingerprint(uint64_t robot_fingerprint, const std::string& state_layout, int state_size, int action_size);
-// The fingerprint a policy's weights travel under (from its meta).
-uint64_t wireFingerprintOf(const PolicyMeta& meta);
 
 // What a receiver expects of incoming transitions.
 struct TransitionShape {
@@ -65,13 +62,18 @@ Status validateTransitions(const poise_wire_TransitionBatch& msg, const Transiti
 Result<std::vector<TransitionView>> transitionsFromWire(const poise_wire_TransitionBatch& msg, const TransitionShape& expected);
 
 // ---- PolicyWeights ----
-// `encoded` holds encodePolicy(policy) bytes; version and fingerprint come from the policy's meta.
-void weightsToWire(const std::vector<uint8_t>& encoded, const PolicyMeta& meta, uint64_t learner_updates,
-                   poise_wire_PolicyWeights* out);
-// Checks format_version and fingerprint, then decodes (decodePolicy checks robot fingerprint and
-// state size) and that the decoded version and action size agree with the message.
-Result<Policy> policyFromWire(const poise_wire_PolicyWeights& msg, uint64_t expected_fingerprint, uint64_t robot_fingerprint,
-                              int state_size, int action_size);
+// The envelope only: its payload is an encoded policy file (actor/policy.h), which this layer does
+// not read. actor/policy_wire.h builds and decodes whole messages on top of these two.
+struct WeightsEnvelope {
+  uint64_t version = 0;           // the policy's version
+  uint64_t learner_updates = 0;
+  const uint8_t* payload = nullptr;  // encodePolicy() bytes (into the message or the caller's memory)
+  size_t payload_size = 0;
+};
+// Points into `payload` (it must outlive the write).
+void weightsEnvelopeToWire(const WeightsEnvelope& envelope, uint64_t fingerprint, poise_wire_PolicyWeights* out);
+// Checks format_version, fingerprint and a non-empty payload; the payload points into `msg`.
+Result<WeightsEnvelope> weightsEnvelopeFromWire(const poise_wire_PolicyWeights& msg, uint64_t expected_fingerprint);
 
 // ---- SampleRequest / SampleReply ----
 struct SampleRequestInfo {

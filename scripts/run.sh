@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # The main job, all on this machine: installs what is missing, builds, prints the default robot's
 # summary, trains through the distributed service for a few minutes (poise-replay, poise-learner
-# and two poise-actor processes over DDS on loopback, `poise train`), evaluates the shipped policy
-# (paper Table I measure, reproduces models/poise_fast_policy.eval.json; then through the safety
-# shield, reproducing models/poise_fast_policy.shielded.eval.json), the most accurate policy (residual)
-# raw and through the shield, the guided one through the shield, the paper networks' one (configs/paper_td3.yaml) raw
-# and through the shield, and the classical yardsticks on the same trials, and serves one IK query through
-# poise-ik-server with the `poise ik` client.
+# and two poise-actor processes over DDS on loopback, `poise train`), evaluates the three shipped
+# policies on the 300 held-out trials (paper Table I measure), raw and through the safety shield,
+# each reproducing its committed models/*.eval.json: the IK service's warm start
+# (poise_fast_policy.bin), the most accurate (poise_fast_residual_policy.bin) and the paper
+# networks' (poise_paper_td3_policy.bin); then the classical yardsticks on the same trials; and
+# serves one IK query through poise-ik-server with the `poise ik` client.
 # TRAIN_MINUTES (default 3) sets the length of the training run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,8 +35,6 @@ $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7 --sh
 echo "the most accurate policy (residual on the guarded yardstick, models/poise_fast_residual_policy.bin), raw and through the shield:"
 $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7
 $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7 --shield
-echo "the best whole-action policy (guided state, models/poise_fast_guided_policy.bin), through the shield:"
-$BIN/poise eval --policy models/poise_fast_guided_policy.bin --trials 300 --seed 7 --shield
 echo "the paper's networks with TD3's critic and hindsight (models/poise_paper_td3_policy.bin), raw and through the shield:"
 $BIN/poise eval --policy models/poise_paper_td3_policy.bin --trials 300 --seed 7
 $BIN/poise eval --policy models/poise_paper_td3_policy.bin --trials 300 --seed 7 --shield

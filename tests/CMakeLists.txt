@@ -28,19 +28,21 @@ poise_test(test_best_policy poise_policy)
 poise_test(test_learner poise_learner)
 poise_test(test_shipped_policy poise_policy)
 target_link_libraries(test_shipped_policy PRIVATE nlohmann_json::nlohmann_json)
-poise_test(test_dds_integration poise_dds poise_common)
+poise_test(test_dds_integration poise_policy_wire poise_replay poise_common)
 target_link_libraries(test_dds_integration PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_dds_integration poise-replay poise-actor poise-learner)
 poise_test(test_ik_solver poise_ik)
 poise_test(test_launcher poise_common)
 target_link_libraries(test_launcher PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_launcher poise poise-replay poise-learner poise-actor)
-# The gRPC IK service against a real poise-ik-server (targets from deploy/CMakeLists.txt); the
+# The gRPC IK service against a real poise-ik-server (targets from proto/ and deploy/); the
 # health and reflection client stubs are generated from tests/grpc_std/.
 poise_grpc_generate(poise_grpc_std_client tests/grpc_std/health_client.proto tests/grpc_std/reflection_client.proto)
-poise_test(test_ik_service poise_ik_grpc poise_grpc_std_client poise_policy poise_dds poise_common)
+poise_test(test_ik_service poise_ik_grpc poise_grpc_std_client poise_policy_wire poise_common)
 target_link_libraries(test_ik_service PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(test_ik_service PRIVATE POISE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(test_ik_service poise-ik-server poise)
 # The Fig. 3 drawing tool (Debian's python3-matplotlib, installed by scripts/setup.sh).
 add_test(NAME plot_training_tool COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_plot_training.py)
+# Every project include points down the layers (common < proto < replay, actor < learner; ik; deploy).
+add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_layering.py)

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "actor/policy.h"
+#include "actor/policy_wire.h"
 #include "common/environment.h"
 #include "proto/dds_transport.h"
 #include "proto/wire_convert.h"

@@ -1,4 +1,4 @@
-// DlsBaseline properties: every step respects its ramped speed cap; without the cap the guided
+// DlsBaseline properties: every step respects its ramped speed cap; without the cap the guarded
 // layout's least-squares step reaches almost every goal (so the state hands the policy a working
 // IK direction); and the evaluation measures the baseline on the same trials and terms as a
 // policy (success needs every step safe, so its success is at most its reach).
@@ -10,17 +10,17 @@
 namespace poise {
 namespace {
 
-EnvConfig guided(uint64_t seed) {
+EnvConfig guarded(uint64_t seed) {
   EnvConfig c;
   c.seed = seed;
-  c.state = "guided";
+  c.state = "guarded";
   return c;
 }
 
 // From rest the cap rises by speed * bound / ramp per step (never above speed * bound), read from
 // the last step q - q_prev in the state; far from the goal the step runs at the cap.
 TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
-  ReachEnv env(test::defaultRobot(), guided(8));
+  ReachEnv env(test::defaultRobot(), guarded(8));
   ASSERT_TRUE(env.reset().ok());
   const DlsBaseline baseline({0.5, 10});
   Eigen::VectorXd a;
@@ -43,14 +43,14 @@ TEST(DlsBaseline, StepsStayUnderTheRampedCap) {
 // action, and a constant output adds to it (scaled to the ramp with residual_correction_ramped),
 // clipped to the bound (or the ramped cap with residual_clip_to_ramp).
 TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
-  for (const std::string layout : {"guided", "balanced", "guarded"}) {
+  // A residual policy's base is dls-guarded (its state is the guarded layout).
+  const std::string layout = "guarded";
+  {
   for (const double limit_gain : {0.0, 0.5}) {
   for (const bool ramp_on_sum : {false, true}) {
   for (const bool clip_to_ramp : {false, true}) {
   for (const bool correction_ramped : {false, true}) {
-  const bool balance = layout != "guided";
-  EnvConfig ec = guided(10);
-  ec.state = layout;
+  EnvConfig ec = guarded(10);
   ReachEnv env(test::defaultRobot(), ec);
   ASSERT_TRUE(env.reset().ok());
   const int n = env.actionSize(), S = env.stateSize();
@@ -73,8 +73,8 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
   auto shifted = Policy::fromLayers(meta, {Layer::linear(Eigen::MatrixXd::Zero(n, S), offset)});
   ASSERT_TRUE(zero.ok() && shifted.ok()) << zero.status().message();
   DlsBaselineConfig bc;
-  bc.balance = balance;
-  bc.avoid = layout == "guarded";
+  bc.balance = true;
+  bc.avoid = true;
   bc.limit_gain = limit_gain;
   bc.ramp_on_sum = ramp_on_sum;
   const DlsBaseline baseline(bc);
@@ -104,7 +104,7 @@ TEST(DlsBaseline, ResidualPolicyAddsItsNetworkToTheBaseline) {
 // joints along room_up - room_down (off their limits) while the hand stays put to first order.
 TEST(DlsBaseline, LimitStepBacksOffTheLimitsInTheHandsNullSpace) {
   const auto model = test::defaultRobot();
-  EnvConfig ec = guided(11);
+  EnvConfig ec = guarded(11);
   ReachEnv env(model, ec);
   const int n = env.actionSize();
   // The right elbow straight (its upper limit) and the right shoulder near its lower one.
@@ -164,7 +164,7 @@ TEST(DlsBaseline, BalanceStepMakesFewerUnsafeTrials) {
 
 // The guarded layout's environment and its yardstick (CoM step and collision damper).
 EnvConfig guardedEnv(uint64_t seed) {
-  EnvConfig c = guided(seed);
+  EnvConfig c = guarded(seed);
   c.state = "guarded";
   return c;
 }
@@ -269,7 +269,7 @@ TEST(DlsBaseline, RampOnTheSumKeepsTheCapAndEndsTheBalanceStall) {
 
 // Full speed, no ramp, safety ignored: the least-squares direction alone closes the error.
 TEST(DlsBaseline, LeastSquaresStepReachesAlmostEveryGoal) {
-  ReachEnv env(test::defaultRobot(), guided(9));
+  ReachEnv env(test::defaultRobot(), guarded(9));
   const DlsBaseline baseline({1.0, 0});
   Eigen::VectorXd a;
   int reached = 0;

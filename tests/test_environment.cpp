@@ -19,21 +19,21 @@ TEST(Environment, StateLayoutSizes) {
   const RobotModelPtr m = test::defaultRobot();
   EXPECT_EQ(ReachEnv(m, config(1, "paper")).stateSize(), 13 + 7);
   EXPECT_EQ(ReachEnv(m, config(1, "extended")).stateSize(), 7 * 13 + 13);
-  EXPECT_EQ(ReachEnv(m, config(1, "precise")).stateSize(), 8 * 13 + 17);
-  EXPECT_EQ(ReachEnv::stateSizeFor("precise", 13), 8 * 13 + 17);
-  EXPECT_EQ(ReachEnv(m, config(1, "guided")).stateSize(), 11 * 13 + 17);
-  EXPECT_EQ(ReachEnv::stateSizeFor("guided", 13), 11 * 13 + 17);
-  EXPECT_EQ(ReachEnv(m, config(1, "balanced")).stateSize(), 12 * 13 + 17);
-  EXPECT_EQ(ReachEnv::stateSizeFor("balanced", 13), 12 * 13 + 17);
   EXPECT_EQ(ReachEnv(m, config(1, "guarded")).stateSize(), 13 * 13 + 18);
   EXPECT_EQ(ReachEnv::stateSizeFor("guarded", 13), 13 * 13 + 18);
+  // The retired partial layouts are refused by name (their terms live on inside guarded).
+  for (const std::string retired : {"precise", "guided", "balanced"}) {
+    const Status st = config(1, retired).validate();
+    EXPECT_FALSE(st.ok()) << retired;
+    EXPECT_NE(st.message().find("env.state"), std::string::npos) << st.message();
+  }
 }
 
 // Hindsight relabeling must produce exactly the transition the environment would have produced
 // had the new goal been the goal: same states (every goal-dependent term) and the same reward.
 TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   const RobotModelPtr m = test::defaultRobot();
-  for (const std::string layout : {"extended", "precise", "guided", "balanced", "guarded", "extended/step"}) {
+  for (const std::string layout : {"extended", "guarded", "extended/step"}) {
     EnvConfig cfg = config(3, layout.substr(0, layout.find('/')));
     if (layout.find("/step") != std::string::npos) cfg.motion = "step";  // the per-step motion term
     ReachEnv towards_old(m, cfg);
@@ -64,11 +64,11 @@ TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   }
 }
 
-// The precise terms stay readable near the goal: the direction has unit scale at 1 cm and the
+// The guarded layout's precision terms stay readable near the goal: the direction has unit scale at 1 cm and the
 // distance is a log, so 0.8 cm and 1.5 cm differ by far more than the raw error does.
 TEST(Environment, PreciseTermsResolveCentimetres) {
   const RobotModelPtr m = test::defaultRobot();
-  ReachEnv env(m, config(4, "precise"));
+  ReachEnv env(m, config(4, "guarded"));
   ASSERT_TRUE(env.reset().ok());
   const int n = m->numActuated();
   const Eigen::Vector3d hand = env.handPosition();
@@ -83,12 +83,12 @@ TEST(Environment, PreciseTermsResolveCentimetres) {
   for (int a = 0; a < n; ++a) EXPECT_NEAR(near[7 * n + 17 + a], near[3 * n + 13 + a] / 0.018, 1e-9);
 }
 
-// The guided step is the damped least-squares solution of J dq = u: J dq approaches u (less the
+// The guidance step is the damped least-squares solution of J dq = u: J dq approaches u (less the
 // damping) and, away from the limits, dq = J^T (J J^T + lambda^2 I)^-1 u. A joint with no room left
 // in the direction it would move is not moved.
 TEST(Environment, GuidedStepIsTheLimitWeightedLeastSquaresStep) {
   const RobotModelPtr m = test::defaultRobot();
-  ReachEnv env(m, config(6, "guided"));
+  ReachEnv env(m, config(6, "guarded"));
   const int n = m->numActuated();
   int unreversed = 0;
   for (int e = 0; e < 40; ++e) {
@@ -145,7 +145,7 @@ TEST(Environment, GuidedStepIsTheLimitWeightedLeastSquaresStep) {
 // hand, whose task it is projected away from, moves far less than the CoM.
 TEST(Environment, BalanceStepMovesTheCoMInwardWithoutMovingTheHand) {
   const RobotModelPtr m = test::defaultRobot();
-  ReachEnv env(m, config(12, "balanced"));
+  ReachEnv env(m, config(12, "guarded"));
   const int n = m->numActuated();
   KinematicsData kd(*m);
   auto comAndHand = [&](const Eigen::VectorXd& q_act) {

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "actor/policy.h"
+#include "actor/policy_wire.h"
 #include "common/atomic_file.h"
 #include "common/environment.h"
 #include "deploy/ik_client.h"

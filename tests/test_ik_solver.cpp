@@ -7,7 +7,7 @@
 #include <thread>
 
 #include "common/self_collision.h"
-#include "deploy/ik_solver.h"
+#include "ik/ik_solver.h"
 #include "tests/test_support.h"
 
 namespace poise {

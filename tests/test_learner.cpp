@@ -78,10 +78,7 @@ void expectExportMatchesTorch(const LearnerConfig& c, int S = 52) {
   Rng rng(4);
   for (int k = 0; k < 5; ++k) agent.update(randomBatch(c.batch_size, S, 13, 0.05, rng));  // non-trivial BN statistics
   PolicyMeta meta;
-  meta.state_layout = S == 52                                      ? "paper"
-                      : S == ReachEnv::stateSizeFor("guided", 13)   ? "guided"
-                      : S == ReachEnv::stateSizeFor("guarded", 13)  ? "guarded"
-                                                                    : "balanced";
+  meta.state_layout = S == 52 ? "paper" : S == ReachEnv::stateSizeFor("guarded", 13) ? "guarded" : "extended";
   const Policy policy = agent.exportPolicy(meta);
   EXPECT_EQ(policy.meta().residual, c.residual == "none" ? "" : c.residual);
   // Scaled so some rows' actions reach the bound (the clip of a residual action is exercised).
@@ -120,13 +117,14 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   LearnerConfig c = smallReluConfig();
   c.normalize_states = true;
   c.residual = "dls";
-  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guided", 13));
-  c.residual_scale = 0.2;  // a bounded correction, on the balanced layout
-  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
+  const int S = ReachEnv::stateSizeFor("guarded", 13);
+  expectExportMatchesTorch(c, S);
+  c.residual_scale = 0.2;  // a bounded correction
+  expectExportMatchesTorch(c, S);
   c.residual_limit_gain = 0.5;  // and a base with joint-limit avoidance (policy file version 3)
-  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("balanced", 13));
-  c.residual_ramp_on = "sum";  // and the ramp on the summed step (version 4), on the guarded layout
-  expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
+  expectExportMatchesTorch(c, S);
+  c.residual_ramp_on = "sum";  // and the ramp on the summed step (version 4)
+  expectExportMatchesTorch(c, S);
   c.residual_clip = "ramp";  // and the sum clipped to the base's ramped cap
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
   c.residual_correction = "ramped";  // and the correction scaled to that cap
@@ -157,13 +155,13 @@ TEST(Agent, ResidualConfigErrorsNameTheField) {
       << c.validate().message();
   TrainConfig t;
   t.learner.residual = "dls";
-  t.env.state = "precise";
-  EXPECT_NE(t.validate().message().find("learner.residual: the dls base reads the guided state"), std::string::npos) << t.validate().message();
+  t.env.state = "extended";
+  EXPECT_NE(t.validate().message().find("learner.residual: the dls base reads the guarded state"), std::string::npos) << t.validate().message();
 }
 
 // Burn-in: the critic learns from the first update, the actor only after actor_burn_in updates.
 // The committed presets load and validate; `paper` is the paper's section III.B and `fast` the
-// guarded residual recipe the shipped residual policy was trained with (docs/training_results.md).
+// guarded residual recipe the shipped residual policy was trained with (docs/presets.md).
 TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
   const std::string configs = std::filesystem::path(POISE_MODELS_DIR).parent_path().string() + "/configs/";
   TrainConfig paper, fast;
@@ -194,7 +192,7 @@ TEST(Presets, CommittedPresetsLoadAndSayWhatTheDocsSay) {
   EXPECT_EQ(shipped->meta().residual_correction_ramped, fast.learner.residual_correction == "ramped");
 }
 
-// `paper_td3` is the paper preset with exactly the additions its header and docs/learning.md
+// `paper_td3` is the paper preset with exactly the additions its header and docs/presets.md
 // (finding 18) name, and nothing else: every other value, seeds included, is paper.yaml's.
 TEST(Presets, PaperTd3IsThePaperPresetWithItsNamedAdditionsOnly) {
   const std::string configs = std::filesystem::path(POISE_MODELS_DIR).parent_path().string() + "/configs/";

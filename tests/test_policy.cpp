@@ -535,11 +535,11 @@ TEST(PolicyFile, FutureFormatVersionIsAClearError) {
   std::filesystem::remove(path);
 }
 
-// A residual policy of the guided layout (13 joints: 160 state values).
+// A residual policy of the guarded layout (13 joints: 187 state values).
 Policy residualActor(uint64_t seed) {
-  const Policy net = fastActor(seed, 160, 13);
+  const Policy net = fastActor(seed, 187, 13);
   PolicyMeta m = net.meta();
-  m.state_layout = "guided";
+  m.state_layout = "guarded";
   m.residual = "dls";
   m.residual_speed = 0.5;
   m.residual_ramp_steps = 20;
@@ -549,13 +549,13 @@ Policy residualActor(uint64_t seed) {
 }
 
 // Builds a policy from meta and layers, saves it to path and loads it back, checking the robot
-// fingerprint and the 160 state values; a failed step fails the test.
+// fingerprint and the 187 state values; a failed step fails the test.
 void buildSaveLoad(const PolicyMeta& m, const std::vector<Layer>& layers, const std::string& path,
                    std::optional<Policy>* built, std::optional<Policy>* loaded) {
   auto b = Policy::fromLayers(m, layers);
   ASSERT_TRUE(b.ok()) << b.status().message();
   ASSERT_TRUE(savePolicy(*b, path).ok());
-  auto l = loadPolicy(path, m.robot_fingerprint, 160);
+  auto l = loadPolicy(path, m.robot_fingerprint, 187);
   ASSERT_TRUE(l.ok()) << l.status().message();
   built->emplace(std::move(b).value());
   loaded->emplace(std::move(l).value());
@@ -566,16 +566,16 @@ TEST(PolicyFile, ResidualPolicyIsVersion2AndRoundTrips) {
   const std::string path = tempPath("residual");
   ASSERT_TRUE(savePolicy(p, path).ok());
   EXPECT_EQ(readBytes(path)[8], 2);  // the residual fields need version 2
-  auto q = loadPolicy(path, p.meta().robot_fingerprint, 160);
+  auto q = loadPolicy(path, p.meta().robot_fingerprint, 187);
   ASSERT_TRUE(q.ok()) << q.status().message();
   EXPECT_EQ(q->meta().residual, "dls");
   EXPECT_EQ(q->meta().residual_speed, 0.5);
   EXPECT_EQ(q->meta().residual_ramp_steps, 20);
   Rng rng(10);
-  const Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
+  const Eigen::MatrixXd states = randomMatrix(rng, 20, 187, 1.0);
   EXPECT_EQ(p.actBatch(states), q->actBatch(states));
   // The residual changes the action: the same network without it acts differently.
-  const Policy plain = fastActor(141, 160, 13);
+  const Policy plain = fastActor(141, 187, 13);
   EXPECT_GT((plain.actBatch(states) - p.actBatch(states)).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LE(p.actBatch(states).cwiseAbs().maxCoeff(), 0.05 + 1e-15);  // clipped to the bound
   // Cut inside the residual fields: truncated, naming the field being read.
@@ -603,12 +603,12 @@ TEST(PolicyFile, ResidualWithLimitGainIsVersion3AndRoundTrips) {
   const std::string path = tempPath("residual_v3");
   ASSERT_TRUE(savePolicy(*p, path).ok());
   EXPECT_EQ(readBytes(path)[8], 3);
-  auto q = loadPolicy(path, m.robot_fingerprint, 160);
+  auto q = loadPolicy(path, m.robot_fingerprint, 187);
   ASSERT_TRUE(q.ok()) << q.status().message();
   EXPECT_EQ(q->meta().residual_limit_gain, 0.3);
   Rng rng(11);
   // Rooms in [0, 1] so the limit step acts.
-  Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
+  Eigen::MatrixXd states = randomMatrix(rng, 20, 187, 1.0);
   states.middleCols(8 * 13 + 17, 26) = states.middleCols(8 * 13 + 17, 26).cwiseAbs().cwiseMin(1.0);
   EXPECT_EQ(p->actBatch(states), q->actBatch(states));
   EXPECT_GT((v2.actBatch(states) - p->actBatch(states)).cwiseAbs().maxCoeff(), 1e-6);
@@ -642,7 +642,7 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   EXPECT_EQ(readBytes(path)[8], 4);
   EXPECT_TRUE(q->meta().residual_ramp_on_sum);
   Rng rng(12);
-  Eigen::MatrixXd states = randomMatrix(rng, 20, 160, 1.0);
+  Eigen::MatrixXd states = randomMatrix(rng, 20, 187, 1.0);
   states.middleCols(8 * 13 + 17, 26) = states.middleCols(8 * 13 + 17, 26).cwiseAbs().cwiseMin(1.0);
   states.middleCols(2 * 13 + 13, 13).setZero();  // from rest, so the ramp's cap binds
   EXPECT_EQ(p->actBatch(states), q->actBatch(states));
@@ -664,7 +664,7 @@ TEST(PolicyFile, ResidualWithRampOnSumIsVersion4AndRoundTrips) {
   EXPECT_TRUE(d->meta().residual_ramp_on_sum && d->meta().residual_clip_to_ramp && d->meta().residual_correction_ramped);
   EXPECT_EQ(ramped->actBatch(states), d->actBatch(states));
   PolicyMeta base_only = m;
-  auto zero_net = Policy::fromLayers(base_only, {Layer::linear(Eigen::MatrixXd::Zero(13, 160), Eigen::VectorXd::Zero(13))});
+  auto zero_net = Policy::fromLayers(base_only, {Layer::linear(Eigen::MatrixXd::Zero(13, 187), Eigen::VectorXd::Zero(13))});
   ASSERT_TRUE(zero_net.ok()) << zero_net.status().message();
   const Eigen::MatrixXd base_actions = zero_net->actBatch(states);
   EXPECT_LT((d->actBatch(states) - base_actions).cwiseAbs().sum(), (c->actBatch(states) - base_actions).cwiseAbs().sum());
@@ -704,16 +704,16 @@ TEST(Policy, ResidualFieldsAreValidatedNamingTheField) {
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_ramp_on_sum = true; }), "residual_ramp_on_sum: must be 0 without a residual"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_clip_to_ramp = true; }), "residual_clip_to_ramp: must be 0 without a residual"));
   EXPECT_TRUE(contains(with([](PolicyMeta& m) { m.residual = ""; m.residual_correction_ramped = true; }), "residual_correction_ramped: must be 0 without a residual"));
-  // A residual on a non-guided state size names the layout's size.
+  // A residual on a state other than the guarded layout's names the layout and its size.
   const Policy small = fastActor(152, 52, 13);
   PolicyMeta m = small.meta();
   m.residual = "dls";
   m.residual_speed = 0.5;
   m.state_layout = "paper";
-  EXPECT_TRUE(contains(Policy::fromLayers(m, small.layers()).status().message(), "needs state_layout guided, balanced or guarded, got 'paper'"));
-  m.state_layout = "guided";
+  EXPECT_TRUE(contains(Policy::fromLayers(m, small.layers()).status().message(), "needs state_layout guarded, got 'paper'"));
+  m.state_layout = "guarded";
   const std::string msg = Policy::fromLayers(m, small.layers()).status().message();
-  EXPECT_TRUE(contains(msg, "residual: the dls base needs the guided layout's 160 state values")) << msg;
+  EXPECT_TRUE(contains(msg, "residual: the dls base needs the guarded layout's 187 state values")) << msg;
 }
 
 TEST(PolicyFile, ChecksummedButInvalidContentIsRejectedNamingTheLayer) {

@@ -1,5 +1,5 @@
-// The shipped policies (the default, the precise-layout one, the guided-layout one, the paper
-// networks' one, and the residual one on the guarded layout, the most accurate):
+// The shipped policies (the default, the IK service's warm start; the paper networks' one; and the
+// residual one on the guarded layout, the most accurate):
 // each loads against the default robot, and `poise eval` reproduces its committed reports, raw and
 // through the safety shield (same seed, same trials: the evaluation is
 // deterministic, so within rounding; the tolerance absorbs a trial or two flipping when a
@@ -62,27 +62,8 @@ void expectBothReportsReproduce(const std::string& stem, EvalReport* raw, EvalRe
   EXPECT_GT(shielded->success_rate[0], raw->success_rate[0]);
 }
 
-TEST(ShippedPolicy, PreciseLayoutPolicyReproducesItsReports) {
-  EvalReport raw, shielded;
-  expectBothReportsReproduce("poise_fast_precise_policy", &raw, &shielded);
-}
-
-// The most accurate policy: its reports reproduce, the shield makes every trial safe, and through
-// the shield it beats the classical yardstick on the same trials (docs/training_results.md).
-TEST(ShippedPolicy, GuidedLayoutPolicyReproducesItsReportsAndBeatsTheYardstickShielded) {
-  EvalReport raw, shielded;
-  expectBothReportsReproduce("poise_fast_guided_policy", &raw, &shielded);
-  EvalOptions opt;
-  opt.trials = shielded.trials;
-  opt.seed = 7;
-  opt.shield = true;
-  auto yardstick = evaluateBaseline(DlsBaseline(), test::defaultRobot(), EnvConfig{}, opt);
-  ASSERT_TRUE(yardstick.ok()) << yardstick.status().message();
-  EXPECT_GT(shielded.success_rate[0], yardstick->success_rate[0]);
-}
-
 // The residual policy (a bounded correction on the guarded yardstick, actor/dls_baseline.h): its
-// reports reproduce, raw it meets the `fast` target (95% at 1 cm, issue 3), and through the
+// reports reproduce, raw it meets the `fast` preset's target (95% at 1 cm), and through the
 // shield it beats its own base, shielded, on the same trials.
 TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsMeetsTheTargetAndBeatsItsBaseShielded) {
   EvalReport raw, shielded;
@@ -109,7 +90,7 @@ TEST(ShippedPolicy, ResidualPolicyReproducesItsReportsMeetsTheTargetAndBeatsItsB
 
 // The paper's networks (400-300 CReLU with batch norm) trained by `configs/paper_td3.yaml`: its
 // reports reproduce, and through the shield it reaches the paper's 90% at 2 cm on the held-out
-// trials, every trial safe (docs/learning.md, finding 18). Raw it does not, and the test says so,
+// trials, every trial safe (docs/research/22_paper_td3_shield.md, finding 18). Raw it does not, and the test says so,
 // so a retrained file that quietly became safe raw would be noticed and documented.
 TEST(ShippedPolicy, PaperNetworksPolicyReproducesItsReportsAndReachesThePaperFigureShielded) {
   EvalReport raw, shielded;

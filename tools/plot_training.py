@@ -5,7 +5,7 @@ final hand error per episode (moving averages), plus evaluation success over env
 usage: tools/plot_training.py RUN_DIR [RUN_DIR ...] --out fig3.png [--raw-q]
 --raw-q draws the critic's mean Q itself over env steps (symmetric log scale) instead of Fig. 3's
 normalized curve, whose min-max scaling hides the sign: every reward here is negative but the
-reaching bonus, so a positive Q is a diverging critic (docs/learning.md, findings 13 and 14).
+reaching bonus, so a positive Q is a diverging critic (docs/research/17_paper_preset_diagnosis.md and 18_paper_divergence_bisected.md, findings 13 and 14).
 Needs Debian's python3-matplotlib (installed by scripts/setup.sh); run with /usr/bin/python3.
 """
 import argparse

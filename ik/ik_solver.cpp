@@ -1,4 +1,4 @@
-#include "deploy/ik_solver.h"
+#include "ik/ik_solver.h"
 
 #include <Eigen/Cholesky>
 #include <algorithm>

@@ -1,4 +1,4 @@
-// IkSolver: stable, precise inverse kinematics for one hand. Method (docs/ik_solver.md):
+// IkSolver: stable, precise inverse kinematics for one hand. Method (docs/ik_service.md, "The solver"):
 //   1. optional: the learned policy's rollout (through the safety shield) while its steps are
 //      safe, then braking to rest;
 //   2. refinement: a static path of small QP steps (hand task, joint limits, the CoM projection

@@ -1,40 +1,22 @@
-// `poise learn` (the in-process trainer) and `poise eval` (paper Table I measure).
+// `poise eval`: the paper's Table I measure for a policy file, a classical yardstick, or every
+// checkpoint of several runs. Eigen only (no LibTorch).
+#include <algorithm>
+#include <array>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "actor/evaluation.h"
 #include "common/atomic_file.h"
 #include "common/cli_flags.h"
-#include "common/shutdown_signal.h"
-#include "learner/trainer.h"
+#include "deploy/eval_report_json.h"
 
 namespace poise::cli {
 namespace {
 
 using nlohmann::json;
 namespace fs = std::filesystem;
-
-json reportJson(const EvalReport& r) {
-  json sr = json::object();
-  for (size_t k = 0; k < r.tolerances.size(); ++k) {
-    char key[16];
-    std::snprintf(key, sizeof key, "%.2f", r.tolerances[k]);
-    sr[key] = r.success_rate[k];
-  }
-  return {{"trials", r.trials},
-          {"success_rate", sr},
-          {"mean_final_error_m", r.mean_final_error},
-          {"median_final_error_m", r.median_final_error},
-          {"stable_fraction", r.stable_fraction},
-          {"collision_free_fraction", r.collision_free_fraction},
-          {"successful_stable_fraction", r.successful_stable_fraction},
-          {"near_goal_stable_fraction", r.near_goal_stable_fraction},
-          {"unsafe_trial_fraction", r.unsafe_trial_fraction},
-          {"mean_steps", r.mean_steps},
-          {"shield", r.shield},
-          {"shield_intervention_fraction", r.shield_intervention_fraction}};
-}
 
 // One row per trial, for finding out why trials fail.
 std::string trialsCsv(const EvalReport& r) {
@@ -47,11 +29,6 @@ std::string trialsCsv(const EvalReport& r) {
     csv += row;
   }
   return csv;
-}
-
-std::string presetPath(const std::string& preset) {
-  if (preset.find('/') != std::string::npos || preset.find(".yaml") != std::string::npos) return preset;
-  return fs::path(modelsDir()).parent_path().string() + "/configs/" + preset + ".yaml";
 }
 
 // Policies of one run at each evaluation point: policy_<steps>.bin -> steps.
@@ -68,46 +45,6 @@ std::map<int64_t, std::string> runCheckpoints(const std::string& dir) {
 }
 
 }  // namespace
-
-int learnCommand(int argc, char** argv) {
-  Flags flags({"--preset", "--robot", "--out", "--steps", "--minutes", "--seed", "--resume"}, {"--set"}, {});
-  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("learn", st);
-  std::vector<std::string> overrides = flags.all("--set");
-  if (flags.has("--robot")) overrides.push_back("robot=" + flags.get("--robot"));
-  if (flags.has("--out")) overrides.push_back("train.out_dir=" + flags.get("--out"));
-  if (flags.has("--steps")) overrides.push_back("train.total_steps=" + flags.get("--steps"));
-  if (flags.has("--minutes")) overrides.push_back("train.max_minutes=" + flags.get("--minutes"));
-  if (flags.has("--resume")) overrides.push_back("train.resume=" + flags.get("--resume"));
-  if (flags.has("--seed")) {
-    const std::string s = flags.get("--seed");
-    overrides.insert(overrides.end(), {"env.seed=" + s, "learner.seed=" + s, "replay.seed=" + s});
-  }
-  TrainConfig cfg;
-  if (Status st = loadTrainConfig(presetPath(flags.get("--preset", "fast")), overrides, &cfg); !st.ok()) return fail("learn", st);
-  // Ctrl-C or SIGTERM ends the run at the next episode boundary with its evaluation and checkpoint.
-  auto signal = ShutdownSignal::create();
-  if (!signal.ok()) return fail("learn", signal.status());
-  auto summary = runTraining(cfg, [&] { return (*signal)->requested(); });
-  if (!summary.ok()) return fail("learn", summary.status());
-  std::string stop_reason = summary->stop_reason;
-  if (stop_reason == "requested") stop_reason = (*signal)->signalNumber() == SIGTERM ? "SIGTERM" : "SIGINT";
-  json out = {{"preset", cfg.preset},
-              {"env_steps", summary->env_steps},
-              {"episodes", summary->episodes},
-              {"updates", summary->updates},
-              {"minutes", summary->minutes},
-              {"stop_reason", stop_reason},
-              {"policy", summary->policy_path},
-              {"checkpoint", summary->checkpoint_path},
-              {"best_policy", summary->best_policy_path},
-              {"best_env_steps", summary->best_env_steps},
-              {"best_tolerance", cfg.best_tolerance},
-              {"best_success", summary->best_success},
-              {"final_eval", reportJson(summary->final_eval)}};
-  if (Status st = writeFileAtomically(cfg.out_dir + "/summary.json", out.dump(2) + "\n"); !st.ok()) return fail("learn", st);
-  std::printf("%s\n", out.dump().c_str());
-  return kExitOk;
-}
 
 int evalCommand(int argc, char** argv) {
   Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain", "--baseline-ramp-on", "--trials-csv"}, {"--table"},
@@ -168,14 +105,12 @@ int evalCommand(int argc, char** argv) {
   if (flags.has("--baseline")) {
     // The classical yardstick (actor/dls_baseline.h) on the same trials.
     const std::string controller = flags.get("--baseline");
-    if (controller != "dls" && controller != "dls-balanced" && controller != "dls-guarded")
+    if (!isDlsController(controller))
       return fail("eval", invalidArgument("--baseline: expected 'dls', 'dls-balanced' or 'dls-guarded', got '" + controller + "'"));
-    // dls reads the guided layout; dls-balanced and dls-guarded the layouts of their names.
-    const std::string layout = controller == "dls" ? "guided" : controller.substr(4);
     const std::string ramp_on = flags.get("--baseline-ramp-on", "hand");
     if (ramp_on != "hand" && ramp_on != "sum")
       return fail("eval", invalidArgument("--baseline-ramp-on: expected 'hand' or 'sum', got '" + ramp_on + "'"));
-    DlsBaselineConfig bc = dlsBaseConfigFor(layout, DlsBaselineConfig{}.speed, DlsBaselineConfig{}.ramp_steps, 0.0, ramp_on == "sum");
+    DlsBaselineConfig bc = dlsBaseConfigFor(controller, DlsBaselineConfig{}.speed, DlsBaselineConfig{}.ramp_steps, 0.0, ramp_on == "sum");
     auto speed = flags.getDouble("--baseline-speed", bc.speed);
     auto ramp = flags.getIntInRange("--baseline-ramp", 0, 100000, bc.ramp_steps);
     auto limit_gain = flags.getDouble("--baseline-limit-gain", bc.limit_gain);
@@ -193,7 +128,7 @@ int evalCommand(int argc, char** argv) {
     auto evaluated = evaluateBaseline(DlsBaseline(bc), *model, EnvConfig{}, opt);
     if (!evaluated.ok()) return fail("eval", evaluated.status());
     rep = *evaluated;
-    out = reportJson(rep);
+    out = evalReportJson(rep);
     out["baseline"] = {{"controller", controller}, {"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}, {"limit_gain", bc.limit_gain},
                        {"ramp_on", ramp_on}};
   } else {
@@ -203,7 +138,7 @@ int evalCommand(int argc, char** argv) {
     auto evaluated = evaluatePolicy(*policy, *model, EnvConfig{}, opt);
     if (!evaluated.ok()) return fail("eval", evaluated.status());
     rep = *evaluated;
-    out = reportJson(rep);
+    out = evalReportJson(rep);
     out["policy"] = flags.get("--policy");
     out["policy_version"] = policy->meta().version;
     out["preset"] = policy->meta().preset;
