@@ -46,3 +46,6 @@ add_dependencies(test_ik_service poise-ik-server poise)
 add_test(NAME plot_training_tool COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_plot_training.py)
 # Every project include points down the layers (common < proto < replay, actor < learner; ik; deploy).
 add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_layering.py)
+# The docs hold together: links resolve, every docs/results entry is cited, the README is at most
+# 2,000 words, and no text speaks of how the work was organised.
+add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_docs.py)

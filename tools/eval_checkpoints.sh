@@ -2,7 +2,8 @@
 # Scores every checkpoint a training run exported (policy_<steps>.bin, in step order: under
 # <run>/learner/ for `poise train`, <run>/ for `poise learn`), raw and through the shield, on the
 # same trials: one line per checkpoint with success at 1 / 2 / 5 cm and the fraction of trials
-# that made an unsafe step. This is how the checkpoint tables under docs/results/ were made.
+# that made an unsafe step. This is how the checkpoint tables under docs/results/ were made
+# (e.g. docs/results/paper_td3/checkpoints_*.txt, docs/results/service_residual/*_selection*.txt).
 #   tools/eval_checkpoints.sh [--poise BIN] [--seed S] [--trials N] RUN_DIR...
 set -euo pipefail
 poise=build/bin/poise
