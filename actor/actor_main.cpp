@@ -17,7 +17,8 @@ namespace {
 const char* kUsage =
     "usage: poise-actor [--id N] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
     "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
-    "                   [--env-state paper|extended|precise|guided|balanced] [--config YAML] [--set key=value]...\n"
+    "                   [--env-state paper|extended|guarded] [--config YAML] [--set key=value]...\n"
+    "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
     "--set is applied after the other flags and the --config file\n"
     "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps), actor.*\n"
     "--config takes a training preset (configs/*.yaml): its env.*, noise.* and actor.* keys apply, the rest is skipped\n";
@@ -59,11 +60,15 @@ int main(int argc, char** argv) {
       {"--envs", "actor.envs"},     {"--batch", "actor.batch"},   {"--seed", "actor.seed"},
       {"--policy", "actor.policy"}, {"--stats", "actor.stats_path"}, {"--steps-per-second-log", "actor.log_every_s"},
       {"--max-steps-per-s", "actor.max_steps_per_s"}};
-  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config"}, aliases);
+  std::vector<std::pair<std::string, std::string>> all_aliases = aliases;
+  all_aliases.insert(all_aliases.end(), dds::networkFlagAliases().begin(), dds::networkFlagAliases().end());
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, all_aliases);
   if (!args.ok()) return usage(args.status().message());
   robot_path = args->flags.get("--robot");
   config_path = args->flags.get("--config");
   overrides = args->assignments;
+  if (Status st = dds::loadNetworkConfig(args->flags.get(dds::kNetworkConfigFlag), &overrides, &actor.network); !st.ok())
+    return usage(st.message());
   if (!config_path.empty()) {
     const Status st = binder.loadYamlFile(config_path, {"env", "noise", "actor"});
     if (!st.ok()) return usage(st.message());

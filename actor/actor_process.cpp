@@ -71,7 +71,7 @@ ActorProcess::~ActorProcess() { stop(); }
 
 Status ActorProcess::start() {
   if (started_.exchange(true)) return Status(StatusCode::kFailedPrecondition, "ActorProcess: already started");
-  auto participant = dds::Participant::create(config_.domain_id);
+  auto participant = dds::Participant::create(config_.domain_id, config_.network);
   if (!participant.ok()) return participant.status();
   participant_ = std::move(participant).value();
   auto tw = dds::Writer::create<poise_wire_TransitionBatch>(*participant_);

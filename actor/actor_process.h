@@ -55,6 +55,7 @@ struct ActorConfig {
   uint32_t id = 0;
   int envs = 1;                   // ReachEnv instances stepped round-robin
   uint32_t domain_id = 0;
+  dds::NetworkConfig network;  // interface, peers, lease (proto/dds_network.h)
   int batch = 64;                 // transitions per TransitionBatch
   uint64_t seed = 1;
   std::string policy_path;        // optional initial policy

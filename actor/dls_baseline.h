@@ -98,7 +98,7 @@ double dlsRampCap(const T* state, int n, double action_bound, const DlsBaselineC
 // one definition the baseline, the Eigen policy and the learner share.
 template <typename T>
 void dlsBaseAction(const T* state, int n, double action_bound, const DlsBaselineConfig& config, T* action) {
-  // The guided step solves for u = e / (|e| + scale); the same system solved for e is that step
+  // The guidance step solves for u = e / (|e| + scale); the same system solved for e is that step
   // times |e| + scale.
   const T* e = state + n + 7;  // goal - hand
   const double distance = std::sqrt(double(e[0]) * e[0] + double(e[1]) * e[1] + double(e[2]) * e[2]);

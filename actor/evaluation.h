@@ -49,7 +49,7 @@ struct EvalReport {
 // rest from `env`. Episodes stop early once the error is under the smallest tolerance.
 Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
 
-// The same trials for the classical baseline (actor/dls_baseline.h), in the guided layout.
+// The same trials for the classical baseline (actor/dls_baseline.h), in the guarded layout.
 Result<EvalReport> evaluateBaseline(const DlsBaseline& baseline, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
 
 // The measure itself, for any controller that writes an action for the environment's state.

@@ -24,9 +24,8 @@
 //   +-action_bound) (+-dlsRampCap(state) with meta.residual_clip_to_ramp; k = 1, or
 //   dlsRampCap(state) / (speed * action_bound) with meta.residual_correction_ramped): the network learns a correction to the classical step of
 //   actor/dls_baseline.h, computed from the state, so an untrained residual policy already acts as
-//   that controller. It needs the guided layout (state_size = 11 * action_size + 17) or the
-//   balanced one (12 * action_size + 17; the base then adds its CoM step) or the guarded one
-//   (13 * action_size + 18; the base also keeps the collision damper).
+//   that controller (dls-guarded: the hand step, the CoM step and the collision damper). It needs
+//   the guarded layout (state_size = 13 * action_size + 18).
 //
 // File format, version 4 (version 3 is the same without the residual flags, version 2 also
 // without residual_limit_gain, version 1 without any residual field; a policy is written in the
@@ -125,7 +124,7 @@ class Policy {
  public:
   // Validates meta (positive sizes, finite non-negative action_bound), every layer's parameters
   // (sizes, finite values, var >= 0, eps >= 0 with var + eps > 0), the residual fields (a known
-  // name, the guided layout's state size, speed in (0, 1], ramp >= 0) and the shape chain from
+  // name, the guarded layout's state size, speed in (0, 1], ramp >= 0) and the shape chain from
   // state_size to action_size. Messages name the layer index and field, e.g.
   // "layer 3 (kLinear): weight has 800 columns but its input is 600 wide".
   static Result<Policy> fromLayers(PolicyMeta meta, std::vector<Layer> layers);

@@ -12,6 +12,6 @@ RUN bash scripts/setup.sh && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN rm -rf build && bash scripts/build.sh && rm -rf build/CMakeFiles
 ENV PATH=/poise/build/bin:$PATH
-# Loopback config (deploy/cyclonedds.xml) is compiled in and used while CYCLONEDDS_URI is unset;
-# set CYCLONEDDS_URI to a config with unicast peers to spread the services over several hosts.
+# DDS runs on loopback unless told otherwise: --dds-interface / --dds-peers (or --set dds.*, or
+# CYCLONEDDS_URI) spread the services over several hosts (docs/distributed.md, "Network settings").
 CMD ["poise", "--help"]

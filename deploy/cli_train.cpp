@@ -8,11 +8,14 @@
 
 #include "common/cli_flags.h"
 #include "deploy/launcher.h"
+#include "proto/dds_network.h"
 
 namespace poise::cli {
 
 int trainCommand(int argc, char** argv) {
-  Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every"}, {"--set"}, {"--resume"});
+  Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every",
+               "--dds-interface", "--dds-peers", dds::kNetworkConfigFlag},
+              {"--set"}, {"--resume"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("train", st);
   LaunchConfig cfg;
   auto actors = flags.getInt("--actors", 2);
@@ -40,7 +43,16 @@ int trainCommand(int argc, char** argv) {
   cfg.domain = static_cast<uint32_t>(*domain);
   cfg.preset = flags.get("--preset", "fast");
   cfg.robot = flags.get("--robot");
-  cfg.learner_sets = flags.all("--set");
+  // The network flags travel as dds.* settings (before --set, so an explicit --set wins), checked
+  // here once so a typo fails before any process starts.
+  cfg.learner_sets = flags.configAssignments(dds::networkFlagAliases());
+  for (const std::string& s : flags.all("--set")) cfg.learner_sets.push_back(s);
+  cfg.dds_config = flags.get(dds::kNetworkConfigFlag);
+  {
+    std::vector<std::string> sets = cfg.learner_sets;
+    dds::NetworkConfig network;
+    if (Status st = dds::loadNetworkConfig(cfg.dds_config, &sets, &network); !st.ok()) return fail("train", st);
+  }
   cfg.progress = true;
   cfg.resume = flags.has("--resume");
   std::string out = flags.get("--out");

@@ -1,6 +1,6 @@
 # The distributed trainer as services: one replay, one learner, two actors, from one image
-# (deploy/Dockerfile), on the host network (DDS discovery over loopback with the shipped
-# deploy/cyclonedds.xml, which is used while CYCLONEDDS_URI is unset), with the run folder on a
+# (deploy/Dockerfile), on the host network (DDS discovery over loopback, the processes' default
+# network settings: docs/distributed.md, "Network settings"), with the run folder on a
 # shared volume (/run/poise: stats JSON, logs, replay snapshot, learner checkpoints), and the IK
 # server. Every training process reads configs/fast.yaml (same reward, state layout, ratio).
 #

@@ -410,7 +410,7 @@ Status IkServer::start() {
   im.stop_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (config_.policy_watch) im.watch_thread_ = std::thread([&im] { im.watchLoop(); });
   if (config_.follow_training) {
-    auto participant = dds::Participant::create(config_.domain_id);
+    auto participant = dds::Participant::create(config_.domain_id, config_.network);
     if (!participant.ok()) return participant.status().withContext("--follow-training");
     im.participant_ = std::move(participant).value();
     auto reader = dds::Reader::create<poise_wire_PolicyWeights>(*im.participant_);

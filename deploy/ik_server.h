@@ -36,6 +36,7 @@
 #include "common/environment.h"
 #include "common/status.h"
 #include "deploy/ik_convert.h"
+#include "proto/dds_network.h"
 #include "ik/ik_solver.h"
 
 namespace poise::ikrpc {
@@ -49,6 +50,7 @@ struct IkServerConfig {
   bool policy_watch = false;           // reload policy_path when its content changes
   bool follow_training = false;        // take newer weights from the DDS weights topic
   uint32_t domain_id = 0;              // DDS domain for follow_training
+  dds::NetworkConfig network;          // its interface and peers (proto/dds_network.h)
   int threads = 0;                     // serving threads; 0: the number of cores
   int max_batch = kDefaultMaxBatch;
 

@@ -14,6 +14,7 @@ constexpr const char* kUsage =
     "usage: poise-ik-server [--robot CFG] [--policy FILE|none] [--listen HOST:PORT] [--port N]\n"
     "                       [--tls-cert PEM --tls-key PEM] [--token T | --token-file FILE]\n"
     "                       [--policy-watch] [--follow-training] [--domain D] [--threads N] [--max-batch N]\n"
+    "                       [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML] [--set dds.KEY=V]\n"
     "  defaults: the shipped robot and models/poise_fast_policy.bin, 127.0.0.1:50051 (--port 0: any free port)\n";
 
 // One line naming the flag or file (and the usage after a flag error); exit 2 for bad input, 1 else.
@@ -34,8 +35,8 @@ std::string withPort(const std::string& listen, int port) {
 int main(int argc, char** argv) {
   using poise::cli::Flags;
   Flags flags({"--robot", "--policy", "--listen", "--port", "--tls-cert", "--tls-key", "--token", "--token-file", "--domain", "--threads",
-               "--max-batch"},
-              {}, {"--policy-watch", "--follow-training", "--help"});
+               "--max-batch", "--dds-interface", "--dds-peers", poise::dds::kNetworkConfigFlag},
+              {"--set"}, {"--policy-watch", "--follow-training", "--help"});
   if (poise::Status st = flags.parse(argc, argv, 1); !st.ok()) return fail(st, true);
   if (flags.has("--help")) {
     std::fputs(kUsage, stdout);
@@ -50,6 +51,12 @@ int main(int argc, char** argv) {
   cfg.tls_key_file = flags.get("--tls-key");
   cfg.policy_watch = flags.has("--policy-watch");
   cfg.follow_training = flags.has("--follow-training");
+  // The DDS network of --follow-training: its flags, then --set dds.* (the server has no other keys).
+  std::vector<std::string> network_sets = flags.configAssignments(poise::dds::networkFlagAliases());
+  for (const std::string& s : flags.all("--set")) network_sets.push_back(s);
+  if (poise::Status st = poise::dds::loadNetworkConfig(flags.get(poise::dds::kNetworkConfigFlag), &network_sets, &cfg.network); !st.ok())
+    return fail(st);
+  if (!network_sets.empty()) return fail(poise::invalidArgument("--set " + network_sets.front() + ": only dds.* keys apply to poise-ik-server"));
   auto port = flags.getInt("--port", -1), domain = flags.getInt("--domain", 0), threads = flags.getInt("--threads", 0),
        max_batch = flags.getInt("--max-batch", cfg.max_batch);
   for (const auto* r : {&port, &domain, &threads, &max_batch})

@@ -55,7 +55,6 @@ struct Child {
       // Child (the launcher is single-threaded, so this is safe before exec).
       ::prctl(PR_SET_PDEATHSIG, SIGTERM);
       if (::getppid() != parent) ::_exit(127);
-      ::unsetenv("CYCLONEDDS_URI");
       const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
       if (fd >= 0) {
         ::dup2(fd, 1);
@@ -202,9 +201,9 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   if (!fs::exists(preset)) return invalidArgument("--preset: no such preset file or configs/NAME.yaml: " + cfg.preset);
   for (const std::string& kv : cfg.learner_sets) {
     const std::string section = kv.substr(0, kv.find_first_of(".="));
-    static const char* kKnown[] = {"env", "learner", "replay", "noise", "train", "rate", "server", "actor"};
+    static const char* kKnown[] = {"env", "learner", "replay", "noise", "train", "rate", "server", "actor", "dds"};
     if (std::find(std::begin(kKnown), std::end(kKnown), section) == std::end(kKnown))
-      return invalidArgument("--set " + kv + ": unknown section '" + section + "' (env, learner, replay, noise, train, rate, server, actor)");
+      return invalidArgument("--set " + kv + ": unknown section '" + section + "' (env, learner, replay, noise, train, rate, server, actor, dds)");
   }
   Child replay;
   replay.name = "replay";
@@ -214,6 +213,11 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   replay.args = {"--domain", dom, "--stats", replay.stats_path, "--snapshot", file("replay.snap")};
   if (!cfg.robot.empty()) replay.args.insert(replay.args.end(), {"--robot", cfg.robot});
   replay.args.insert(replay.args.end(), {"--config", preset});
+  // Every process takes the network settings.
+  std::vector<std::string> network_args;
+  if (!cfg.dds_config.empty()) network_args = {"--dds-config", fs::absolute(cfg.dds_config).string()};
+  for (const std::string& a : forwarded({"dds"})) network_args.push_back(a);
+  replay.args.insert(replay.args.end(), network_args.begin(), network_args.end());
   for (const std::string& a : forwarded({"env", "replay", "server", "rate", "learner.batch_size", "train.updates_per_step",
                                           "train.warmup_steps"}))
     replay.args.push_back(a);
@@ -227,6 +231,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   if (!cfg.robot.empty()) learner.args.insert(learner.args.end(), {"--robot", cfg.robot});
   if (cfg.publish_every > 0) learner.args.insert(learner.args.end(), {"--publish-every", std::to_string(cfg.publish_every)});
   for (const std::string& a : forwarded({"env", "learner", "replay", "noise", "train"})) learner.args.push_back(a);
+  learner.args.insert(learner.args.end(), network_args.begin(), network_args.end());
   if (cfg.resume) {
     const std::string ckpt = (run / "learner" / "checkpoint.bin").string();
     if (!fs::exists(ckpt)) return invalidArgument("--resume: no checkpoint at " + ckpt);
@@ -246,6 +251,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     if (cfg.actor_rate > 0) a.args.insert(a.args.end(), {"--max-steps-per-s", std::to_string(cfg.actor_rate)});
     a.args.insert(a.args.end(), {"--config", preset});
     for (const std::string& f : forwarded({"env", "noise", "actor"})) a.args.push_back(f);
+    a.args.insert(a.args.end(), network_args.begin(), network_args.end());
   }
   std::vector<Child*> all{&replay, &learner};
   for (auto& a : actors) all.push_back(&a);

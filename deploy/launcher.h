@@ -1,5 +1,6 @@
 // The `poise train` launcher: starts poise-replay, poise-learner and N poise-actor processes on one
-// DDS domain (loopback: CYCLONEDDS_URI is unset for the children, so the shipped config is used),
+// DDS domain (loopback unless dds.* settings or CYCLONEDDS_URI say otherwise: the children inherit
+// the environment and get the same --dds-config and dds.* settings),
 // shows one progress line refreshed in place each second, restarts an actor that dies unexpectedly,
 // and stops everything on a stop request (SIGINT/SIGTERM), at max_minutes or at max_steps.
 //
@@ -37,7 +38,8 @@ struct LaunchConfig {
   double max_minutes = 0;   // 0: no time limit
   uint64_t max_steps = 0;   // 0: no step limit (env steps summed over actors)
   uint32_t domain = 0;
-  std::vector<std::string> learner_sets;  // --set key=value: each process gets the keys of the sections it reads
+  std::vector<std::string> learner_sets;  // --set key=value: each process gets the keys of the sections it reads (dds.*: all)
+  std::string dds_config;   // --dds-config FILE (a dds: section), passed to every process
   double actor_rate = 0;     // max env steps/s per actor (poise-actor --max-steps-per-s); 0: unlimited
   int publish_every = 0;     // learner --publish-every K; 0: the learner's default
   bool progress = true;     // print the progress line on stderr

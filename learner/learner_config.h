@@ -29,7 +29,7 @@ struct LearnerConfig {
                                     // corners of the action box where a ReLU critic extrapolates upwards (HER's fix)
   bool normalize_states = false;    // running mean/std normalisation of the state (exported as the first layer)
   // "none", or "dls": residual RL, the actor outputs a correction added to the classical step of
-  // actor/dls_baseline.h (computed from the state; guided, balanced or guarded layout), action_l2 then applies to
+  // actor/dls_baseline.h (computed from the guarded layout's state), action_l2 then applies to
   // the correction. The critic still scores the whole, executed action, so hindsight relabeling
   // needs nothing new: the base follows the relabeled state.
   std::string residual = "none";

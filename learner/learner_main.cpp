@@ -17,6 +17,7 @@ const char* kUsage =
     "usage: poise-learner [--domain N] [--id N] [--robot CFG] [--preset NAME|FILE] [--set key=value]...\n"
     "                     [--out DIR] [--publish-every K] [--checkpoint-every N] [--prefetch D]\n"
     "                     [--minutes M] [--stats PATH] [--resume CHECKPOINT]\n"
+    "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
     "presets: configs/NAME.yaml (paper, fast, paper_td3) or a YAML file; keys: learner.*, train.*, env.*, replay.*\n";
 
 int usage(const std::string& error) {
@@ -37,13 +38,15 @@ int main(int argc, char** argv) {
   }
   auto args = cli::parseProcessFlags(argc, argv,
                                      {"--robot", "--preset", "--out", "--stats", "--resume", "--domain", "--id", "--publish-every",
-                                      "--checkpoint-every", "--prefetch", "--minutes"},
-                                     {});
+                                      "--checkpoint-every", "--prefetch", "--minutes", dds::kNetworkConfigFlag},
+                                     dds::networkFlagAliases());
   if (!args.ok()) return usage(args.status().message());
   const cli::Flags& flags = args->flags;
   robot_path = flags.get("--robot");
   preset = flags.get("--preset");
   overrides = args->assignments;
+  if (Status st = dds::loadNetworkConfig(flags.get(dds::kNetworkConfigFlag), &overrides, &config.network); !st.ok())
+    return usage(st.message());
   config.out_dir = flags.get("--out", config.out_dir);
   config.stats_path = flags.get("--stats", config.stats_path);
   config.resume = flags.get("--resume", config.resume);

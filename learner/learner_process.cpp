@@ -82,7 +82,7 @@ Status LearnerProcess::start() {
   std::error_code ec;
   std::filesystem::create_directories(config_.out_dir, ec);
   if (ec) return invalidArgument("--out: cannot create '" + config_.out_dir + "': " + ec.message());
-  auto participant = dds::Participant::create(config_.domain_id);
+  auto participant = dds::Participant::create(config_.domain_id, config_.network);
   if (!participant.ok()) return participant.status();
   participant_ = std::move(participant).value();
   auto req = dds::Writer::create<poise_wire_SampleRequest>(*participant_);

@@ -72,6 +72,7 @@ class Agent;
 struct LearnerProcessConfig {
   uint32_t id = 0;
   uint32_t domain_id = 0;
+  dds::NetworkConfig network;  // interface, peers, lease (proto/dds_network.h)
   std::string out_dir = "runs/learner";
   int publish_every = 200;          // updates between weight publications
   int checkpoint_every = 5000;      // updates between checkpoints

@@ -5,15 +5,14 @@ find_package(CycloneDDS REQUIRED)
 
 idlc_generate(TARGET poise_wire_idl FILES poise_wire.idl DEFAULT_EXTENSIBILITY final)
 
-# The shipped loopback configuration, compiled in (used when CYCLONEDDS_URI is unset).
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/deploy/cyclonedds.xml)
-file(READ ${CMAKE_SOURCE_DIR}/deploy/cyclonedds.xml POISE_DDS_LOOPBACK_XML)
-string(STRIP "${POISE_DDS_LOOPBACK_XML}" POISE_DDS_LOOPBACK_XML)
-configure_file(dds_loopback_config.h.in ${CMAKE_CURRENT_BINARY_DIR}/dds_loopback_config.h @ONLY)
+# poise_dds_network: the network settings and the Cyclone XML they make; no Cyclone library, so
+# the `poise` front door (the launcher checks and forwards them) links it cheaply.
+add_library(poise_dds_network STATIC dds_network.cpp)
+target_link_libraries(poise_dds_network PUBLIC poise_common)
 
 add_library(poise_dds STATIC dds_transport.cpp wire_convert.cpp heartbeat.cpp)
 # The generated sources compile into poise_dds (PRIVATE); its headers are public for consumers.
-target_link_libraries(poise_dds PUBLIC CycloneDDS::ddsc poise_common PRIVATE poise_wire_idl)
+target_link_libraries(poise_dds PUBLIC CycloneDDS::ddsc poise_common poise_dds_network PRIVATE poise_wire_idl)
 target_include_directories(poise_dds PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 
 # ---- gRPC ----

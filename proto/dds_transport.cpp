@@ -1,8 +1,8 @@
 #include "proto/dds_transport.h"
 
+#include <cstdio>
 #include <cstdlib>
-
-#include "dds_loopback_config.h"
+#include <mutex>
 
 namespace poise::dds {
 namespace {
@@ -61,18 +61,26 @@ void deleteIfSet(dds_entity_t& e) {
 
 std::string retcodeName(dds_return_t rc) { return std::string(dds_strretcode(rc)) + " (" + std::to_string(rc) + ")"; }
 
-Result<std::unique_ptr<Participant>> Participant::create(uint32_t domain_id) {
+Result<std::unique_ptr<Participant>> Participant::create(uint32_t domain_id, const NetworkConfig& network) {
   if (domain_id > 232) return invalidArgument("dds.domain: " + std::to_string(domain_id) + " is out of range [0, 232]");
   std::unique_ptr<Participant> p(new Participant());
   p->domain_id_ = domain_id;
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (uri == nullptr || uri[0] == '\0') {
-    const dds_entity_t d = dds_create_domain(domain_id, kLoopbackConfigXml);
+    POISE_RETURN_IF_ERROR(network.validate());
+    const std::string xml = cycloneXml(network);
+    const dds_entity_t d = dds_create_domain(domain_id, xml.c_str());
     if (d > 0) {
       p->domain_ = d;
+      std::fprintf(stderr, "dds: domain %u, %s\n", domain_id, describe(network).c_str());
     } else if (d != DDS_RETCODE_PRECONDITION_NOT_MET) {  // already created in this process: reuse it
-      return ddsError("dds domain " + std::to_string(domain_id) + ": dds_create_domain with the loopback config", d);
+      return ddsError("dds domain " + std::to_string(domain_id) + ": dds_create_domain (interface " + network.interface + ", peers " +
+                          network.peers + ")",
+                      d);
     }
+  } else {
+    static std::once_flag said;
+    std::call_once(said, [&] { std::fprintf(stderr, "dds: CYCLONEDDS_URI is set: Cyclone reads it; the dds.* settings are not used\n"); });
   }
   const dds_entity_t part = dds_create_participant(domain_id, nullptr, nullptr);
   if (part < 0) return ddsError("dds domain " + std::to_string(domain_id) + ": dds_create_participant", part);

@@ -3,10 +3,10 @@
 // of proto/poise_wire.idl; proto/wire_convert.h converts them to and from in-process types.
 //
 // Contract:
-// - Participant::create(domain): one participant on that domain id. When CYCLONEDDS_URI is unset
-//   or empty it first creates the domain with the shipped loopback configuration
-//   (deploy/cyclonedds.xml, compiled in); otherwise Cyclone reads CYCLONEDDS_URI. Use one
-//   Participant per domain per process. Writers and readers must not outlive their Participant.
+// - Participant::create(domain, network): one participant on that domain id. When CYCLONEDDS_URI
+//   is unset or empty it first creates the domain with the configuration generated from
+//   `network` (proto/dds_network.h; loopback by default); otherwise Cyclone reads CYCLONEDDS_URI.
+//   Use one Participant per domain per process. Writers and readers must not outlive their Participant.
 // - QoS per topic (TopicQos):
 //     kTransitions    reliable, keep-all, resource limits kTransitionQueueDepth samples on both
 //                     sides: a slow reader pushes back; write() blocks up to max_blocking_time
@@ -34,6 +34,7 @@
 
 #include "common/status.h"
 #include "poise_wire.h"
+#include "proto/dds_network.h"
 
 namespace poise::dds {
 
@@ -93,7 +94,7 @@ std::string retcodeName(dds_return_t rc);
 
 class Participant {
  public:
-  static Result<std::unique_ptr<Participant>> create(uint32_t domain_id);
+  static Result<std::unique_ptr<Participant>> create(uint32_t domain_id, const NetworkConfig& network = {});
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;

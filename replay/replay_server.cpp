@@ -80,7 +80,7 @@ Status ReplayServer::start() {
       std::fprintf(stderr, "[poise-replay] snapshot not restored, starting empty: %s\n", st.message().c_str());
     }
   }
-  auto participant = dds::Participant::create(config_.domain_id);
+  auto participant = dds::Participant::create(config_.domain_id, config_.network);
   if (!participant.ok()) return participant.status();
   participant_ = std::move(participant).value();
   auto reader = dds::Reader::create<poise_wire_TransitionBatch>(*participant_);

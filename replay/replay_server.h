@@ -70,6 +70,7 @@ namespace poise {
 
 struct ReplayServerConfig {
   uint32_t domain_id = 0;
+  dds::NetworkConfig network;  // interface, peers, lease (proto/dds_network.h)
   std::string snapshot_path;      // empty: no snapshots, no restore
   double snapshot_every_s = 60;   // <= 0: only the final snapshot at stop()
   std::string stats_path;         // empty: no stats file

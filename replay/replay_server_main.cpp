@@ -19,7 +19,8 @@ namespace {
 
 const char* kUsage =
     "usage: poise-replay [--robot CFG] [--domain N] [--config YAML] [--set key=value]...\n"
-    "                    [--env-state paper|extended|precise|guided] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
+    "                    [--env-state paper|extended|guarded] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
+    "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
     "--set is applied after the other flags and the --config file\n"
     "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*, rate.*\n"
     "--config takes a training preset (configs/*.yaml); its env.* and replay.* sections apply, and the rate\n"
@@ -51,11 +52,15 @@ int main(int argc, char** argv) {
                                                                     {"--snapshot", "server.snapshot_path"},
                                                                     {"--snapshot-every-s", "server.snapshot_every_s"},
                                                                     {"--stats", "server.stats_path"}};
-  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config"}, aliases);
+  std::vector<std::pair<std::string, std::string>> all_aliases = aliases;
+  all_aliases.insert(all_aliases.end(), dds::networkFlagAliases().begin(), dds::networkFlagAliases().end());
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, all_aliases);
   if (!args.ok()) return usage(args.status().message());
   robot_path = args->flags.get("--robot");
   config_path = args->flags.get("--config");
   overrides = args->assignments;
+  if (Status st = dds::loadNetworkConfig(args->flags.get(dds::kNetworkConfigFlag), &overrides, &server.network); !st.ok())
+    return usage(st.message());
 
   EnvConfig env;
   ReplayConfig replay;

@@ -62,17 +62,18 @@ class LauncherTest : public ::testing::Test {
     if (!HasFailure()) fs::remove_all(dir_, ec);
     else std::fprintf(stderr, "kept %s for inspection\n", dir_.c_str());
   }
-  std::vector<std::string> args(const std::string& steps, const std::string& minutes, uint32_t domain) const {
+  std::vector<std::string> args(const std::string& steps, const std::string& minutes, uint32_t domain,
+                                const std::string& actors = "2") const {
     // No actor throttle: the replay's rate limiter paces the actors to the learner (32 sampled
     // rows per inserted row, the preset's batch_size * updates_per_step).
-    return {"train", "--actors", "2", "--envs", "1", "--steps", steps, "--minutes", minutes,
+    return {"train", "--actors", actors, "--envs", "1", "--steps", steps, "--minutes", minutes,
             "--domain", std::to_string(domain), "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32",
             "--set", "train.warmup_steps=256", "--out", run_};
   }
   // A domain of its own per test (each test its own offset: ctest runs two tests side by side, in
   // processes whose pid-based bases can coincide) and per process (the base). Offsets 0..4, so
-  // 217..231 (Cyclone's highest domain is 232); the DDS integration test uses 40..214, the IK
-  // reload test 1..39.
+  // 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own; the DDS integration
+  // test uses 40..214, the IK reload test 1..39.
   uint32_t domain(uint32_t offset) const { return 217 + static_cast<uint32_t>(::getpid() % 3) * 5 + offset; }
   nlohmann::json summary() const {
     std::ifstream in(run_ + "/summary.json");
@@ -85,6 +86,28 @@ class LauncherTest : public ::testing::Test {
   }
   std::string dir_, run_;
 };
+
+// Fourteen DDS participants on one host and domain (replay, learner, twelve actors; the launcher
+// reads stats files and has none): Cyclone's default MaxAutoParticipantIndex (9) left the
+// tenth without a participant index; the shipped config raises it. Every actor publishes, its
+// transitions reach the replay, and every process ends cleanly.
+TEST_F(LauncherTest, TwelveActorsOnOneHost) {
+  Launcher l(args("12000", "2", 232, "12"), dir_ + "/launcher.log");  // the only test on domain 232
+  ASSERT_GT(l.pid(), 0);
+  ASSERT_TRUE(l.waitExit(seconds(150))) << slurp(dir_ + "/launcher.log");
+  ASSERT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+  ASSERT_EQ(s["actors"].size(), 12u);
+  for (const auto& a : s["actors"]) {
+    EXPECT_GT(a["transitions_published"].get<uint64_t>(), 0u) << a.dump();
+    EXPECT_GT(a["transitions_received"].get<uint64_t>(), 0u) << a.dump();
+    EXPECT_EQ(a["exit_code"], 0) << a.dump();
+    EXPECT_EQ(a["restarts"].get<int>(), 0) << a.dump();
+  }
+  EXPECT_GT(s["learner"]["updates"].get<uint64_t>(), 0u);
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
 
 TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
   // 6,000 steps: about 2 s of acting once the rate limiter engages. With 3,000 the budget could run
@@ -158,6 +181,46 @@ TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
   ASSERT_TRUE(l.waitExit(seconds(30)));
   EXPECT_TRUE(l.exitedWith(2)) << slurp(dir_ + "/launcher.log");
   EXPECT_NE(slurp(dir_ + "/launcher.log").find("--resume"), std::string::npos) << slurp(dir_ + "/launcher.log");
+}
+
+// The children inherit CYCLONEDDS_URI (the launcher no longer clears it): a URI naming an
+// interface this host lacks makes the replay fail at start, and the run ends with that error.
+TEST_F(LauncherTest, ChildrenHonourCycloneddsUri) {
+  const std::string xml = dir_ + "/cyclone.xml";
+  {
+    std::ofstream f(xml);
+    f << "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"poise_no_such_if\"/></Interfaces>"
+         "</General></Domain></CycloneDDS>";
+  }
+  ::setenv("CYCLONEDDS_URI", ("file://" + xml).c_str(), 1);
+  Launcher l(args("100", "1", domain(2)), dir_ + "/launcher.log");
+  ::unsetenv("CYCLONEDDS_URI");
+  ASSERT_TRUE(l.waitExit(seconds(60))) << slurp(dir_ + "/launcher.log");
+  EXPECT_FALSE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
+  EXPECT_NE(slurp(run_ + "/replay.log").find("poise_no_such_if"), std::string::npos) << slurp(run_ + "/replay.log");
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// Network flags: a malformed peer list is refused before anything starts, naming the field; valid
+// ones reach every process (each logs the network its participant uses) and the run trains.
+TEST_F(LauncherTest, NetworkFlagsAreCheckedAndForwarded) {
+  std::vector<std::string> bad = args("100", "1", domain(2));
+  bad.insert(bad.end(), {"--dds-peers", "127.0.0.1,10.0.0.300"});
+  Launcher refused(bad, dir_ + "/refused.log");
+  ASSERT_TRUE(refused.waitExit(seconds(30)));
+  EXPECT_TRUE(refused.exitedWith(2)) << slurp(dir_ + "/refused.log");
+  EXPECT_NE(slurp(dir_ + "/refused.log").find("dds.peers: '10.0.0.300'"), std::string::npos) << slurp(dir_ + "/refused.log");
+  EXPECT_FALSE(fs::exists(run_ + "/replay.log"));
+  std::vector<std::string> good = args("3000", "1", domain(2));
+  good.insert(good.end(), {"--dds-interface", "lo", "--set", "dds.lease_duration_s=30"});
+  Launcher l(good, dir_ + "/launcher.log");
+  ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
+  for (const char* child : {"/replay.log", "/learner.log", "/actor1.log", "/actor2.log"})
+    EXPECT_NE(slurp(run_ + child).find("interface lo, peers 127.0.0.1, lease 30 s"), std::string::npos) << child << ": " << slurp(run_ + child);
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+  EXPECT_GT(s["learner"]["updates"].get<uint64_t>(), 0u);
 }
 
 TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
