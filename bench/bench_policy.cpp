@@ -2,7 +2,7 @@
 // policy exported from a LibTorch float32 network has): single-state act() for
 // the paper actor (52 -> Linear 400 BN CReLU -> Linear 300 BN CReLU -> Linear 13 Tanh Scale) and the
 // fast actor (52 -> 256 ReLU -> 256 ReLU -> 13 Tanh Scale), the same shape as a residual policy on
-// the balanced layout (173 inputs, plus its base step), and actBatch() over 256 states; and one
+// the guarded layout (187 inputs, plus its base step), and actBatch() over 256 states; and one
 // control step of the shipped paper-network policy on the default robot, raw and through the shield.
 #include <benchmark/benchmark.h>
 

@@ -46,7 +46,7 @@
 // the policy cannot tell 0.8 cm from 1.5 cm (where the shipped policy dithers).
 // The guidance terms hand the policy the classical IK step: J^T u is a gradient that stalls against
 // joint limits, and a greedy limit-weighted DLS controller reaches 293 of the 300 held-out goals
-// (ignoring safety) where the precise policy reaches ~80%; what is left to learn is the speed
+// (ignoring safety) where the (retired) precise-layout policy reached ~80%; what is left to learn is the speed
 // profile that keeps the ZMP inside and the detours around collisions (docs/research/12_guided_state.md).
 // The balance term fixes the classical step's main failure: half of its unsafe trials end at
 // the goal in a pose whose CoM is outside the support polygon (docs/research/13_balanced_yardstick.md, finding 9).
