@@ -10,8 +10,11 @@
 # Actor ids: each actor replica claims the first free slot 1..64 by holding a flock on
 # /run/poise/actor-N.lock for its lifetime (the lock fd is inherited across exec), so replicas get
 # distinct ids without swarm templates and a restarted replica reuses a freed id.
-# UNVALIDATED: written without a Docker engine on the development machine.
-name: poise
+#
+# A Compose Specification file without `version:` or `name:` (Debian's docker-compose 1.29 rejects a
+# top-level `name:`; give the project name with -p): ctest's compose_config checks it with
+# `docker-compose config -q`, and deploy/run_compose.sh builds and runs it under podman
+# (docs/deploy.md, "Containers").
 
 x-poise: &poise
   image: poise:latest
@@ -65,15 +68,17 @@ services:
         echo "no free actor slot in 1..64" >&2
         exit 1
 
-  # The IK service on loopback, serving the shipped policy and taking newer weights from the
-  # learner as they are published.
+  # The IK service on loopback, serving the shipped residual policy (the fast preset's robot,
+  # `guarded` layout and sizes, so the learner's weights pass the server's fingerprint check) and
+  # taking the learner's weights from the DDS topic once their version (the learner's update
+  # count) is newer than the served policy's.
   ik-server:
     <<: *poise
     restart: unless-stopped
     command:
       - sh
       - -c
-      - exec poise-ik-server --listen 127.0.0.1:50051 --follow-training --domain "$$POISE_DOMAIN"
+      - exec poise-ik-server --listen 127.0.0.1:50051 --policy models/poise_fast_residual_policy.bin --follow-training --domain "$$POISE_DOMAIN"
 
 volumes:
   run: {}

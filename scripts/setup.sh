@@ -2,11 +2,12 @@
 # Installs every Debian package Poise needs. Idempotent: installs only what is missing.
 # Uses sudo when not root.
 set -euo pipefail
-PKGS=(build-essential cmake pkg-config git
+PKGS=(build-essential cmake pkg-config git iproute2
       libeigen3-dev cyclonedds-dev cyclonedds-tools libtorch-dev
       libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc
       libgtest-dev libgmock-dev libbenchmark-dev liburdfdom-dev libtinyxml-dev libopenblas0-openmp
-      libyaml-cpp-dev nlohmann-json3-dev python3 python3-matplotlib python3-grpcio python3-grpc-tools liborocos-kdl-dev openssl)
+      libyaml-cpp-dev nlohmann-json3-dev python3 python3-matplotlib python3-grpcio python3-grpc-tools liborocos-kdl-dev openssl
+      docker-compose)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -50,3 +50,9 @@ add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test
 # The docs hold together: links resolve, every docs/results entry is cited, the README is at most
 # 2,000 words, and no text speaks of how the work was organised.
 add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_docs.py)
+# Across hosts: replay, learner and two actors in three network namespaces joined by a bridge,
+# a 10 s link drop, every transition accounted for. Needs root (CI runs as root); exit 77 = skipped.
+add_test(NAME multihost COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_multihost.sh ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} 10)
+set_tests_properties(multihost PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+# deploy/docker-compose.yml is valid for Debian's docker-compose 1.29 (scripts/setup.sh installs it).
+add_test(NAME compose_config COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_compose.sh)

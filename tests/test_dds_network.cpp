@@ -94,7 +94,7 @@ TEST(DdsNetwork, CycloneAcceptsTheGeneratedConfiguration) {
   c.lease_duration_s = 75;
   c.whc_high_kib = 4096;
   c.max_participant_index = 40;
-  auto p = Participant::create(233 - 1 - static_cast<uint32_t>(::getpid() % 3), c);  // 230..232, no other test's
+  auto p = Participant::create(215, c);  // no other test's domain (DDS integration 40..214, launcher 217..232)
   ASSERT_TRUE(p.ok()) << p.status().message();
   NetworkConfig bad;
   bad.lease_duration_s = 0;
@@ -113,7 +113,7 @@ TEST(DdsNetwork, CycloneddsUriReplacesTheGeneratedConfiguration) {
          "</General></Domain></CycloneDDS>";
   }
   ::setenv("CYCLONEDDS_URI", ("file://" + path).c_str(), 1);
-  auto p = Participant::create(229 - static_cast<uint32_t>(::getpid() % 3));  // 227..229
+  auto p = Participant::create(216);  // no other test's domain
   ::unsetenv("CYCLONEDDS_URI");
   EXPECT_FALSE(p.ok()) << "a participant came up on an interface that does not exist: CYCLONEDDS_URI was not read";
   std::remove(path.c_str());
