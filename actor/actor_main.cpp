@@ -15,7 +15,7 @@
 namespace {
 
 const char* kUsage =
-    "usage: poise-actor [--id N] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
+    "usage: poise-actor [--id N (0 or none: automatic)] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
     "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
     "                   [--env-state paper|extended|guarded] [--config YAML] [--set key=value]...\n"
     "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
@@ -35,7 +35,8 @@ int main(int argc, char** argv) {
   std::string robot_path, config_path;
   std::vector<std::string> overrides;
   ActorConfig actor;
-  int id = 0, domain = 0;
+  int64_t id = 0;  // 64-bit so an automatic id (>= 2^31) can be given back as --set actor.id
+  int domain = 0;
   ConfigBinder binder;
   EnvConfig env;
   NoiseConfig noise;
@@ -51,6 +52,7 @@ int main(int argc, char** argv) {
   binder.bind("actor.log_every_s", &actor.log_every_s);
   binder.bind("actor.max_steps_per_s", &actor.max_steps_per_s);
   binder.bind("actor.shield", &actor.shield);
+  binder.bind("actor.claim_window_s", &actor.claim_window_s);
   if (cli::wantsHelp(argc, argv)) {
     std::fprintf(stdout, "%s", kUsage);
     return 0;
@@ -77,7 +79,7 @@ int main(int argc, char** argv) {
     const Status st = binder.setAssignment(o);
     if (!st.ok()) return usage(st.message());
   }
-  if (id < 0) return usage("--id: must be >= 0");
+  if (id < 0 || id > 0xffffffffLL) return usage("--id: must be in [0, 4294967295] (0 or no --id: an automatic id, unique across hosts)");
   if (domain < 0 || domain > 232) return usage("--domain: must be in [0, 232]");
   actor.id = static_cast<uint32_t>(id);
   actor.domain_id = static_cast<uint32_t>(domain);
@@ -93,14 +95,14 @@ int main(int argc, char** argv) {
   const Status st = a.start();
   if (!st.ok()) {
     std::fprintf(stderr, "poise-actor: %s\n", st.message().c_str());
-    return 1;
+    return st.code() == StatusCode::kInvalidArgument ? 2 : 1;  // 2: a duplicate id is the caller's to fix
   }
-  std::fprintf(stderr, "[poise-actor %d] domain %d, %d envs, batch %d, state %s, fingerprint 0x%016llx\n", id, domain, actor.envs,
-               actor.batch, env.state.c_str(), static_cast<unsigned long long>(a.fingerprint()));
+  std::fprintf(stderr, "[poise-actor %u] %s, domain %d, %d envs, batch %d, state %s, fingerprint 0x%016llx\n", a.id(), a.origin().c_str(),
+               domain, actor.envs, actor.batch, env.state.c_str(), static_cast<unsigned long long>(a.fingerprint()));
   while (!(*signals)->wait(std::chrono::milliseconds(500)))
     if (a.failed()) break;
   const bool failed = a.failed();
   a.stop();
-  std::fprintf(stderr, "[poise-actor %d] stopped (%s)\n", id, failed ? "failure" : "signal");
+  std::fprintf(stderr, "[poise-actor %u] stopped (%s)\n", a.id(), failed ? "failure" : "signal");
   return failed ? 1 : 0;
 }

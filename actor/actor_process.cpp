@@ -1,7 +1,11 @@
 #include "actor/actor_process.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
+#include <functional>
+#include <random>
 #include <nlohmann/json.hpp>
 
 #include "actor/policy_wire.h"
@@ -24,12 +28,30 @@ uint64_t mixSeed(uint64_t seed, uint64_t actor, uint64_t index) {
 
 }  // namespace
 
+uint32_t autoActorId(const std::string& origin) {
+  uint64_t h = 1469598103934665603ull;  // FNV-1a
+  for (const char c : origin) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return static_cast<uint32_t>(h ^ (h >> 32)) | 0x80000000u;
+}
+
+std::string makeActorOrigin() {
+  char host[256] = "unknown-host";
+  ::gethostname(host, sizeof host - 1);
+  std::random_device rd;
+  const uint64_t r = (static_cast<uint64_t>(rd()) << 32) ^ rd();
+  char tail[64];
+  std::snprintf(tail, sizeof tail, ":%d@%lld#%016llx", static_cast<int>(::getpid()), static_cast<long long>(unixTimeMs()),
+                static_cast<unsigned long long>(r));
+  return host + std::string(tail);
+}
+
 Status ActorConfig::validate() const {
   if (envs < 1 || envs > 4096) return invalidArgument("actor.envs: must be in [1, 4096]");
   if (batch < 1 || batch > static_cast<int>(wire::kMaxBatchRows)) return invalidArgument("actor.batch: must be in [1, 65536]");
   if (domain_id > 232) return invalidArgument("actor.domain: must be in [0, 232]");
   if (!(stats_every_s > 0)) return invalidArgument("actor.stats_every_s: must be > 0");
   if (max_steps_per_s < 0) return invalidArgument("actor.max_steps_per_s: must be >= 0");
+  if (!(claim_window_s >= 0 && claim_window_s <= 60)) return invalidArgument("actor.claim_window_s: must be in [0, 60]");
   return Status::Ok();
 }
 
@@ -37,7 +59,10 @@ Result<std::unique_ptr<ActorProcess>> ActorProcess::create(RobotModelPtr model, 
   POISE_RETURN_IF_ERROR(config.validate());
   POISE_RETURN_IF_ERROR(noise.validate());
   POISE_RETURN_IF_ERROR(env.validate());
+  if (config.origin.empty()) config.origin = makeActorOrigin();
+  if (config.id == 0) config.id = autoActorId(config.origin);
   std::unique_ptr<ActorProcess> a(new ActorProcess());
+  a->started_unix_ms_ = unixTimeMs();
   a->model_ = model;
   a->env_config_ = env;
   a->config_ = config;
@@ -80,6 +105,13 @@ Status ActorProcess::start() {
   auto hb = dds::Writer::create<poise_wire_Heartbeat>(*participant_);
   if (!hb.ok()) return hb.status();
   heartbeat_writer_ = std::move(hb).value();
+  // Its own heartbeats share the instance (role, id) with a duplicate's: skip them, keep a few.
+  auto hr = dds::Reader::create<poise_wire_Heartbeat>(*participant_, dds::ReaderOptions{true, 8});
+  if (!hr.ok()) return hr.status();
+  heartbeat_reader_ = std::move(hr).value();
+  // Claim the id before anything is published: announce this actor, then listen for others.
+  writeStats();
+  POISE_RETURN_IF_ERROR(checkClaims(std::chrono::milliseconds(static_cast<int64_t>(config_.claim_window_s * 1000)), true));
   auto wr = dds::Reader::create<poise_wire_PolicyWeights>(*participant_);
   if (!wr.ok()) return wr.status();
   weights_reader_ = std::move(wr).value();
@@ -119,6 +151,7 @@ void ActorProcess::stop() {
   writeStats();
   weights_reader_.reset();
   flow_reader_.reset();
+  heartbeat_reader_.reset();
   heartbeat_writer_.reset();
   transitions_writer_.reset();
   participant_.reset();
@@ -329,6 +362,7 @@ void ActorProcess::statsLoop() {
     const auto now = Clock::now();
     if (now >= next) {
       writeStats();
+      (void)checkClaims(std::chrono::milliseconds(0), false);  // logs later claimants of this id
       next += period;
       if (next < now) next = now + period;
     }
@@ -371,7 +405,40 @@ std::string ActorProcess::statsJson() const {
   j["fingerprint"] = fp;
   j["error"] = error_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  j["origin"] = config_.origin;
+  j["started_unix_ms"] = started_unix_ms_;
   return j.dump();
+}
+
+Status ActorProcess::checkClaims(std::chrono::milliseconds wait, bool claiming) {
+  if (!heartbeat_reader_) return Status::Ok();
+  Status conflict = Status::Ok();
+  const auto deadline = Clock::now() + wait;
+  const std::function<void(const poise_wire_Heartbeat&)> on_heartbeat = [&](const poise_wire_Heartbeat& m) {
+    if (m.role == nullptr || std::string(m.role) != "actor" || m.id != config_.id) return;
+    nlohmann::json j = nlohmann::json::parse(m.stats_json ? m.stats_json : "", nullptr, false);
+    if (!j.is_object() || !j.contains("origin") || !j["origin"].is_string()) return;
+    const std::string other = j["origin"].get<std::string>();
+    if (other == config_.origin) return;  // this actor's own heartbeat
+    const int64_t other_started = j.value("started_unix_ms", int64_t{0});
+    const bool other_first = other_started < started_unix_ms_ || (other_started == started_unix_ms_ && other < config_.origin);
+    if (claiming && other_first) {
+      conflict = invalidArgument("actor.id " + std::to_string(config_.id) + ": already used by the actor " + other + "; this actor (" +
+                                 config_.origin + ") stops. Give each actor its own --id, or leave --id out for an automatic one");
+    } else if (!other_first && !claimants_logged_[other]) {
+      claimants_logged_[other] = true;
+      std::fprintf(stderr, "[poise-actor %u] the actor %s also claims id %u; it stops itself (this one, %s, came first)\n", config_.id,
+                   other.c_str(), config_.id, config_.origin.c_str());
+    }
+  };
+  do {
+    const auto left = std::max(std::chrono::milliseconds(0),
+                               std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()));
+    auto n = heartbeat_reader_->takeEach<poise_wire_Heartbeat>(std::min(left, std::chrono::milliseconds(100)), 16, on_heartbeat);
+    if (!n.ok()) return n.status();
+    if (!conflict.ok()) return conflict;
+  } while (Clock::now() < deadline);
+  return Status::Ok();
 }
 
 void ActorProcess::writeStats() {

@@ -22,12 +22,18 @@
 //   retried (counted in write_timeouts) until it goes through or stop() is called. Nothing is
 //   dropped silently: batches written while no replay was matched are counted (unmatched_batches,
 //   unmatched_transitions): DDS does not deliver them (volatile topic), every other batch arrives.
+// - Identity: ids are unique among running actors. start() publishes a heartbeat carrying the
+//   actor's origin (host, pid, start time, random bits) and listens claim_window_s for heartbeats
+//   of other actors with the same id; if one started earlier (ties: the smaller origin), start()
+//   fails naming both and nothing is published. A running actor that hears a later claimant logs
+//   it (the claimant stops itself). Seeds derive from (seed, id), so unique ids mean seeds never
+//   repeat. With id 0 the id is autoActorId(origin).
 // - stop() is idempotent: wakes and joins every thread, publishes the partial last batch, waits
 //   up to 2 s for the replay's acknowledgements, writes the final stats. The destructor calls it.
 // - Stats JSON (every second, atomically, to stats_path): {"id", "steps", "steps_per_s",
 //   "episodes", "published_batches", "published_transitions", "unmatched_batches", "unmatched_transitions",
 //   "write_timeouts", "policy_version", "weights_received", "weights_rejected": {reason: n},
-//   "sigma", "envs", "flow_waits", "flow_wait_s"}.
+//   "sigma", "envs", "flow_waits", "flow_wait_s", "origin", "started_unix_ms"}.
 #pragma once
 
 #include <atomic>
@@ -52,7 +58,7 @@
 namespace poise {
 
 struct ActorConfig {
-  uint32_t id = 0;
+  uint32_t id = 0;                // 0: automatic, from the origin (always >= 2^31, so it never meets a hand-given id)
   int envs = 1;                   // ReachEnv instances stepped round-robin
   uint32_t domain_id = 0;
   dds::NetworkConfig network;  // interface, peers, lease (proto/dds_network.h)
@@ -67,9 +73,18 @@ struct ActorConfig {
   // when the shield changed it, the unchanged action's previewed outcome (unsafe, penalised) is
   // published too, as a one-step episode of its own (hindsight relabels it with its own goal).
   bool shield = false;
+  // Identity: who this actor is, for the duplicate check (empty: host:pid@start_ms#random, made
+  // by create()), and how long start() listens for another actor with the same id before acting.
+  std::string origin;
+  double claim_window_s = 1.5;    // longer than the stats/heartbeat period of a running actor
 
   Status validate() const;
 };
+
+// The automatic id of an actor of this origin: 32 bits of its hash with the top bit set.
+uint32_t autoActorId(const std::string& origin);
+// host:pid@unix_ms#64 random bits: unique across hosts, containers (pid 1 everywhere) and restarts.
+std::string makeActorOrigin();
 
 class ActorProcess {
  public:
@@ -83,6 +98,8 @@ class ActorProcess {
   bool failed() const { return failed_.load(); }
   std::string statsJson() const;
   uint64_t fingerprint() const { return fingerprint_; }
+  uint32_t id() const { return config_.id; }
+  const std::string& origin() const { return config_.origin; }
 
  private:
   ActorProcess() = default;
@@ -94,6 +111,9 @@ class ActorProcess {
   double noiseClock() const;  // acting thread only
   void statsLoop();
   void writeStats();
+  // The duplicate-id check (start(), then each stats tick). `claiming`: a claimant that started
+  // earlier is an error naming both; otherwise later claimants are logged once each.
+  Status checkClaims(std::chrono::milliseconds wait, bool claiming);
   std::shared_ptr<const Policy> currentPolicy() const;
 
   RobotModelPtr model_;
@@ -107,7 +127,9 @@ class ActorProcess {
 
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Writer> transitions_writer_, heartbeat_writer_;
-  std::unique_ptr<dds::Reader> weights_reader_, flow_reader_;
+  std::unique_ptr<dds::Reader> weights_reader_, flow_reader_, heartbeat_reader_;
+  int64_t started_unix_ms_ = 0;
+  std::map<std::string, bool> claimants_logged_;  // stats thread only
   bool admitted_ = true;                                  // acting thread only
   uint64_t replay_inserted_ = 0;                          // acting thread only: from FlowControl
   std::chrono::steady_clock::time_point last_flow_at_{};  // acting thread only

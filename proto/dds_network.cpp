@@ -107,7 +107,10 @@ std::string cycloneXml(const NetworkConfig& c) {
   char lease[32];
   std::snprintf(lease, sizeof lease, "%gs", c.lease_duration_s);
   xml += std::string("<LeaseDuration>") + lease + "</LeaseDuration></Discovery>";
-  xml += "<Internal><Watermarks><WhcHigh>" + std::to_string(c.whc_high_kib) + "KiB</WhcHigh></Watermarks></Internal>";
+  // WhcHighInit too: with the adaptive watermark (Cyclone's default) a writer starts at 30 KiB and
+  // only grows towards WhcHigh, which on a slow link it never reaches.
+  const std::string whc = std::to_string(c.whc_high_kib) + "KiB";
+  xml += "<Internal><Watermarks><WhcHigh>" + whc + "</WhcHigh><WhcHighInit>" + whc + "</WhcHighInit></Watermarks></Internal>";
   xml += "</Domain></CycloneDDS>";
   return xml;
 }

@@ -165,7 +165,7 @@ Status Writer::waitForAcks(std::chrono::milliseconds timeout) {
 // ---- Reader ----
 
 Result<std::unique_ptr<Reader>> Reader::create(Participant& participant, const char* topic_name,
-                                               const dds_topic_descriptor_t* descriptor, TopicQos kind) {
+                                               const dds_topic_descriptor_t* descriptor, TopicQos kind, ReaderOptions options) {
   std::unique_ptr<Reader> r(new Reader());
   r->topic_name_ = topic_name;
   const std::string name(topic_name);
@@ -177,6 +177,8 @@ Result<std::unique_ptr<Reader>> Reader::create(Participant& participant, const c
   };
   r->topic_ = dds_create_topic(participant.handle(), descriptor, topic_name, qos.qos, nullptr);
   if (r->topic_ < 0) return fail("dds_create_topic", r->topic_);
+  if (options.ignore_local) dds_qset_ignorelocal(qos.qos, DDS_IGNORELOCAL_PARTICIPANT);
+  if (options.depth > 0) dds_qset_history(qos.qos, DDS_HISTORY_KEEP_LAST, options.depth);
   r->reader_ = dds_create_reader(participant.handle(), r->topic_, qos.qos, nullptr);
   if (r->reader_ < 0) return fail("dds_create_reader", r->reader_);
   r->read_condition_ = dds_create_readcondition(r->reader_, DDS_ANY_STATE);

@@ -139,13 +139,20 @@ class Writer {
   dds_entity_t topic_ = 0, writer_ = 0, waitset_ = 0;
 };
 
+// Reader-only adjustments of a topic's QoS: skip this participant's own samples, and keep the last
+// `depth` samples per instance instead of the topic's history (0: the topic's).
+struct ReaderOptions {
+  bool ignore_local = false;
+  int depth = 0;
+};
+
 class Reader {
  public:
   static Result<std::unique_ptr<Reader>> create(Participant& participant, const char* topic_name,
-                                                const dds_topic_descriptor_t* descriptor, TopicQos qos);
+                                                const dds_topic_descriptor_t* descriptor, TopicQos qos, ReaderOptions options = {});
   template <typename Wire>
-  static Result<std::unique_ptr<Reader>> create(Participant& participant) {
-    return create(participant, TopicOf<Wire>::kName, TopicOf<Wire>::descriptor(), TopicOf<Wire>::kQos);
+  static Result<std::unique_ptr<Reader>> create(Participant& participant, ReaderOptions options = {}) {
+    return create(participant, TopicOf<Wire>::kName, TopicOf<Wire>::descriptor(), TopicOf<Wire>::kQos, options);
   }
   ~Reader();
   Reader(const Reader&) = delete;

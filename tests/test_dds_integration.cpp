@@ -273,6 +273,47 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
   EXPECT_GT(aj["published_batches"].get<uint64_t>(), 0u);
 }
 
+// Actor identity: two actors without --id get distinct automatic ids (top bit set, so never a
+// hand-given one); a third given the id an earlier one runs under refuses to start (exit 2), naming
+// both origins, and publishes nothing; the earlier one keeps running and logs the claimant. On
+// domain 216, which no other test uses (no replay needed: nothing here is about transitions).
+TEST_F(DdsIntegration, ActorIdsAreUniqueAndADuplicateIsRefused) {
+  const std::string d = "216";
+  const std::vector<std::string> common = {"--domain", d, "--max-steps-per-s", "200"};
+  auto args = [&](std::vector<std::string> extra) {
+    extra.insert(extra.end(), common.begin(), common.end());
+    return extra;
+  };
+  Child first("poise-actor", args({"--stats", path("first.json")}), path("first.log"));
+  Child second("poise-actor", args({"--stats", path("second.json")}), path("second.log"));
+  auto running = [](const nlohmann::json& j) { return j["steps"].get<uint64_t>() > 0; };
+  const auto fj = waitForJson(path("first.json"), seconds(15), running);
+  const auto sj = waitForJson(path("second.json"), seconds(15), running);
+  ASSERT_FALSE(fj.is_null() || sj.is_null()) << first.log() << second.log();
+  const uint32_t first_id = fj["id"].get<uint32_t>(), second_id = sj["id"].get<uint32_t>();
+  EXPECT_NE(first_id, second_id);
+  EXPECT_GE(first_id, 0x80000000u);
+  EXPECT_GE(second_id, 0x80000000u);
+  EXPECT_NE(fj["origin"].get<std::string>(), sj["origin"].get<std::string>());
+
+  // A hand-given duplicate of a running actor's id (given as the --set key: ids above 2^31 do not
+  // fit the --id flag's int).
+  Child duplicate("poise-actor", args({"--set", "actor.id=" + std::to_string(first_id), "--stats", path("dup.json")}), path("dup.log"));
+  ASSERT_TRUE(duplicate.waitExit(seconds(20))) << duplicate.log();
+  EXPECT_TRUE(duplicate.exitedWith(2)) << duplicate.log();
+  const std::string why = duplicate.log();
+  EXPECT_NE(why.find("actor.id " + std::to_string(first_id) + ": already used by the actor " + fj["origin"].get<std::string>()),
+            std::string::npos)
+      << why;
+  const auto dj = readJson(path("dup.json"));
+  if (!dj.is_null()) EXPECT_EQ(dj["published_batches"].get<uint64_t>(), 0u) << dj.dump();
+  const auto deadline = Clock::now() + seconds(5);
+  while (first.log().find("also claims id") == std::string::npos && Clock::now() < deadline) std::this_thread::sleep_for(milliseconds(100));
+  EXPECT_NE(first.log().find("also claims id " + std::to_string(first_id)), std::string::npos) << first.log();
+  EXPECT_EQ(first.stop(), 0) << first.log();
+  EXPECT_EQ(second.stop(), 0) << second.log();
+}
+
 // actor.shield: the actor acts through the safety shield and, where it changed an action, also
 // publishes the unchanged action's previewed outcome as a one-step episode of its own (top bit of
 // the episode key set), unsafe, so the critic learns the proposal was bad. Read straight off DDS.

@@ -92,7 +92,9 @@ class LauncherTest : public ::testing::Test {
 // tenth without a participant index; the shipped config raises it. Every actor publishes, its
 // transitions reach the replay, and every process ends cleanly.
 TEST_F(LauncherTest, TwelveActorsOnOneHost) {
-  Launcher l(args("12000", "2", 232, "12"), dir_ + "/launcher.log");  // the only test on domain 232
+  // A time limit, not a step budget: on a loaded machine the last actors to start would otherwise
+  // find the budget spent before their first batch.
+  Launcher l(args("100000000", "0.4", 232, "12"), dir_ + "/launcher.log");  // the only test on domain 232
   ASSERT_GT(l.pid(), 0);
   ASSERT_TRUE(l.waitExit(seconds(150))) << slurp(dir_ + "/launcher.log");
   ASSERT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");

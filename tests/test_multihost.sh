@@ -16,15 +16,9 @@ BIN=${1:?usage: test_multihost.sh BIN_DIR [DOWN_SECONDS]}
 DOWN_S=${2:-10}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 
-skip() { echo "SKIPPED: $*"; exit 77; }
-[ "$(id -u)" -eq 0 ] || skip "needs root for ip netns (running as uid $(id -u))"
-command -v ip > /dev/null || skip "no ip command (Debian iproute2)"
-probe="poise_probe_$$"
-ip netns add "$probe" 2> /dev/null || skip "ip netns add failed (no permission for network namespaces here)"
-ip netns delete "$probe"
+source "$ROOT/tools/netns_hosts.sh"
+netns_require
 
-tag=$$
-NS_R="poise_replay_$tag"; NS_L="poise_learner_$tag"; NS_A="poise_actors_$tag"; NS_SW="poise_switch_$tag"
 WORK=$(mktemp -d /tmp/poise_multihost.XXXXXX)
 PIDS=()
 
@@ -37,7 +31,7 @@ cleanup() {
     sleep 0.2
   done
   for p in "${PIDS[@]}"; do kill -KILL "$p" 2> /dev/null || true; done
-  for ns in "$NS_R" "$NS_L" "$NS_A" "$NS_SW"; do ip netns delete "$ns" 2> /dev/null || true; done
+  netns_hosts_down
   if [ "${KEEP:-0}" = 1 ]; then echo "logs kept in $WORK"; else rm -rf "$WORK"; fi
 }
 trap cleanup EXIT
@@ -48,20 +42,8 @@ fail() {
   exit 1
 }
 
-# The switch: a bridge inside its own namespace, so nothing is added to the host's network.
-ip netns add "$NS_SW"
-ip -n "$NS_SW" link add br0 type bridge
-ip -n "$NS_SW" link set br0 up
-n=0
-for ns in "$NS_R" "$NS_L" "$NS_A"; do
-  n=$((n + 1))
-  ip netns add "$ns"
-  ip -n "$ns" link add eth0 type veth peer name "port$n" netns "$NS_SW"
-  ip -n "$NS_SW" link set "port$n" master br0 up
-  ip -n "$ns" addr add "10.231.0.$n/24" dev eth0
-  ip -n "$ns" link set eth0 up
-  ip -n "$ns" link set lo up
-done
+netns_hosts_up "poise_$$" 3
+NS_R=${NETNS_HOSTS[0]}; NS_L=${NETNS_HOSTS[1]}; NS_A=${NETNS_HOSTS[2]}
 
 NET=(--dds-interface eth0 --dds-peers 10.231.0.1,10.231.0.2,10.231.0.3)
 # Extra network settings for experiments, e.g. POISE_MULTIHOST_NET="--set dds.lease_duration_s=10".
