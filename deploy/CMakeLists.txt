@@ -4,7 +4,10 @@ target_link_libraries(poise PRIVATE poise_common poise_policy poise_dds_network 
 # `poise learn` is this executable (the in-process trainer, LibTorch), started by the front door.
 add_executable(poise-learn poise_learn_main.cpp)
 target_link_libraries(poise-learn PRIVATE poise_learner nlohmann_json::nlohmann_json)
-add_dependencies(poise poise-learn)
+# `poise stats` is poise-stats (DDS: a summary of every process on a domain, any host).
+add_executable(poise-stats stats_main.cpp)
+target_link_libraries(poise-stats PRIVATE poise_dds nlohmann_json::nlohmann_json)
+add_dependencies(poise poise-learn poise-stats)
 
 # ---- The gRPC IK service: no LibTorch in any of these targets. ----
 find_package(gRPC CONFIG REQUIRED)

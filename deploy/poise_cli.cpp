@@ -35,26 +35,29 @@ void usage() {
                "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
                "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
                "           [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"
+               "           [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML]\n"
                "                                                     distributed training: replay + learner + N actors\n"
+               "  stats    [--domain D] [--seconds 3] [--out FILE] [--dds-interface IF] [--dds-peers A,B]\n"
+               "                                                     one JSON summary of every process on the domain (any host)\n"
                "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
                "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n");
 }
-// Replaces this process with poise-learn from this executable's folder, passing the flags after
-// "learn". Returns only on failure.
-int execLearn(int argc, char** argv) {
+// Replaces this process with `program` from this executable's folder, passing the flags after the
+// subcommand. Returns only on failure.
+int execSibling(const char* command, const char* program, int argc, char** argv) {
   char self[PATH_MAX];
   const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
   if (n <= 0) {
-    std::fprintf(stderr, "poise learn: error: cannot find this executable (/proc/self/exe): %s\n", std::strerror(errno));
+    std::fprintf(stderr, "poise %s: error: cannot find this executable (/proc/self/exe): %s\n", command, std::strerror(errno));
     return poise::cli::kExitFailure;
   }
   std::string path(self, static_cast<size_t>(n));
-  path = path.substr(0, path.rfind('/') + 1) + "poise-learn";
+  path = path.substr(0, path.rfind('/') + 1) + program;
   std::vector<char*> args = {path.data()};
   for (int i = 2; i < argc; ++i) args.push_back(argv[i]);
   args.push_back(nullptr);
   ::execv(path.c_str(), args.data());
-  std::fprintf(stderr, "poise learn: error: cannot start %s: %s\n", path.c_str(), std::strerror(errno));
+  std::fprintf(stderr, "poise %s: error: cannot start %s: %s\n", command, path.c_str(), std::strerror(errno));
   return poise::cli::kExitFailure;
 }
 }  // namespace
@@ -67,7 +70,8 @@ int main(int argc, char** argv) {
   const std::string cmd = argv[1];
   if (cmd == "robot") return poise::cli::robotCommand(argc, argv);
   if (cmd == "episode") return poise::cli::episodeCommand(argc, argv);
-  if (cmd == "learn") return execLearn(argc, argv);
+  if (cmd == "learn") return execSibling("learn", "poise-learn", argc, argv);
+  if (cmd == "stats") return execSibling("stats", "poise-stats", argc, argv);
   if (cmd == "eval") return poise::cli::evalCommand(argc, argv);
   if (cmd == "train") return poise::cli::trainCommand(argc, argv);
   if (cmd == "ik") return poise::cli::ikCommand(argc, argv);

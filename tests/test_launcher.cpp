@@ -229,6 +229,20 @@ TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
   Launcher l(args("100000000", "10", domain(3)), dir_ + "/launcher.log");
   ASSERT_GT(l.pid(), 0);
   std::this_thread::sleep_for(seconds(5));
+  // While it runs, `poise stats` on the same domain summarises every process from its heartbeats.
+  test::ChildProcess stats("poise", {"stats", "--domain", std::to_string(domain(3)), "--seconds", "3", "--out", dir_ + "/stats.json"},
+                           dir_ + "/stats.log");
+  ASSERT_TRUE(stats.waitExit(seconds(30))) << slurp(dir_ + "/stats.log");
+  EXPECT_TRUE(stats.exitedWith(0)) << slurp(dir_ + "/stats.log");
+  {
+    std::ifstream in(dir_ + "/stats.json");
+    const nlohmann::json st = nlohmann::json::parse(in, nullptr, false);
+    ASSERT_TRUE(st.is_object()) << slurp(dir_ + "/stats.log");
+    EXPECT_EQ(st["replay"].size(), 1u) << st.dump();
+    EXPECT_EQ(st["learner"].size(), 1u) << st.dump();
+    EXPECT_EQ(st["actors"].size(), 2u) << st.dump();
+    for (const auto& [id, a] : st["accounting"].items()) EXPECT_GT(a["published"].get<uint64_t>(), 0u) << id << " " << st.dump();
+  }
   ASSERT_FALSE(l.waitExit(milliseconds(1))) << slurp(dir_ + "/launcher.log");
   ::kill(l.pid(), SIGINT);
   ASSERT_TRUE(l.waitExit(seconds(15))) << slurp(dir_ + "/launcher.log");

@@ -4,7 +4,8 @@
 # learner on another, two actors on the third, each started with the project's own network flags
 # (--dds-interface eth0 --dds-peers <the three addresses>). Checks that both actors' transitions
 # reach the replay, the learner updates and both actors receive its weights; then takes the actors'
-# link down for 10 s, checks that training resumes, stops everything and checks, per actor, that
+# link down for 10 s, checks that training resumes and that `poise stats` on one host summarises all
+# four processes, stops everything and checks, per actor, that
 # every transition it published was received or counted (published = received + unmatched) with
 # no missing batch. Deletes the namespaces and every process it started, on every path.
 #
@@ -113,6 +114,19 @@ sleep "$DOWN_S"
 ip -n "$NS_A" link set eth0 up
 echo "[multihost] link up; waiting for both actors' transitions to arrive again"
 waitFor "beyond:$before" 120
+
+# One summary of the three hosts, gathered from the heartbeats by poise stats on the replay's host.
+ip netns exec "$NS_R" "$BIN/poise-stats" --domain $DOMAIN "${NET[@]}" --seconds 3 --out "$WORK/summary.json" > /dev/null ||
+  fail "poise stats heard no process"
+/usr/bin/python3 - "$WORK/summary.json" << 'EOF' || fail "poise stats: not every process in the summary"
+import json, sys
+s = json.load(open(sys.argv[1]))
+ok = len(s["replay"]) == 1 and len(s["learner"]) == 1 and sorted(s["actors"]) == ["1", "2"]
+ok = ok and all(a["published"] > 0 and a["received"] > 0 for a in s["accounting"].values())
+print("  poise stats: %d processes, %d actors; published %d, received %d, unmatched %d" % (
+    s["totals"]["processes"], s["totals"]["actors"], s["totals"]["published"], s["totals"]["received"], s["totals"]["unmatched"]))
+sys.exit(0 if ok else 1)
+EOF
 
 # Stop the actors first with the replay draining (it admits every batch), then read the counts.
 kill -USR1 "$REPLAY"
