@@ -435,7 +435,19 @@ Result<RobotModelPtr> loadRobotModel(const std::string& config_path) { return Lo
 
 std::string modelsDir() {
   const char* env = std::getenv("POISE_MODELS_DIR");
-  return env && *env ? env : POISE_MODELS_DIR_DEFAULT;
+  if (env && *env) return env;
+  // An installed copy (PREFIX/bin/poise with PREFIX/share/poise/models) finds its own models; the
+  // build tree falls through to the folder compiled in.
+  static const std::string found = [] {
+    std::error_code ec;
+    const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (!ec) {
+      const std::filesystem::path installed = exe.parent_path().parent_path() / "share" / "poise" / "models";
+      if (std::filesystem::exists(installed / "poise_humanoid.yaml", ec)) return installed.string();
+    }
+    return std::string(POISE_MODELS_DIR_DEFAULT);
+  }();
+  return found;
 }
 
 std::string defaultRobotConfigPath() { return modelsDir() + "/poise_humanoid.yaml"; }

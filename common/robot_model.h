@@ -114,7 +114,9 @@ using RobotModelPtr = std::shared_ptr<const RobotModel>;
 // folder). Every error names the file and the field.
 Result<RobotModelPtr> loadRobotModel(const std::string& config_path);
 
-// Path of the default robot config shipped in models/ (compiled in; overridable with POISE_MODELS_DIR).
+// The models folder: $POISE_MODELS_DIR when set; else PREFIX/share/poise/models when this executable
+// is PREFIX/bin/NAME and that folder holds poise_humanoid.yaml (an installed or copied tree); else
+// the source tree's models/ compiled in. defaultRobotConfigPath() is its poise_humanoid.yaml.
 std::string defaultRobotConfigPath();
 std::string modelsDir();
 

@@ -194,6 +194,48 @@ TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
   fs::remove(dir.string() + ".resume.log");
 }
 
+// The models folder moves with the binaries: a copy of `poise` in PREFIX/bin with the models in
+// PREFIX/share/poise/models reads those (its robot's fingerprint is the copy's, which differs by a
+// comment line), and POISE_MODELS_DIR overrides both; a folder without the robot is an error
+// naming the file.
+TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
+  namespace fs = std::filesystem;
+  const fs::path prefix = fs::path(::testing::TempDir()) / ("poise_prefix_" + std::to_string(::getpid()));
+  fs::remove_all(prefix);
+  fs::create_directories(prefix / "bin");
+  fs::create_directories(prefix / "share" / "poise" / "models");
+  fs::copy_file(std::string(POISE_BIN_DIR) + "/poise", prefix / "bin" / "poise");
+  fs::permissions(prefix / "bin" / "poise", fs::perms::owner_all);
+  const fs::path models = prefix / "share" / "poise" / "models";
+  fs::copy_file(std::string(POISE_MODELS_DIR) + "/poise_humanoid.urdf", models / "poise_humanoid.urdf");
+  {
+    std::ifstream in(std::string(POISE_MODELS_DIR) + "/poise_humanoid.yaml");
+    std::ofstream out(models / "poise_humanoid.yaml");
+    out << in.rdbuf() << "# the installed copy\n";
+  }
+  auto runIn = [&](const std::string& env) {
+    const std::string cmd = env + " " + (prefix / "bin" / "poise").string() + " robot --json 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    std::string out;
+    std::array<char, 4096> buf;
+    while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+    return ProcResult{WEXITSTATUS(pclose(p)), out};
+  };
+  const ProcResult shipped = run("robot --json");
+  const ProcResult installed = runIn("env -u POISE_MODELS_DIR");
+  ASSERT_EQ(shipped.code, 0) << shipped.out;
+  ASSERT_EQ(installed.code, 0) << installed.out;
+  const auto fp = [](const std::string& out) { return nlohmann::json::parse(out)["fingerprint"].dump(); };
+  EXPECT_NE(fp(installed.out), fp(shipped.out));  // the copy's YAML, not the source tree's
+  const ProcResult variable = runIn("POISE_MODELS_DIR=" + std::string(POISE_MODELS_DIR));
+  ASSERT_EQ(variable.code, 0) << variable.out;
+  EXPECT_EQ(fp(variable.out), fp(shipped.out));
+  const ProcResult missing = runIn("POISE_MODELS_DIR=" + (prefix / "nowhere").string());
+  EXPECT_EQ(missing.code, 2) << missing.out;
+  EXPECT_NE(missing.out.find((prefix / "nowhere" / "poise_humanoid.yaml").string()), std::string::npos) << missing.out;
+  fs::remove_all(prefix);
+}
+
 TEST(Cli, PoppyRobot) {
   POISE_SKIP_WITHOUT_POPPY();
   const ProcResult r = run("robot --robot " + test::poppyConfigPath() + " --json");
