@@ -283,8 +283,11 @@ class IkServer::Impl {
       if (p.ok()) {
         version = p->meta().version;
         const std::vector<uint8_t> bytes = encodePolicy(*p);
-        st = install(std::move(p).value(), "dds weights topic (domain " + std::to_string(owner_->config_.domain_id) + ")", checksumOf(bytes),
-                     /*require_newer=*/true);
+        // The learner's first weights replace a policy from a file whatever their version (a new
+        // run counts its updates from 0, below any shipped policy's); after that, newer only.
+        const std::string source = "dds weights topic (domain " + std::to_string(owner_->config_.domain_id) + ")";
+        const bool from_topic = cur->policy.present && cur->policy.source == source;
+        st = install(std::move(p).value(), source, checksumOf(bytes), /*require_newer=*/from_topic);
         if (st.code() == StatusCode::kFailedPrecondition) return;  // stale or repeated: not an error
       }
       if (st.ok()) {

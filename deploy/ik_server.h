@@ -21,8 +21,9 @@
 //   file's content changes (write + close, or an atomic rename over it) it is loaded and checked
 //   (checksum, robot fingerprint, shapes); a bad file is logged and the old policy keeps serving.
 //   follow_training: subscribes to the DDS weights topic (proto/dds_transport.h, transient-local,
-//   so the latest weights arrive at once) as poise-actor does; weights with a newer version than
-//   the served policy's replace it, foreign ones are counted and logged.
+//   so the latest weights arrive at once) as poise-actor does; the first weights from the topic
+//   replace a policy loaded from a file whatever their version (a new learner counts from 0), later
+//   ones only when newer than the served policy's; foreign ones are counted and logged.
 // - shutdown(grace): health NOT_SERVING, stops accepting, lets calls in flight finish for up to
 //   `grace`, cancels the rest, stops the watcher threads and joins them. The destructor calls it.
 // - Thread-safe: start() and shutdown() from one owning thread; everything else from any thread.

@@ -750,16 +750,26 @@ TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
   auto writer = dds::Writer::create<poise_wire_PolicyWeights>(**participant);
   ASSERT_TRUE(writer.ok()) << writer.status().message();
   ASSERT_TRUE((*writer)->waitForReaders(1, milliseconds(10000)).ok());
+  auto c = clientFor(server->address());
+  // A new learner's first weights (version 3, far below the shipped file's) replace the file's.
+  {
+    const Policy first = withVersion(*shipped, 3);
+    const std::vector<uint8_t> first_bytes = encodePolicy(first);
+    poise_wire_PolicyWeights first_msg;
+    wire::weightsToWire(first_bytes, first.meta(), 3, &first_msg);
+    ASSERT_TRUE((*writer)->write(&first_msg).ok());
+    EXPECT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == 3 && i.policy_reloads() == 1; }, milliseconds(10000)))
+        << server->log();
+  }
   const uint64_t v = shipped->meta().version + 5000;
   const Policy next = withVersion(*shipped, v);
   const std::vector<uint8_t> bytes = encodePolicy(next);
   poise_wire_PolicyWeights msg;
   wire::weightsToWire(bytes, next.meta(), 1, &msg);
   ASSERT_TRUE((*writer)->write(&msg).ok());
-  auto c = clientFor(server->address());
-  EXPECT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v && i.policy_reloads() == 1; }, milliseconds(10000)))
+  EXPECT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v && i.policy_reloads() == 2; }, milliseconds(10000)))
       << server->log();
-  // An older version is ignored.
+  // Then an older version from the topic is ignored.
   const Policy old = withVersion(*shipped, 7);
   const std::vector<uint8_t> old_bytes = encodePolicy(old);
   wire::weightsToWire(old_bytes, old.meta(), 1, &msg);
