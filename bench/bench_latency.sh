@@ -1,21 +1,25 @@
 #!/usr/bin/env bash
 # Latency benchmark (not a test): learner updates/s of the `fast` preset (batch 256, ~410 KB
 # sample replies) with the replay, the learner and two actors on three namespace "hosts"
-# (tools/netns_hosts.sh), at 0, 20 and 50 ms added to every packet each host sends (netdelay
-# through NFQUEUE: this kernel has no netem), for two settings:
+# (tools/netns_hosts.sh), at 0, 20 and 50 ms added to every packet each host receives (netdelay
+# through NFQUEUE: this kernel has no netem; delaying on receipt, not on sending, because a packet
+# held in an OUTPUT queue still counts against its sender's socket buffer, which throttled the
+# replay's 410 KB replies to one per ~3 delays and measured the emulator, not the link), for three
+# settings:
 #   cyclone   Cyclone's write-history high-water mark (500 KiB) and 2 sample requests in flight
-#   tuned     dds.whc_high_kib 8192 (the default) and 8 requests in flight (--prefetch 8)
+#   defaults  Poise's defaults (dds.whc_high_kib 8192, the learner's --prefetch default)
+#   tuned     dds.whc_high_kib 8192 and 8 requests in flight (--prefetch 8)
 # The replay's rate limiter is off (updates are not paced by the actors), the actors are held to
 # 300 env steps/s each so they do not take the learner's core. One row per run: updates/s over
 # the measured window after the learner's first update.
 #
-# usage: bench/bench_latency.sh BIN_DIR [SECONDS=30] [DELAYS="0 20 50"] [SETTINGS="cyclone tuned"]
+# usage: bench/bench_latency.sh BIN_DIR [SECONDS=30] [DELAYS="0 20 50"] [SETTINGS="cyclone defaults tuned"]
 # Needs root, ip netns, iptables and BIN_DIR/netdelay (built where libnetfilter-queue-dev is).
 set -euo pipefail
 BIN=${1:?usage: bench_latency.sh BIN_DIR [SECONDS] [DELAYS] [SETTINGS]}
 SECS=${2:-30}
 DELAYS=${3:-"0 20 50"}
-SETTINGS=${4:-"cyclone tuned"}
+SETTINGS=${4:-"cyclone defaults tuned"}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 source "$ROOT/tools/netns_hosts.sh"
 netns_require
@@ -40,8 +44,9 @@ printf "%-8s %-9s %12s  %s\n" "delay" "settings" "updates/s" "(window, updates)"
 for delay in $DELAYS; do
   for setting in $SETTINGS; do
     case $setting in
-      cyclone) extra=(--set dds.whc_high_kib=500); prefetch=2 ;;
-      tuned) extra=(); prefetch=8 ;;
+      cyclone) extra=(--set dds.whc_high_kib=500); prefetch=(--prefetch 2) ;;
+      defaults) extra=(); prefetch=() ;;
+      tuned) extra=(); prefetch=(--prefetch 8) ;;
       *) echo "unknown setting $setting"; exit 2 ;;
     esac
     rm -rf "${WORK:?}"/*
@@ -54,7 +59,7 @@ for delay in $DELAYS; do
       --set rate.samples_per_insert=0 --set rate.min_size=2000 --stats "$WORK/replay.json" > "$WORK/replay.log" 2>&1 &
     PIDS+=($!)
     ip netns exec "${NETNS_HOSTS[1]}" "$BIN/poise-learner" --domain 3 --preset "$PRESET" "${NET[@]}" "${extra[@]}" \
-      --prefetch $prefetch --set train.warmup_steps=2000 --out "$WORK/learner" --stats "$WORK/learner.json" > "$WORK/learner.log" 2>&1 &
+      "${prefetch[@]}" --set train.warmup_steps=2000 --out "$WORK/learner" --stats "$WORK/learner.json" > "$WORK/learner.log" 2>&1 &
     PIDS+=($!)
     for id in 1 2; do
       ip netns exec "${NETNS_HOSTS[2]}" "$BIN/poise-actor" --id $id --envs 1 --domain 3 --config "$PRESET" "${NET[@]}" "${extra[@]}" \

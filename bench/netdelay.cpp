@@ -1,8 +1,10 @@
 // netdelay: holds every packet of one NFQUEUE queue for a fixed time, then accepts it, in arrival
 // order: a user-space stand-in for netem's delay, which this kernel does not have. For the latency
 // benchmark (bench/bench_latency.sh), run inside a network namespace next to a rule such as
-//   iptables -A OUTPUT -o eth0 -j NFQUEUE --queue-num 1 --queue-bypass
-// (with --queue-bypass packets pass undelayed whenever no netdelay holds the queue).
+//   iptables -A INPUT -i eth0 -j NFQUEUE --queue-num 1 --queue-bypass
+// (with --queue-bypass packets pass undelayed whenever no netdelay holds the queue). Delay what a
+// host receives, not what it sends: a packet held on OUTPUT still counts against its sender's
+// socket buffer, so a sender of large samples blocks as no real link would make it.
 //
 // usage: netdelay QUEUE DELAY_MS
 // Runs until SIGINT / SIGTERM, then accepts what it still holds and prints one line of counts

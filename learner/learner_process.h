@@ -76,7 +76,7 @@ struct LearnerProcessConfig {
   std::string out_dir = "runs/learner";
   int publish_every = 200;          // updates between weight publications
   int checkpoint_every = 5000;      // updates between checkpoints
-  int prefetch = 2;                 // sample requests kept in flight (>= 2)
+  int prefetch = 16;                // sample requests kept in flight (>= 2): 16 keep a 50 ms link busy (bench/bench_latency.sh)
   int request_timeout_ms = 5000;    // re-send a request unanswered this long
   double max_minutes = 0;           // 0 = until stopped
   std::string stats_path;           // empty: no stats file

@@ -312,8 +312,13 @@ void ReplayServer::reply(const PendingRequest& request, const Status& served) {
   poise_wire_SampleReply msg;
   wire::sampleReplyToWire(sample_scratch_, shape_.dims, request.info.learner_id, request.info.request_id, shape_.fingerprint, served,
                           message, &msg);
+  const auto write_started = Clock::now();
   const Status st = reply_writer_->write(&msg);
+  const double write_s = std::chrono::duration<double>(Clock::now() - write_started).count();
   std::lock_guard<std::mutex> lock(counters_mutex_);
+  // Time inside dds_write for replies: where a slow link's acknowledgements hold the replay back.
+  sample_write_s_ += write_s;
+  sample_write_max_s_ = std::max(sample_write_max_s_, write_s);
   if (!st.ok()) {
     if (++sample_write_errors_ <= 5) std::fprintf(stderr, "[poise-replay] sample reply: %s\n", st.message().c_str());
   } else if (served.ok()) {
@@ -414,6 +419,8 @@ std::string ReplayServer::statsJson() const {
   j["samples_served"] = samples_served_;
   j["sample_replies_empty"] = sample_replies_empty_;
   j["sample_write_errors"] = sample_write_errors_;
+  j["sample_write_s"] = sample_write_s_;
+  j["sample_write_max_s"] = sample_write_max_s_;
   j["sample_requests_cancelled"] = sample_requests_cancelled_;
   j["sample_requests_pending"] = sample_requests_pending_;
   j["staged_rows"] = staged_rows_;

@@ -159,6 +159,7 @@ class ReplayServer {
            priority_updates_ = 0, priority_rows_ = 0;
   uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
   double last_snapshot_ms_ = 0;
+  double sample_write_s_ = 0, sample_write_max_s_ = 0;  // time spent in the sample replies' dds_write
   std::string restore_error_, error_;
   std::chrono::steady_clock::time_point started_at_;
 };

@@ -112,10 +112,11 @@ TEST_F(LauncherTest, TwelveActorsOnOneHost) {
 }
 
 TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
-  // 6,000 steps: about 2 s of acting once the rate limiter engages. With 3,000 the budget could run
-  // out within ~1 s, while an actor that had received weights was still held by flow control, so
-  // it ended without having acted on any (seen once under a parallel CI run).
-  Launcher l(args("6000", "1", domain(0)), dir_ + "/launcher.log");
+  // 12,000 steps: about 4 s of acting once the rate limiter engages. With 3,000 the budget could
+  // run out within ~1 s, while an actor that had received weights was still held by flow control,
+  // so it ended without having acted on any (seen once under a parallel CI run); with 6,000, once,
+  // with the learner's 16 requests in flight and another test's processes on the other core.
+  Launcher l(args("12000", "1", domain(0)), dir_ + "/launcher.log");
   ASSERT_GT(l.pid(), 0);
   ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher.log");
   ASSERT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");

@@ -4,8 +4,10 @@
 # addresses exist only inside these namespaces.
 #   netns_hosts_up PREFIX N   creates them (NETNS_HOSTS lists the namespaces)
 #   netns_hosts_down          deletes every namespace netns_hosts_up made (safe to call twice)
-#   netns_delay HOST_INDEX QUEUE DELAY_MS NETDELAY_BIN   delays host i's outgoing eth0 packets
-#                             (an NFQUEUE rule and netdelay; NETNS_DELAY_PIDS lists the holders)
+#   netns_delay HOST_INDEX QUEUE DELAY_MS NETDELAY_BIN   delays the packets host i receives on eth0
+#                             (an NFQUEUE rule on INPUT and netdelay; NETNS_DELAY_PIDS lists the
+#                             holders). On INPUT, not OUTPUT: a packet held on OUTPUT still counts
+#                             against the sender's socket buffer, which no real link does.
 NETNS_HOSTS=()
 NETNS_SWITCH=""
 NETNS_DELAY_PIDS=()
@@ -30,7 +32,7 @@ netns_hosts_up() {
 
 netns_delay() {
   local i=$1 queue=$2 delay=$3 bin=$4 ns="${NETNS_HOSTS[$(($1 - 1))]}"
-  ip netns exec "$ns" iptables -A OUTPUT -o eth0 -j NFQUEUE --queue-num "$queue" --queue-bypass
+  ip netns exec "$ns" iptables -A INPUT -i eth0 -j NFQUEUE --queue-num "$queue" --queue-bypass
   ip netns exec "$ns" "$bin" "$queue" "$delay" 2>> "${NETNS_DELAY_LOG:-/dev/null}" &
   NETNS_DELAY_PIDS+=($!)
 }
