@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
@@ -70,7 +71,17 @@ Status IkServerConfig::validate() const {
   if (max_batch < 1 || max_batch > 100000) return invalidArgument("--max-batch: must be in [1, 100000]");
   if (domain_id > 232) return invalidArgument("--domain: must be in [0, 232]");
   if (policy_watch && policy_path == "none") return invalidArgument("--policy-watch: needs a policy file (--policy)");
+  if (!listensOnLoopbackOnly(listen) && (tls_cert_file.empty() || token.empty()) && !insecure)
+    return invalidArgument("--listen " + listen + ": an address other than loopback needs TLS (--tls-cert, --tls-key) and a token (--token or " +
+                           "--token-file), or --insecure to serve " + (tls_cert_file.empty() ? "plaintext" : "without a token") + " anyway");
   return Status::Ok();
+}
+
+bool listensOnLoopbackOnly(const std::string& listen) {
+  const size_t colon = listen.rfind(':');
+  std::string host = colon == std::string::npos ? listen : listen.substr(0, colon);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
 }
 
 // The client's deadline as the solver's planning deadline (IkOptions::deadline: it then returns
@@ -184,7 +195,15 @@ class IkServer::Impl {
     if (it == md.end())
       return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing authorization metadata (expected 'Bearer <token>')");
     const std::string got(it->second.data(), it->second.size());
-    if (!constantTimeEquals(got, "Bearer " + token)) return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token");
+    // "Bearer" SP token; the scheme is case-insensitive (RFC 7235 section 2.1).
+    const size_t space = got.find(' ');
+    std::string scheme = got.substr(0, space);
+    for (char& c : scheme) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    size_t begin = space == std::string::npos ? got.size() : got.find_first_not_of(' ', space);
+    if (begin == std::string::npos) begin = got.size();
+    const std::string presented = got.substr(begin);
+    if (scheme != "bearer") return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "authorization: expected the Bearer scheme");
+    if (!constantTimeEquals(presented, token)) return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token");
     return grpc::Status::OK;
   }
 
@@ -364,6 +383,9 @@ Status IkServer::start() {
   Impl& im = *impl_;
   if (im.started_) return Status(StatusCode::kFailedPrecondition, "IkServer: already started");
   im.started_ = true;
+  if (!listensOnLoopbackOnly(config_.listen) && (config_.tls_cert_file.empty() || config_.token.empty()))
+    logLine("warning: --insecure: serving " + config_.listen + (config_.tls_cert_file.empty() ? " in plaintext" : "") +
+            (config_.token.empty() ? " without a token" : "") + ": anyone who reaches this address can call it");
   std::shared_ptr<grpc::ServerCredentials> creds;
   if (!config_.tls_cert_file.empty()) {
     auto cert = readWholeFile(config_.tls_cert_file);

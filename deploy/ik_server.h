@@ -49,6 +49,9 @@ struct IkServerConfig {
   std::string tls_cert_file, tls_key_file;  // PEM; both or neither
   std::string token;                   // bearer token; empty: no auth
   bool policy_watch = false;           // reload policy_path when its content changes
+  // A listen address other than loopback needs TLS and a token, or this (plaintext and/or no auth
+  // on a network, logged as a warning at start).
+  bool insecure = false;
   bool follow_training = false;        // take newer weights from the DDS weights topic
   uint32_t domain_id = 0;              // DDS domain for follow_training
   dds::NetworkConfig network;          // its interface and peers (proto/dds_network.h)
@@ -57,6 +60,10 @@ struct IkServerConfig {
 
   Status validate() const;
 };
+
+// Whether HOST:PORT names a loopback host (127.0.0.0/8, ::1, localhost): only then may the server
+// run without TLS and a token unless told --insecure.
+bool listensOnLoopbackOnly(const std::string& listen);
 
 // The solver being served and what is known about its policy; immutable once published.
 struct ServedSolver {

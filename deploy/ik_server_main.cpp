@@ -14,6 +14,7 @@ constexpr const char* kUsage =
     "usage: poise-ik-server [--robot CFG] [--policy FILE|none] [--listen HOST:PORT] [--port N]\n"
     "                       [--tls-cert PEM --tls-key PEM] [--token T | --token-file FILE]\n"
     "                       [--policy-watch] [--follow-training] [--domain D] [--threads N] [--max-batch N]\n"
+    "                       [--insecure]   (needed to serve a non-loopback address without TLS and a token)\n"
     "                       [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML] [--set dds.KEY=V]\n"
     "  defaults: the shipped robot and models/poise_fast_policy.bin, 127.0.0.1:50051 (--port 0: any free port)\n";
 
@@ -36,7 +37,7 @@ int main(int argc, char** argv) {
   using poise::cli::Flags;
   Flags flags({"--robot", "--policy", "--listen", "--port", "--tls-cert", "--tls-key", "--token", "--token-file", "--domain", "--threads",
                "--max-batch", "--dds-interface", "--dds-peers", poise::dds::kNetworkConfigFlag},
-              {"--set"}, {"--policy-watch", "--follow-training", "--help"});
+              {"--set"}, {"--policy-watch", "--follow-training", "--insecure", "--help"});
   if (poise::Status st = flags.parse(argc, argv, 1); !st.ok()) return fail(st, true);
   if (flags.has("--help")) {
     std::fputs(kUsage, stdout);
@@ -51,6 +52,7 @@ int main(int argc, char** argv) {
   cfg.tls_key_file = flags.get("--tls-key");
   cfg.policy_watch = flags.has("--policy-watch");
   cfg.follow_training = flags.has("--follow-training");
+  cfg.insecure = flags.has("--insecure");
   // The DDS network of --follow-training: its flags, then --set dds.* (the server has no other keys).
   std::vector<std::string> network_sets = flags.configAssignments(poise::dds::networkFlagAliases());
   for (const std::string& s : flags.all("--set")) network_sets.push_back(s);

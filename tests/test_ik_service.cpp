@@ -642,6 +642,25 @@ TEST(IkServiceAuth, BearerToken) {
   EXPECT_TRUE(good->modelInfo(&info, milliseconds(5000)).ok());
   st = good->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000));
   EXPECT_TRUE(st.ok()) << st.error_message();
+  // The scheme is case-insensitive (RFC 7235); another scheme is refused naming what is expected.
+  auto stub = v1::IkService::NewStub(clientFor(server->address())->channel());
+  for (const char* header : {"bearer s3cret-token", "BEARER s3cret-token", "Bearer   s3cret-token"}) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+    ctx.AddMetadata("authorization", header);
+    v1::GetModelInfoResponse r;
+    const grpc::Status raw = stub->GetModelInfo(&ctx, v1::GetModelInfoRequest(), &r);
+    EXPECT_TRUE(raw.ok()) << header << ": " << raw.error_message();
+  }
+  {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+    ctx.AddMetadata("authorization", "Basic s3cret-token");
+    v1::GetModelInfoResponse r;
+    const grpc::Status raw = stub->GetModelInfo(&ctx, v1::GetModelInfoRequest(), &r);
+    EXPECT_EQ(raw.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+    EXPECT_NE(raw.error_message().find("Bearer"), std::string::npos) << raw.error_message();
+  }
   // Health stays open without a token.
   auto health = grpc::health::v1::Health::NewStub(clientFor(server->address())->channel());
   grpc::ClientContext ctx;
@@ -649,6 +668,20 @@ TEST(IkServiceAuth, BearerToken) {
   grpc::health::v1::HealthCheckResponse hr;
   EXPECT_TRUE(health->Check(&ctx, grpc::health::v1::HealthCheckRequest(), &hr).ok());
   EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+// A non-loopback listen address without TLS and a token is refused before anything binds (exit 2,
+// naming --insecure); loopback needs neither (every other test here serves 127.0.0.1 plainly).
+TEST(IkServiceAuth, NonLoopbackNeedsTlsAndTokenOrInsecure) {
+  for (const char* listen : {"0.0.0.0:0", "[::]:0", "10.231.9.1:0"}) {
+    const CommandResult r = runCommand(std::string(POISE_BIN_DIR) + "/poise-ik-server --listen " + listen);
+    EXPECT_EQ(r.code, 2) << listen << ": " << r.out;
+    EXPECT_NE(r.out.find("--insecure"), std::string::npos) << r.out;
+  }
+  // A token alone is not enough (plaintext would carry it), TLS alone neither; the flag is named.
+  const CommandResult token_only = runCommand(std::string(POISE_BIN_DIR) + "/poise-ik-server --listen 0.0.0.0:0 --token t");
+  EXPECT_EQ(token_only.code, 2) << token_only.out;
+  EXPECT_NE(token_only.out.find("plaintext"), std::string::npos) << token_only.out;
 }
 
 TEST(IkServiceTls, SelfSignedCertificate) {
