@@ -22,8 +22,8 @@ int ikCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
-void usage() {
-  std::fprintf(stderr,
+void usage(std::FILE* out) {
+  std::fprintf(out,
                "usage: poise <command> [flags]\n"
                "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
                "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
@@ -64,10 +64,15 @@ int execSibling(const char* command, const char* program, int argc, char** argv)
 
 int main(int argc, char** argv) {
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
-    usage();
+    usage(argc < 2 ? stderr : stdout);
     return argc < 2 ? poise::cli::kExitBadInput : 0;
   }
   const std::string cmd = argv[1];
+  // `poise CMD --help`: the usage, exit 0 (learn and stats answer it themselves).
+  if (cmd != "learn" && cmd != "stats" && poise::cli::wantsHelp(argc, argv, 2)) {
+    usage(stdout);
+    return 0;
+  }
   if (cmd == "robot") return poise::cli::robotCommand(argc, argv);
   if (cmd == "episode") return poise::cli::episodeCommand(argc, argv);
   if (cmd == "learn") return execSibling("learn", "poise-learn", argc, argv);
@@ -76,6 +81,6 @@ int main(int argc, char** argv) {
   if (cmd == "train") return poise::cli::trainCommand(argc, argv);
   if (cmd == "ik") return poise::cli::ikCommand(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
-  usage();
+  usage(stderr);
   return poise::cli::kExitBadInput;
 }

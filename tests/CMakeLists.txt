@@ -14,7 +14,7 @@ poise_test(test_self_collision poise_common)
 poise_test(test_environment poise_common)
 poise_test(test_config poise_common)
 poise_test(test_cli poise_common)
-add_dependencies(test_cli poise)
+add_dependencies(test_cli poise poise-replay poise-learner poise-actor poise-ik-server)
 # The kinematics test reads the URDF with TinyXML on its own, independently of urdfdom.
 find_library(TINYXML_LIBRARY tinyxml REQUIRED)
 target_link_libraries(test_kinematics PRIVATE ${TINYXML_LIBRARY})

@@ -236,6 +236,24 @@ TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
   fs::remove_all(prefix);
 }
 
+// Every subcommand and every program answers --help with its usage and exit 0.
+TEST(Cli, EveryCommandAnswersHelp) {
+  for (const char* cmd : {"robot", "episode", "learn", "eval", "train", "ik", "stats"}) {
+    const ProcResult r = run(std::string(cmd) + " --help");
+    EXPECT_EQ(r.code, 0) << cmd << ": " << r.out;
+    EXPECT_NE(r.out.find("usage"), std::string::npos) << cmd << ": " << r.out;
+  }
+  for (const char* program : {"poise-replay", "poise-learner", "poise-actor", "poise-ik-server", "poise-learn", "poise-stats"}) {
+    const std::string cmd = std::string(POISE_BIN_DIR) + "/" + program + " --help 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    std::string out;
+    std::array<char, 4096> buf;
+    while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+    EXPECT_EQ(WEXITSTATUS(pclose(p)), 0) << program << ": " << out;
+    EXPECT_NE(out.find("usage"), std::string::npos) << program << ": " << out;
+  }
+}
+
 TEST(Cli, PoppyRobot) {
   POISE_SKIP_WITHOUT_POPPY();
   const ProcResult r = run("robot --robot " + test::poppyConfigPath() + " --json");
