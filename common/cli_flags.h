@@ -15,6 +15,7 @@ namespace poise::cli {
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitBadInput = 2;
 inline constexpr int kExitFailure = 1;
+inline constexpr int kExitChildFailed = 3;  // `poise train`: a process it started died or never came up
 
 class Flags {
  public:

@@ -72,7 +72,14 @@ int trainCommand(int argc, char** argv) {
   std::fprintf(stderr, "[poise train] run %s, domain %u, %d actors x %d envs, preset %s\n", out.c_str(), cfg.domain, cfg.actors, cfg.envs,
                cfg.preset.c_str());
   auto summary = runTraining(cfg);
-  if (!summary.ok()) return fail("train", summary.status());
+  if (!summary.ok()) {
+    // Bad input is 2 and a failure of the launcher itself 1; a child that died is not the
+    // caller's input: 3 (the summary is written either way).
+    const StatusCode code = summary.status().code();
+    const int exit_code = code == StatusCode::kInvalidArgument ? kExitBadInput : code == StatusCode::kInternal ? kExitFailure : kExitChildFailed;
+    std::fprintf(stderr, "poise train: error: %s\n", summary.status().message().c_str());
+    return exit_code;
+  }
   std::printf("%s\n", summary->c_str());
   return kExitOk;
 }

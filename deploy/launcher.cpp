@@ -41,6 +41,7 @@ struct Child {
   std::string log_path, stats_path;
   pid_t pid = -1;
   int exit_code = -1;  // last exit code; -1 when killed by a signal or never exited
+  int term_signal = 0; // the signal that ended it, if one did
   bool killed = false; // needed SIGKILL
   int restarts = 0;
   nlohmann::json carried = nlohmann::json::object();  // counters of earlier incarnations (actors)
@@ -80,8 +81,15 @@ struct Child {
     const pid_t r = ::waitpid(pid, &st, WNOHANG);
     if (r != pid) return false;
     exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    term_signal = WIFSIGNALED(st) ? WTERMSIG(st) : 0;
     pid = -1;
     return true;
+  }
+  // "code 3", or "signal SIGKILL" for a death by signal.
+  std::string howItEnded() const {
+    if (term_signal == 0) return "code " + std::to_string(exit_code);
+    const char* name = ::sigabbrev_np(term_signal);
+    return std::string("signal ") + (name ? std::string("SIG") + name : std::to_string(term_signal));
   }
 };
 
@@ -307,7 +315,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       break;
     }
     for (Child* c : {&replay, &learner})
-      if (c->reap()) error = Status(StatusCode::kUnavailable, "poise-" + c->name + " exited unexpectedly (code " + std::to_string(c->exit_code) + "); see " + c->log_path);
+      if (c->reap()) error = Status(StatusCode::kUnavailable, "poise-" + c->name + " exited unexpectedly (" + c->howItEnded() + "); see " + c->log_path);
     if (!error.ok()) break;
     for (auto& a : actors) {
       if (!a.reap()) continue;
@@ -321,7 +329,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
         break;
       }
       ++a.restarts;
-      std::fprintf(stderr, "\n[poise train] %s exited (code %d); restart %d\n", a.name.c_str(), a.exit_code, a.restarts);
+      std::fprintf(stderr, "\n[poise train] %s exited (%s); restart %d\n", a.name.c_str(), a.howItEnded().c_str(), a.restarts);
       error = a.spawn();
       if (!error.ok()) break;
     }
@@ -424,6 +432,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     o["final_policy_version"] = u64(aj, "policy_version");
     o["restarts"] = a.restarts;
     o["exit_code"] = a.exit_code;
+    if (a.term_signal) o["signal"] = a.howItEnded().substr(7);
     o["killed"] = a.killed;
     total_steps += o["steps"].get<uint64_t>();
     s["actors"].push_back(o);
@@ -450,6 +459,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                   {"checkpoint_path", lj.contains("checkpoint_path") ? lj["checkpoint_path"] : nlohmann::json("")},
                   {"checkpoints_written", u64(lj, "checkpoints_written")},
                   {"exit_code", learner.exit_code},
+                  {"signal", learner.term_signal ? learner.howItEnded().substr(7) : ""},
                   {"killed", learner.killed}};
   s["replay"] = {{"size", u64(rj, "size")},
                  {"inserted_since_start", u64(rj, "inserted_since_start")},
@@ -458,6 +468,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                  {"samples_served", u64(rj, "samples_served")},
                  {"rate_limiter", rj.contains("rate_limiter") ? rj["rate_limiter"] : nlohmann::json::object()},
                  {"exit_code", replay.exit_code},
+                 {"signal", replay.term_signal ? replay.howItEnded().substr(7) : ""},
                  {"killed", replay.killed}};
   // The learner's last evaluation (train.eval_trials trials, Table I measure) of its final policy.
   if (lj.contains("eval") && lj["eval"].is_object()) {

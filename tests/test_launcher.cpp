@@ -72,8 +72,8 @@ class LauncherTest : public ::testing::Test {
   }
   // A domain of its own per test (each test its own offset: ctest runs two tests side by side, in
   // processes whose pid-based bases can coincide) and per process (the base). Offsets 0..4, so
-  // 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own; the DDS integration
-  // test uses 40..214, the IK reload test 1..39.
+  // 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own and 0 the killed-replay
+  // test's; the DDS integration test uses 40..216, the IK reload test 1..39.
   uint32_t domain(uint32_t offset) const { return 217 + static_cast<uint32_t>(::getpid() % 3) * 5 + offset; }
   nlohmann::json summary() const {
     std::ifstream in(run_ + "/summary.json");
@@ -184,6 +184,30 @@ TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
   ASSERT_TRUE(l.waitExit(seconds(30)));
   EXPECT_TRUE(l.exitedWith(2)) << slurp(dir_ + "/launcher.log");
   EXPECT_NE(slurp(dir_ + "/launcher.log").find("--resume"), std::string::npos) << slurp(dir_ + "/launcher.log");
+}
+
+// A replay killed by a signal ends the run (restarting it is future work) with the launcher's own
+// exit code for a dead child, 3 (not 2, bad input), the death logged by the signal's name, the
+// summary written with that signal, and no process left.
+TEST_F(LauncherTest, ChildKilledBySignalIsNamedAndExitsThree) {
+  Launcher l(args("100000000", "10", 0), dir_ + "/launcher.log");  // domain 0: no other test's
+  ASSERT_GT(l.pid(), 0);
+  const auto deadline = std::chrono::steady_clock::now() + seconds(60);
+  while (!fs::exists(run_ + "/learner.json") && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(milliseconds(100));
+  ASSERT_TRUE(fs::exists(run_ + "/learner.json")) << slurp(dir_ + "/launcher.log");
+  std::vector<std::string> replays;
+  for (const std::string& p : leftovers(run_))
+    if (p.find("poise-replay") != std::string::npos) replays.push_back(p.substr(0, p.find(':')));
+  ASSERT_EQ(replays.size(), 1u);
+  ASSERT_EQ(::kill(std::stoi(replays[0]), SIGKILL), 0);
+  ASSERT_TRUE(l.waitExit(seconds(60))) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(3)) << slurp(dir_ + "/launcher.log");
+  EXPECT_NE(slurp(dir_ + "/launcher.log").find("poise-replay exited unexpectedly (signal SIGKILL)"), std::string::npos)
+      << slurp(dir_ + "/launcher.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+  EXPECT_EQ(s["replay"]["signal"], "SIGKILL") << s.dump();
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
 }
 
 // The children inherit CYCLONEDDS_URI (the launcher no longer clears it): a URI naming an
