@@ -21,8 +21,11 @@ constexpr const char* kUsage =
 // One line naming the flag or file (and the usage after a flag error); exit 2 for bad input, 1 else.
 int fail(const poise::Status& st, bool with_usage = false) {
   std::fprintf(stderr, "poise-ik-server: error: %s\n%s", st.message().c_str(), with_usage ? kUsage : "");
-  return st.code() == poise::StatusCode::kInvalidArgument || st.code() == poise::StatusCode::kNotFound ? poise::cli::kExitBadInput
-                                                                                                           : poise::cli::kExitFailure;
+  // A corrupt file (kDataLoss) is bad input like a missing one: 2, as for every poise program.
+  const poise::StatusCode c = st.code();
+  return c == poise::StatusCode::kInvalidArgument || c == poise::StatusCode::kNotFound || c == poise::StatusCode::kDataLoss
+             ? poise::cli::kExitBadInput
+             : poise::cli::kExitFailure;
 }
 
 // Replaces the port of HOST:PORT (IPv6 "[::1]:50051" included).

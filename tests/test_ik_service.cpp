@@ -670,6 +670,22 @@ TEST(IkServiceAuth, BearerToken) {
   EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
 }
 
+// A corrupt policy file (one flipped byte: the checksum fails) is bad input: exit 2, naming the file.
+TEST(IkServiceStartup, CorruptPolicyFileIsBadInput) {
+  const std::string path = tempDir() + "/flipped.bin";
+  {
+    std::ifstream in(kPolicyPath, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    ASSERT_GT(bytes.size(), 1000u);
+    bytes[bytes.size() / 3] ^= 0x01;
+    std::ofstream(path, std::ios::binary) << bytes;
+  }
+  const CommandResult r = runCommand(std::string(POISE_BIN_DIR) + "/poise-ik-server --port 0 --policy " + path);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find(path), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("checksum"), std::string::npos) << r.out;
+}
+
 // A non-loopback listen address without TLS and a token is refused before anything binds (exit 2,
 // naming --insecure); loopback needs neither (every other test here serves 127.0.0.1 plainly).
 TEST(IkServiceAuth, NonLoopbackNeedsTlsAndTokenOrInsecure) {
