@@ -21,15 +21,17 @@ struct ProcResult {
   std::string out;
 };
 
-ProcResult run(const std::string& args) {
-  const std::string cmd = std::string(POISE_BIN_DIR) + "/poise " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
+// A shell command line, stdout and stderr together.
+ProcResult runShell(const std::string& command) {
+  FILE* p = popen((command + " 2>&1").c_str(), "r");
   std::string out;
   std::array<char, 4096> buf;
   while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
   const int status = pclose(p);
   return {WEXITSTATUS(status), out};
 }
+
+ProcResult run(const std::string& args) { return runShell(std::string(POISE_BIN_DIR) + "/poise " + args); }
 
 TEST(Cli, RobotJsonHasTheDocumentedFields) {
   const ProcResult r = run("robot --robot " + test::defaultRobotPath() + " --json");
@@ -213,14 +215,7 @@ TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
     std::ofstream out(models / "poise_humanoid.yaml");
     out << in.rdbuf() << "# the installed copy\n";
   }
-  auto runIn = [&](const std::string& env) {
-    const std::string cmd = env + " " + (prefix / "bin" / "poise").string() + " robot --json 2>&1";
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf;
-    while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-    return ProcResult{WEXITSTATUS(pclose(p)), out};
-  };
+  auto runIn = [&](const std::string& env) { return runShell(env + " " + (prefix / "bin" / "poise").string() + " robot --json"); };
   const ProcResult shipped = run("robot --json");
   const ProcResult installed = runIn("env -u POISE_MODELS_DIR");
   ASSERT_EQ(shipped.code, 0) << shipped.out;
@@ -244,13 +239,9 @@ TEST(Cli, EveryCommandAnswersHelp) {
     EXPECT_NE(r.out.find("usage"), std::string::npos) << cmd << ": " << r.out;
   }
   for (const char* program : {"poise-replay", "poise-learner", "poise-actor", "poise-ik-server", "poise-learn", "poise-stats"}) {
-    const std::string cmd = std::string(POISE_BIN_DIR) + "/" + program + " --help 2>&1";
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf;
-    while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-    EXPECT_EQ(WEXITSTATUS(pclose(p)), 0) << program << ": " << out;
-    EXPECT_NE(out.find("usage"), std::string::npos) << program << ": " << out;
+    const ProcResult r = runShell(std::string(POISE_BIN_DIR) + "/" + program + " --help");
+    EXPECT_EQ(r.code, 0) << program << ": " << r.out;
+    EXPECT_NE(r.out.find("usage"), std::string::npos) << program << ": " << r.out;
   }
 }
 
