@@ -62,9 +62,7 @@ int main(int argc, char** argv) {
       {"--envs", "actor.envs"},     {"--batch", "actor.batch"},   {"--seed", "actor.seed"},
       {"--policy", "actor.policy"}, {"--stats", "actor.stats_path"}, {"--steps-per-second-log", "actor.log_every_s"},
       {"--max-steps-per-s", "actor.max_steps_per_s"}};
-  std::vector<std::pair<std::string, std::string>> all_aliases = aliases;
-  all_aliases.insert(all_aliases.end(), dds::networkFlagAliases().begin(), dds::networkFlagAliases().end());
-  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, all_aliases);
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, dds::withNetworkFlagAliases(aliases));
   if (!args.ok()) return usage(args.status().message());
   robot_path = args->flags.get("--robot");
   config_path = args->flags.get("--config");

@@ -29,8 +29,7 @@ uint64_t mixSeed(uint64_t seed, uint64_t actor, uint64_t index) {
 }  // namespace
 
 uint32_t autoActorId(const std::string& origin) {
-  uint64_t h = 1469598103934665603ull;  // FNV-1a
-  for (const char c : origin) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  const uint64_t h = fnv1a64(origin.data(), origin.size());
   return static_cast<uint32_t>(h ^ (h >> 32)) | 0x80000000u;
 }
 

@@ -85,12 +85,14 @@ struct Child {
     pid = -1;
     return true;
   }
-  // "code 3", or "signal SIGKILL" for a death by signal.
-  std::string howItEnded() const {
-    if (term_signal == 0) return "code " + std::to_string(exit_code);
+  // "SIGKILL" for a death by signal, "" otherwise.
+  std::string signalName() const {
+    if (term_signal == 0) return "";
     const char* name = ::sigabbrev_np(term_signal);
-    return std::string("signal ") + (name ? std::string("SIG") + name : std::to_string(term_signal));
+    return name ? std::string("SIG") + name : std::to_string(term_signal);
   }
+  // "code 3", or "signal SIGKILL".
+  std::string howItEnded() const { return term_signal ? "signal " + signalName() : "code " + std::to_string(exit_code); }
 };
 
 nlohmann::json readJson(const std::string& path) {
@@ -432,7 +434,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     o["final_policy_version"] = u64(aj, "policy_version");
     o["restarts"] = a.restarts;
     o["exit_code"] = a.exit_code;
-    if (a.term_signal) o["signal"] = a.howItEnded().substr(7);
+    if (a.term_signal) o["signal"] = a.signalName();
     o["killed"] = a.killed;
     total_steps += o["steps"].get<uint64_t>();
     s["actors"].push_back(o);
@@ -459,7 +461,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                   {"checkpoint_path", lj.contains("checkpoint_path") ? lj["checkpoint_path"] : nlohmann::json("")},
                   {"checkpoints_written", u64(lj, "checkpoints_written")},
                   {"exit_code", learner.exit_code},
-                  {"signal", learner.term_signal ? learner.howItEnded().substr(7) : ""},
+                  {"signal", learner.signalName()},
                   {"killed", learner.killed}};
   s["replay"] = {{"size", u64(rj, "size")},
                  {"inserted_since_start", u64(rj, "inserted_since_start")},
@@ -468,7 +470,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                  {"samples_served", u64(rj, "samples_served")},
                  {"rate_limiter", rj.contains("rate_limiter") ? rj["rate_limiter"] : nlohmann::json::object()},
                  {"exit_code", replay.exit_code},
-                 {"signal", replay.term_signal ? replay.howItEnded().substr(7) : ""},
+                 {"signal", replay.signalName()},
                  {"killed", replay.killed}};
   // The learner's last evaluation (train.eval_trials trials, Table I measure) of its final policy.
   if (lj.contains("eval") && lj["eval"].is_object()) {

@@ -23,6 +23,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/config.h"
@@ -64,5 +65,10 @@ inline const std::vector<std::pair<std::string, std::string>>& networkFlagAliase
   return kAliases;
 }
 inline constexpr const char* kNetworkConfigFlag = "--dds-config";
+// A process's own {flag, key} aliases followed by the network ones.
+inline std::vector<std::pair<std::string, std::string>> withNetworkFlagAliases(std::vector<std::pair<std::string, std::string>> aliases) {
+  aliases.insert(aliases.end(), networkFlagAliases().begin(), networkFlagAliases().end());
+  return aliases;
+}
 
 }  // namespace poise::dds

@@ -52,9 +52,7 @@ int main(int argc, char** argv) {
                                                                     {"--snapshot", "server.snapshot_path"},
                                                                     {"--snapshot-every-s", "server.snapshot_every_s"},
                                                                     {"--stats", "server.stats_path"}};
-  std::vector<std::pair<std::string, std::string>> all_aliases = aliases;
-  all_aliases.insert(all_aliases.end(), dds::networkFlagAliases().begin(), dds::networkFlagAliases().end());
-  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, all_aliases);
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, dds::withNetworkFlagAliases(aliases));
   if (!args.ok()) return usage(args.status().message());
   robot_path = args->flags.get("--robot");
   config_path = args->flags.get("--config");

@@ -644,23 +644,20 @@ TEST(IkServiceAuth, BearerToken) {
   EXPECT_TRUE(st.ok()) << st.error_message();
   // The scheme is case-insensitive (RFC 7235); another scheme is refused naming what is expected.
   auto stub = v1::IkService::NewStub(clientFor(server->address())->channel());
-  for (const char* header : {"bearer s3cret-token", "BEARER s3cret-token", "Bearer   s3cret-token"}) {
+  auto modelInfoWith = [&](const std::string& header) {
     grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
     ctx.AddMetadata("authorization", header);
     v1::GetModelInfoResponse r;
-    const grpc::Status raw = stub->GetModelInfo(&ctx, v1::GetModelInfoRequest(), &r);
+    return stub->GetModelInfo(&ctx, v1::GetModelInfoRequest(), &r);
+  };
+  for (const char* header : {"bearer s3cret-token", "BEARER s3cret-token", "Bearer   s3cret-token"}) {
+    const grpc::Status raw = modelInfoWith(header);
     EXPECT_TRUE(raw.ok()) << header << ": " << raw.error_message();
   }
-  {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
-    ctx.AddMetadata("authorization", "Basic s3cret-token");
-    v1::GetModelInfoResponse r;
-    const grpc::Status raw = stub->GetModelInfo(&ctx, v1::GetModelInfoRequest(), &r);
-    EXPECT_EQ(raw.error_code(), grpc::StatusCode::UNAUTHENTICATED);
-    EXPECT_NE(raw.error_message().find("Bearer"), std::string::npos) << raw.error_message();
-  }
+  const grpc::Status basic = modelInfoWith("Basic s3cret-token");
+  EXPECT_EQ(basic.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_NE(basic.error_message().find("Bearer"), std::string::npos) << basic.error_message();
   // Health stays open without a token.
   auto health = grpc::health::v1::Health::NewStub(clientFor(server->address())->channel());
   grpc::ClientContext ctx;
