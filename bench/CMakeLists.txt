@@ -22,6 +22,11 @@ add_executable(bench_ik_service bench_ik_service.cpp)
 target_link_libraries(bench_ik_service PRIVATE poise_ik_grpc poise_ik poise_common)
 target_compile_definitions(bench_ik_service PRIVATE POISE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(bench_ik_service poise-ik-server)
+# Concurrent clients (8, 32, 64 by default) against a real poise-ik-server, a fixed time per level.
+add_executable(bench_ik_load bench_ik_load.cpp)
+target_link_libraries(bench_ik_load PRIVATE poise_ik_grpc poise_common)
+target_compile_definitions(bench_ik_load PRIVATE POISE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(bench_ik_load poise-ik-server)
 # netdelay: a fixed per-packet delay through NFQUEUE (this kernel has no netem), for
 # bench/bench_latency.sh; built only where Debian's libnetfilter-queue-dev is installed.
 find_package(PkgConfig QUIET)

@@ -25,6 +25,7 @@
 #include "ik/ik_solver.h"
 #include "deploy/ik_client.h"
 #include "deploy/ik_server_child.h"
+#include "bench/ik_bench_queries.h"
 
 namespace {
 
@@ -32,22 +33,8 @@ namespace v1 = poise::ik::v1;
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 
-struct Goal {
-  Eigen::VectorXd q0;
-  Eigen::Vector3d goal;
-};
-
-v1::SolveRequest requestFor(const Goal& g, bool trajectory) {
-  v1::SolveRequest r;
-  r.set_hand("right");
-  for (int a = 0; a < g.q0.size(); ++a) r.mutable_start()->add_positions(g.q0[a]);
-  r.mutable_goal()->set_x(g.goal.x());
-  r.mutable_goal()->set_y(g.goal.y());
-  r.mutable_goal()->set_z(g.goal.z());
-  r.set_tolerance(0.001);
-  r.set_return_trajectory(trajectory);
-  return r;
-}
+using Goal = poise::bench::IkGoal;
+using poise::bench::requestFor;
 
 // Every step of the trajectory and the final hold stable and collision-free, in a fresh env.
 bool replaySafe(const poise::RobotModelPtr& model, const Goal& g, const v1::SolveResponse& r) {
@@ -68,37 +55,9 @@ bool replaySafe(const poise::RobotModelPtr& model, const Goal& g, const v1::Solv
   return stop.stable && stop.collision_free;
 }
 
-struct Stats {
-  double mean = 0, p50 = 0, p99 = 0, max = 0;
-};
-Stats stats(std::vector<double> v) {
-  Stats s;
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  for (double x : v) s.mean += x;
-  s.mean /= static_cast<double>(v.size());
-  auto q = [&](double p) { return v[std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size() - 1) + 0.5))]; };
-  s.p50 = q(0.5);
-  s.p99 = q(0.99);
-  s.max = v.back();
-  return s;
-}
-
-// CPU seconds (user + system) a process has used so far, from /proc/PID/stat; < 0 if unreadable.
-double processCpuSeconds(pid_t pid) {
-  FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
-  if (!f) return -1.0;
-  char buf[1024];
-  const size_t n = std::fread(buf, 1, sizeof(buf) - 1, f);
-  std::fclose(f);
-  buf[n] = '\0';
-  const char* p = std::strrchr(buf, ')');  // the command name may hold spaces
-  if (!p) return -1.0;
-  unsigned long long utime = 0, stime = 0;
-  // After ") ": state ppid pgrp session tty_nr tpgid flags minflt cminflt majflt cmajflt utime stime
-  if (std::sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &utime, &stime) != 2) return -1.0;
-  return static_cast<double>(utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
-}
+using Stats = poise::bench::LatencyStats;
+Stats stats(std::vector<double> v) { return poise::bench::latencyStats(std::move(v)); }
+using poise::bench::processCpuSeconds;
 
 int usage(const char* argv0) {
   std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]\n", argv0);
@@ -127,13 +86,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", model.status().message().c_str());
     return 1;
   }
-  std::vector<Goal> goals;
-  {
-    poise::EnvConfig c;
-    c.seed = 4242;
-    poise::ReachEnv env(*model, c);
-    for (int i = 0; i < goals_n && env.reset().ok(); ++i) goals.push_back({env.q(), env.goal()});
-  }
+  const std::vector<Goal> goals = poise::bench::sampleGoals(*model, 4242, goals_n);
 
   std::unique_ptr<poise::ikrpc::IkServerChild> child;
   if (server_addr.empty()) {

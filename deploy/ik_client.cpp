@@ -35,17 +35,31 @@ void IkClient::prepare(grpc::ClientContext* context, std::chrono::milliseconds t
   if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
 }
 
+namespace {
+
+// A DEADLINE_EXCEEDED call's best answer from its trailer into *response (left empty without one).
+template <class Response>
+grpc::Status withBestAnswer(const grpc::ClientContext& context, grpc::Status status, Response* response) {
+  if (status.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED) return status;
+  const auto& trailers = context.GetServerTrailingMetadata();
+  const auto it = trailers.find(kBestAnswerTrailer);
+  if (it == trailers.end() || !response->ParseFromArray(it->second.data(), static_cast<int>(it->second.size()))) response->Clear();
+  return status;
+}
+
+}  // namespace
+
 grpc::Status IkClient::solve(const v1::SolveRequest& request, v1::SolveResponse* response, std::chrono::milliseconds timeout) const {
   grpc::ClientContext context;
   prepare(&context, timeout);
-  return stub_->Solve(&context, request, response);
+  return withBestAnswer(context, stub_->Solve(&context, request, response), response);
 }
 
 grpc::Status IkClient::solveBatch(const v1::SolveBatchRequest& request, v1::SolveBatchResponse* response,
                                   std::chrono::milliseconds timeout) const {
   grpc::ClientContext context;
   prepare(&context, timeout);
-  return stub_->SolveBatch(&context, request, response);
+  return withBestAnswer(context, stub_->SolveBatch(&context, request, response), response);
 }
 
 grpc::Status IkClient::modelInfo(v1::GetModelInfoResponse* response, std::chrono::milliseconds timeout) const {

@@ -5,7 +5,11 @@
 // Contract:
 // - connect() validates the options and reads the CA file (a missing or empty file is an
 //   invalidArgument naming the flag); the channel itself connects lazily on the first call.
-// - Every call takes a timeout (the gRPC deadline) and returns the gRPC status as it came.
+// - Every call takes a timeout (the gRPC deadline) and returns the gRPC status as it came. When
+//   solve() or solveBatch() end DEADLINE_EXCEEDED and the server sent its best safe answer so far
+//   (the binary trailer kBestAnswerTrailer, proto/ik_service.proto), *response holds that answer;
+//   else it stays empty (a SolveResponse with status SOLVE_STATUS_UNSPECIFIED, a batch with no
+//   results).
 // - Thread-safe: the stub and channel may be shared by any number of threads.
 // - No solver, no LibTorch: links only the generated messages and gRPC.
 #pragma once
@@ -20,6 +24,10 @@
 #include "proto/ik_service.grpc.pb.h"
 
 namespace poise::ikrpc {
+
+// The trailing metadata entry of a DEADLINE_EXCEEDED Solve / SolveBatch: the response message so
+// far, serialized (binary metadata: the name ends in -bin).
+inline constexpr char kBestAnswerTrailer[] = "poise-best-answer-bin";
 
 struct IkClientOptions {
   std::string target;           // HOST:PORT

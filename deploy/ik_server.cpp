@@ -21,6 +21,8 @@
 
 #include "actor/policy_wire.h"
 #include "common/atomic_file.h"
+#include "deploy/ik_client.h"
+#include "deploy/raw_unary_service.h"
 #include "proto/dds_transport.h"
 #include "proto/ik_service.grpc.pb.h"
 #include "proto/wire_convert.h"
@@ -61,6 +63,37 @@ grpc::Status callAlive(grpc::ServerContext* ctx, const std::string& where) {
   return grpc::Status::OK;
 }
 
+// What the best-answer trailer may hold: gRPC clients refuse metadata over 8 KiB in all by default
+// (grpc.max_metadata_size, counted unencoded), and a trailer over the client's limit turns the
+// whole call into RESOURCE_EXHAUSTED; the rest leaves room for the status and its message.
+constexpr size_t kBestAnswerBudget = 7 * 1024;
+
+void dropPaths(v1::SolveResponse* r) {
+  r->clear_trajectory();
+  r->clear_hand_path();
+  r->clear_zmp_path();
+}
+
+// The answer serialized within the budget: whole, else without trajectory, hand and ZMP paths; for
+// a batch then only its first results (*note says what was left out). Empty when nothing fits.
+std::string bestAnswerBytes(v1::SolveResponse* r, std::string* note) {
+  if (r->ByteSizeLong() > kBestAnswerBudget && r->trajectory_size() > 0) {
+    dropPaths(r);
+    *note = "trajectory left out, over the trailer's " + std::to_string(kBestAnswerBudget) + " bytes";
+  }
+  return r->ByteSizeLong() <= kBestAnswerBudget ? r->SerializeAsString() : std::string();
+}
+
+std::string bestAnswerBytes(v1::SolveBatchResponse* r, std::string* note) {
+  if (r->ByteSizeLong() <= kBestAnswerBudget) return r->SerializeAsString();
+  for (v1::SolveResponse& one : *r->mutable_results()) dropPaths(&one);
+  *note = "trajectories left out, over the trailer's " + std::to_string(kBestAnswerBudget) + " bytes";
+  const int n = r->results_size();
+  while (r->results_size() > 0 && r->ByteSizeLong() > kBestAnswerBudget) r->mutable_results()->RemoveLast();
+  if (r->results_size() < n) *note += "; results of queries[0.." + std::to_string(r->results_size()) + ") only";
+  return r->results_size() > 0 ? r->SerializeAsString() : std::string();
+}
+
 }  // namespace
 
 Status IkServerConfig::validate() const {
@@ -98,39 +131,56 @@ class IkServer::Impl {
   explicit Impl(IkServer* owner) : owner_(owner) {}
 
   // ---- the gRPC service ----
-  class Service final : public v1::IkService::Service {
+  // IkService's methods take the request's bytes (RawUnaryService), so that bytes that are no
+  // request are INVALID_ARGUMENT naming the type; the token is checked before they are parsed.
+  class Service final : public RawUnaryService {
    public:
-    explicit Service(Impl* impl) : impl_(impl) {}
-
-    grpc::Status Solve(grpc::ServerContext* ctx, const v1::SolveRequest* req, v1::SolveResponse* resp) override {
-      if (grpc::Status st = impl_->authorize(ctx); !st.ok()) return st;
-      if (grpc::Status st = callAlive(ctx, "before solving"); !st.ok()) return st;
-      const std::shared_ptr<const ServedSolver> served = impl_->current();
-      auto q = queryFromProto(*req, *served->solver);
-      if (!q.ok()) return toGrpcStatus(q.status());
-      q->options.deadline = solverDeadline(ctx);
-      const Status st = solveOne(*served, *q, "", resp);
-      if (!st.ok()) return toGrpcStatus(st);
-      return callAlive(ctx, "while solving");
+    explicit Service(Impl* impl) : RawUnaryService([impl](grpc::ServerContext* ctx) { return impl->authorize(ctx); }), impl_(impl) {
+      const std::string base = "/" + std::string(v1::IkService::service_full_name()) + "/";
+      addUnary<v1::SolveRequest, v1::SolveResponse>(base + "Solve", [this](grpc::ServerContext* ctx, const v1::SolveRequest& req,
+                                                                           v1::SolveResponse* resp) { return Solve(ctx, req, resp); });
+      addUnary<v1::SolveBatchRequest, v1::SolveBatchResponse>(
+          base + "SolveBatch",
+          [this](grpc::ServerContext* ctx, const v1::SolveBatchRequest& req, v1::SolveBatchResponse* resp) { return SolveBatch(ctx, req, resp); });
+      addUnary<v1::GetModelInfoRequest, v1::GetModelInfoResponse>(
+          base + "GetModelInfo",
+          [this](grpc::ServerContext*, const v1::GetModelInfoRequest&, v1::GetModelInfoResponse* resp) { return GetModelInfo(resp); });
     }
 
-    grpc::Status SolveBatch(grpc::ServerContext* ctx, const v1::SolveBatchRequest* req, v1::SolveBatchResponse* resp) override {
-      if (grpc::Status st = impl_->authorize(ctx); !st.ok()) return st;
+   private:
+    grpc::Status Solve(grpc::ServerContext* ctx, const v1::SolveRequest& req, v1::SolveResponse* resp) {
+      if (grpc::Status st = callAlive(ctx, "before solving"); !st.ok()) return st;
+      const std::shared_ptr<const ServedSolver> served = impl_->current();
+      auto q = queryFromProto(req, *served->solver);
+      if (!q.ok()) return toGrpcStatus(q.status());
+      q->options.deadline = solverDeadline(ctx);
+      bool cut = false;
+      const Status st = solveOne(*served, *q, "", resp, &cut);
+      if (!st.ok()) return toGrpcStatus(st);
+      const grpc::Status done = cut && resp->status() != v1::REACHED
+                                    ? grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "deadline passed while solving: " + resp->message())
+                                    : callAlive(ctx, "while solving");
+      if (done.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) return withBestAnswer(ctx, done, resp);
+      return done;
+    }
+
+    grpc::Status SolveBatch(grpc::ServerContext* ctx, const v1::SolveBatchRequest& req, v1::SolveBatchResponse* resp) {
       const auto t0 = Clock::now();
-      if (const Status st = checkBatchSize(*req, impl_->owner_->config_.max_batch); !st.ok()) return toGrpcStatus(st);
+      if (const Status st = checkBatchSize(req, impl_->owner_->config_.max_batch); !st.ok()) return toGrpcStatus(st);
       const std::shared_ptr<const ServedSolver> served = impl_->current();
       std::vector<Result<IkQuery>> queries;
-      queries.reserve(req->queries_size());
-      for (int i = 0; i < req->queries_size(); ++i) {
-        queries.push_back(queryFromProto(req->queries(i), *served->solver, "queries[" + std::to_string(i) + "]."));
+      queries.reserve(req.queries_size());
+      for (int i = 0; i < req.queries_size(); ++i) {
+        queries.push_back(queryFromProto(req.queries(i), *served->solver, "queries[" + std::to_string(i) + "]."));
         if (queries.back().ok()) queries.back()->options.deadline = solverDeadline(ctx);
-        if (!queries.back().ok() && !req->continue_on_error()) return toGrpcStatus(queries.back().status());
+        if (!queries.back().ok() && !req.continue_on_error()) return toGrpcStatus(queries.back().status());
       }
       // Solve on up to `threads` workers (a batch uses all cores); each takes the next query and
       // checks the deadline first. Answers land in their slots, so the order is the request's.
-      const int n = req->queries_size();
+      const int n = req.queries_size();
       for (int i = 0; i < n; ++i) resp->add_results();
       std::vector<Status> outcome(n);
+      std::vector<char> attempted(n, 0), cut(n, 0);  // char, not bool: workers write neighbouring slots
       std::atomic<int> next{0};
       std::atomic<bool> stop{false};
       std::mutex abort_mutex;
@@ -143,9 +193,13 @@ class IkServer::Impl {
             stop = true;
             return;
           }
-          outcome[i] = queries[i].ok() ? solveOne(*served, *queries[i], "queries[" + std::to_string(i) + "].", resp->mutable_results(i))
+          attempted[i] = 1;
+          bool c = false;
+          outcome[i] = queries[i].ok() ? solveOne(*served, *queries[i], "queries[" + std::to_string(i) + "].", resp->mutable_results(i), &c)
                                        : queries[i].status();
-          if (!outcome[i].ok() && (!req->continue_on_error() || outcome[i].code() != StatusCode::kInvalidArgument)) stop = true;
+          cut[i] = c;
+          if (c && resp->results(i).status() != v1::REACHED) stop = true;  // the call ends DEADLINE_EXCEEDED
+          if (!outcome[i].ok() && (!req.continue_on_error() || outcome[i].code() != StatusCode::kInvalidArgument)) stop = true;
         }
       };
       const int workers = std::min(n, impl_->threads_);
@@ -153,36 +207,61 @@ class IkServer::Impl {
       for (int w = 1; w < workers; ++w) pool.emplace_back(work);
       work();
       for (std::thread& t : pool) t.join();
-      if (!abort.ok()) return abort;
       for (int i = 0; i < n; ++i) {  // the first failure in request order
         if (outcome[i].ok()) continue;
-        if (!req->continue_on_error() || outcome[i].code() != StatusCode::kInvalidArgument) return toGrpcStatus(outcome[i]);
+        if (!req.continue_on_error() || outcome[i].code() != StatusCode::kInvalidArgument) return toGrpcStatus(outcome[i]);
         v1::SolveResponse* r = resp->mutable_results(i);
         r->Clear();
         r->set_status(v1::INVALID);
         r->set_message(outcome[i].message());
       }
       resp->set_solve_time_ms(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-      return grpc::Status::OK;
+      int first_cut = -1;
+      for (int i = 0; i < n && first_cut < 0; ++i)
+        if (cut[i] && resp->results(i).status() != v1::REACHED) first_cut = i;
+      grpc::Status done = abort;
+      if (done.ok() && first_cut >= 0)
+        done = grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "deadline passed while solving queries[" + std::to_string(first_cut) + "]: " +
+                                                                     resp->results(first_cut).message());
+      if (done.ok()) done = callAlive(ctx, "after the batch");
+      if (done.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED) return done;
+      for (int i = 0; i < n; ++i) {
+        if (attempted[i]) continue;
+        v1::SolveResponse* r = resp->mutable_results(i);
+        r->set_status(queries[i].ok() ? v1::SOLVE_STATUS_UNSPECIFIED : v1::INVALID);
+        r->set_message(queries[i].ok() ? "not solved: the deadline passed first" : queries[i].status().message());
+      }
+      return withBestAnswer(ctx, done, resp);
     }
 
-    grpc::Status GetModelInfo(grpc::ServerContext* ctx, const v1::GetModelInfoRequest*, v1::GetModelInfoResponse* resp) override {
-      if (grpc::Status st = impl_->authorize(ctx); !st.ok()) return st;
+    grpc::Status GetModelInfo(v1::GetModelInfoResponse* resp) {
       const std::shared_ptr<const ServedSolver> served = impl_->current();
       modelInfoToProto(*served->solver, impl_->env_, served->policy, impl_->owner_->config_.max_batch, impl_->reloads_.load(), resp);
       return grpc::Status::OK;
     }
 
-   private:
     // Solves one validated query; a solver error (e.g. a start that is not statically stable)
-    // comes back with the batch prefix.
-    static Status solveOne(const ServedSolver& served, const IkQuery& q, const std::string& prefix, v1::SolveResponse* out) {
+    // comes back with the batch prefix. *cut: the solver stopped at its deadline.
+    static Status solveOne(const ServedSolver& served, const IkQuery& q, const std::string& prefix, v1::SolveResponse* out, bool* cut) {
       const auto t0 = Clock::now();
       auto sol = served.solver->solve(q.hand, q.q_start, q.p_W_goal, q.options);
       const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       if (!sol.ok()) return Status(sol.status().code(), prefix + sol.status().message());
       solutionToProto(*sol, *served.solver, q, ms, out);
+      *cut = sol->stopped_at_deadline;
       return Status::Ok();
+    }
+
+    // `status` (DEADLINE_EXCEEDED) with the answer so far in the binary trailer kBestAnswerTrailer;
+    // the message says where it is and what had to be left out.
+    template <class Response>
+    static grpc::Status withBestAnswer(grpc::ServerContext* ctx, const grpc::Status& status, Response* answer) {
+      std::string note;
+      const std::string bytes = bestAnswerBytes(answer, &note);
+      if (bytes.empty()) return grpc::Status(status.error_code(), status.error_message() + " (no answer: none fits the trailer)");
+      ctx->AddTrailingMetadata(kBestAnswerTrailer, bytes);
+      return grpc::Status(status.error_code(), status.error_message() + " (best safe answer in trailer " + kBestAnswerTrailer +
+                                                   (note.empty() ? "" : "; " + note) + ")");
     }
     Impl* impl_;
   };

@@ -8,10 +8,16 @@
 //   file or flag. start() binds (listen "127.0.0.1:50051" by default; port 0 picks a free port,
 //   see port()) and serves on a thread pool sized to the cores (sync server); it returns once the
 //   server accepts calls.
-// - Queries: every call converts and validates through deploy/ik_convert.h; bad input is
-//   INVALID_ARGUMENT naming the field and never stops the server. A call whose deadline has passed
-//   or that was cancelled is answered DEADLINE_EXCEEDED / CANCELLED; SolveBatch checks between
-//   queries (one query is not interrupted: its step limits bound it, ~1-10 ms).
+// - Queries: the IkService methods take the request's bytes (deploy/raw_unary_service.h): bytes
+//   that do not parse are INVALID_ARGUMENT naming the message type; every request converts and
+//   validates through deploy/ik_convert.h; bad input is INVALID_ARGUMENT naming the field and never
+//   stops the server. A call that was cancelled is answered CANCELLED.
+// - Deadlines: the call's deadline, 2 ms early, is each solve's planning deadline
+//   (IkOptions::deadline). A call whose deadline passed before solving is DEADLINE_EXCEEDED; one
+//   whose solver stopped at it short of the tolerance (IkSolution::stopped_at_deadline), or that
+//   finished past it, is DEADLINE_EXCEEDED with the answer so far serialized in the binary trailer
+//   kBestAnswerTrailer (at most 7 KiB: paths, then a batch's last results, left out to fit).
+//   SolveBatch also checks between queries and ends at the first query cut short.
 // - Auth: with a token, IkService calls need metadata "authorization: Bearer <token>" (compared in
 //   constant time), else UNAUTHENTICATED. Health and reflection stay open (load balancers and
 //   tools probe them without credentials). With tls_cert_file and tls_key_file the port serves TLS

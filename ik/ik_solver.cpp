@@ -14,10 +14,17 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// The caller's deadline (none by default, and then the answer is deterministic).
-bool pastDeadline(const IkOptions& o) {
-  return o.deadline != std::chrono::steady_clock::time_point::max() && std::chrono::steady_clock::now() >= o.deadline;
-}
+// The caller's deadline (none by default, and then the answer is deterministic), one per solve().
+// Every check stands where a passed deadline cuts work that would otherwise go on, so `hit` says
+// that the answer is short of what the solver would have done (IkSolution::stopped_at_deadline).
+struct Deadline {
+  std::chrono::steady_clock::time_point at;
+  bool hit = false;
+  bool passed() {
+    if (!hit && at != std::chrono::steady_clock::time_point::max() && std::chrono::steady_clock::now() >= at) hit = true;
+    return hit;
+  }
+};
 
 // Length of the kinematic chain from the root to the end effector's tip (joint offsets + tip).
 double chainLength(const RobotModel& m, int ee) {
@@ -93,6 +100,7 @@ struct PathPoint {
 struct Planner {
   const RobotModel& m;
   const IkOptions& o;
+  Deadline& deadline;
   const SupportPolygon& polygon;
   int hand;
   Eigen::Vector3d goal;
@@ -104,8 +112,8 @@ struct Planner {
   std::vector<Eigen::Vector2d> edge_normal;  // inward unit normals
   std::vector<double> edge_offset;           // n . p - offset = signed distance to the edge's line
 
-  Planner(const RobotModel& model, const IkOptions& options, const SupportPolygon& poly, int ee, const Eigen::Vector3d& p_W_goal)
-      : m(model), o(options), polygon(poly), hand(ee), goal(p_W_goal), data(model) {
+  Planner(const RobotModel& model, const IkOptions& options, Deadline& dl, const SupportPolygon& poly, int ee, const Eigen::Vector3d& p_W_goal)
+      : m(model), o(options), deadline(dl), polygon(poly), hand(ee), goal(p_W_goal), data(model) {
     const int n = m.numActuated();
     J_W_hand.resize(3, n);
     J_W_com.resize(3, n);
@@ -149,7 +157,7 @@ struct Planner {
     int since_best = 0;
     // A detour only has to get somewhere else, not all the way: 30 points of at most max_path_step.
     const int max_it = posture ? std::min(o.max_path_iterations, 30) : o.max_path_iterations;
-    for (int it = 0; it < max_it && err > done_below && since_best < o.patience && !pastDeadline(o); ++it) {
+    for (int it = 0; it < max_it && err > done_below && since_best < o.patience && !deadline.passed(); ++it) {
       // `data` holds q here: loaded before the loop, then by the accepted check below.
       const Eigen::Vector3d e_W = goal - endEffectorPosition(m, data, hand);
       endEffectorJacobian(m, data, hand, J_W_hand);
@@ -439,7 +447,7 @@ bool execute(Attempt& at, const std::vector<Eigen::VectorXd>& qs, bool add_stop)
 // Stage 1: the learned policy, while its steps stay safe and it makes progress; then braking to
 // rest (every later stage starts at rest). If braking from its last state is unsafe, an earlier
 // state is tried (the policy's configurations are kept, so nothing is re-run).
-void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const RobotModel& m) {
+void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const RobotModel& m, Deadline& deadline) {
   const int n = m.numActuated();
   std::vector<Eigen::VectorXd> pq{at.env.q()};
   Eigen::VectorXd act(n);
@@ -453,7 +461,7 @@ void runPolicy(Attempt& at, const Policy& policy, const IkOptions& o, const Robo
   ReachEnv run = at.env;
   double err = at.error(), best = err;
   int since_best = 0;
-  for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < o.patience && !pastDeadline(o); ++k) {
+  for (int k = 0; k < o.max_policy_steps && err > o.policy_handover && since_best < o.patience && !deadline.passed(); ++k) {
     policy.act(run.state(), act, ws);
     if (o.policy_shield && !shield.filter(run, act).safe) break;
     const StepResult r = run.step(act);
@@ -499,7 +507,8 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
 
   IkOptions plan_options = o;  // the path keeps at least the environment's own capsule clearance
   plan_options.collision_clearance = std::max(o.collision_clearance, cfg.collision_clearance + 0.001);
-  Planner planner(m, plan_options, start.supportPolygon(), start.hand(), goal);
+  Deadline deadline{o.deadline};
+  Planner planner(m, plan_options, deadline, start.supportPolygon(), start.hand(), goal);
   planner.load(q_start);
   const double z_com = 1.3 * planner.data.com_W.z();  // links above the CoM swing the ZMP more
   const double dt = start.config().control_period;
@@ -520,7 +529,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
     const double err0 = at.error();
     auto addHandPlans = [&](const Eigen::VectorXd& from, const std::vector<PathPoint>* detour) {
       for (double margin : margins) {
-        if (pastDeadline(o) && !plans.empty()) return false;
+        if (!plans.empty() && deadline.passed()) return false;  // the first plan is made whatever the time
         double e = kInf;
         std::vector<PathPoint> path = planner.plan(from, margin, &e);
         if (e >= err0 - 1e-6 || (path.size() < 2 && !detour)) continue;
@@ -536,7 +545,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
     if (!reached && o.restarts > 0) {
       ReachEnv sampler = start;  // its own generator (seeded by the env config): deterministic per query
       Eigen::VectorXd via = m.actuatedConfiguration(m.q_nominal);
-      for (int r = 0; r < o.restarts && !reached && !pastDeadline(o); ++r) {
+      for (int r = 0; r < o.restarts && !reached && !deadline.passed(); ++r) {
         if (r > 0 && !sampler.sampleRestingConfiguration(&via).ok()) break;
         double e = kInf;
         const std::vector<PathPoint> detour = planner.plan(at.env.q(), o.stability_margin / 3.0, &e, &via);
@@ -578,13 +587,13 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   const bool with_policy = policy && o.max_policy_steps > 0;
   auto attempt = [&](bool use) {
     Attempt at(start);
-    if (use) runPolicy(at, *policy, o, m);
+    if (use) runPolicy(at, *policy, o, m, deadline);
     refine(at);
     return at;
   };
   const bool policy_first = with_policy && (o.policy_first || !o.refine);
   Attempt best = attempt(policy_first);
-  if (with_policy && o.refine && best.error() > o.tolerance && !pastDeadline(o)) {
+  if (with_policy && o.refine && best.error() > o.tolerance && !deadline.passed()) {
     Attempt other = attempt(!policy_first);
     if (other.error() < best.error()) best = std::move(other);
   }
@@ -599,6 +608,7 @@ Result<IkSolution> IkSolver::solve(const std::string& hand, const Eigen::VectorX
   sol.q_final = best.env.q();
   sol.final_error = best.error();
   sol.status = (sol.final_error <= o.tolerance && safeStep(stop)) ? IkStatus::kReached : IkStatus::kNotReached;
+  sol.stopped_at_deadline = deadline.hit;
   sol.min_stability_margin = std::min(best.min_margin, stop.margin);
   // Collision distances over the whole trajectory (static pairs once, dynamic pairs per configuration).
   KinematicsData data(m);

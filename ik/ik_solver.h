@@ -21,7 +21,8 @@
 //   validate() naming the field.
 // - Immutable after construction and thread-safe: solve() builds its own environment copies and
 //   workspaces, so any number of threads may call it concurrently. It does not block; with
-//   IkOptions::deadline set it stops planning at the deadline and returns what it has (safe).
+//   IkOptions::deadline set it stops planning at the deadline and returns what it has (safe),
+//   marked IkSolution::stopped_at_deadline.
 #pragma once
 
 #include <Eigen/Core>
@@ -79,6 +80,9 @@ struct IkSolution {
   double min_collision_distance = 0.0;     // m over the trajectory
   int policy_steps = 0, refine_steps = 0;  // control periods of each stage (the policy's include its braking to rest)
   uint64_t policy_version = 0;
+  // IkOptions::deadline cut planning short: this is the best safe answer found by then (it may
+  // still be kReached when the cut came after the tolerance was met).
+  bool stopped_at_deadline = false;
 };
 
 class IkSolver {

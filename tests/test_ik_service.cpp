@@ -11,6 +11,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
+#include <cfloat>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -18,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -452,36 +454,243 @@ TEST_F(IkService, SurvivesRandomMalformedRequests) {
   EXPECT_TRUE(st.ok()) << st.error_message();
 }
 
-// Random bytes as the request body (not a valid message, or a nonsense one): the server answers
-// each with a status and keeps serving.
-TEST_F(IkService, SurvivesGarbageBytesOnTheWire) {
-  grpc::GenericStub generic(client_->channel());
-  std::mt19937_64 rng(7);
-  int not_ok = 0;
-  for (int t = 0; t < 60; ++t) {
-    std::string bytes(static_cast<size_t>(rng() % 200), '\0');
-    for (char& c : bytes) c = static_cast<char>(rng());
-    grpc::Slice slice(bytes.data(), bytes.size());
-    grpc::ByteBuffer request(&slice, 1), response;
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(10000));
-    grpc::CompletionQueue cq;
-    const char* method = t % 2 ? "/poise.ik.v1.IkService/Solve" : "/poise.ik.v1.IkService/SolveBatch";
-    auto call = generic.PrepareUnaryCall(&ctx, method, request, &cq);
-    call->StartCall();
-    grpc::Status st;
-    call->Finish(&response, &st, reinterpret_cast<void*>(1));
-    void* tag = nullptr;
-    bool ok = false;
-    ASSERT_TRUE(cq.Next(&tag, &ok));
-    not_ok += !st.ok();
-    EXPECT_NE(st.error_code(), grpc::StatusCode::UNAVAILABLE) << "request " << t << ": " << st.error_message();
+// One unary call with the request given as bytes (GenericStub), waited for with a timeout.
+grpc::Status rawCall(const std::shared_ptr<grpc::Channel>& channel, const std::string& method, const std::string& bytes,
+                     milliseconds timeout) {
+  grpc::GenericStub generic(channel);
+  grpc::Slice slice(bytes.data(), bytes.size());
+  grpc::ByteBuffer request(&slice, 1), response;
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + timeout);
+  grpc::CompletionQueue cq;
+  auto call = generic.PrepareUnaryCall(&ctx, method, request, &cq);
+  call->StartCall();
+  grpc::Status st;
+  call->Finish(&response, &st, reinterpret_cast<void*>(1));
+  void* tag = nullptr;
+  bool ok = false;
+  // The call's own deadline ends it; the wait is bounded a little beyond that.
+  if (cq.AsyncNext(&tag, &ok, std::chrono::system_clock::now() + timeout + milliseconds(5000)) != grpc::CompletionQueue::GOT_EVENT)
+    return grpc::Status(grpc::StatusCode::UNKNOWN, "no completion from the client's queue");
+  return st;
+}
+
+const std::string kSolvePath = "/poise.ik.v1.IkService/Solve";
+const std::string kBatchPath = "/poise.ik.v1.IkService/SolveBatch";
+
+// Bytes that are no request are INVALID_ARGUMENT naming the message type and the size (gRPC's own
+// parsing answered INTERNAL with an empty message).
+TEST_F(IkService, UnparsableBytesAreInvalidArgumentNamingTheType) {
+  const std::string bytes = "\x0a\xff\xff\xff";  // field 1, a length far past the end
+  grpc::Status st = rawCall(client_->channel(), kSolvePath, bytes, milliseconds(10000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_EQ(st.error_message(), "request: cannot parse poise.ik.v1.SolveRequest (4 bytes)");
+  st = rawCall(client_->channel(), kBatchPath, bytes, milliseconds(10000));
+  EXPECT_EQ(st.error_message(), "request: cannot parse poise.ik.v1.SolveBatchRequest (4 bytes)");
+  st = rawCall(client_->channel(), "/poise.ik.v1.IkService/GetModelInfo", bytes, milliseconds(10000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_EQ(st.error_message(), "request: cannot parse poise.ik.v1.GetModelInfoRequest (4 bytes)");
+  // No bytes at all is an empty request: its fields are named as missing.
+  st = rawCall(client_->channel(), kSolvePath, "", milliseconds(10000));
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("hand is missing"), std::string::npos) << st.error_message();
+}
+
+// A solve cut by the client's deadline is DEADLINE_EXCEEDED with the best safe answer so far in
+// the trailer kBestAnswerTrailer; IkClient hands it over. The goal is out of the hand's range of
+// stable postures (about 12 ms of search before NOT_REACHED), so an 8 ms deadline cuts it; the
+// answer can still lose the race to the client's own timer on a loaded machine, so some tries
+// may come back without it, but not all.
+TEST_F(IkService, DeadlineCutSolveCarriesTheBestAnswer) {
+  const RobotModel& m = *test::defaultRobot();
+  const Goal g{m.actuatedConfiguration(m.q_nominal), Eigen::Vector3d(-0.3, -0.3, 0.3)};
+  const v1::SolveRequest req = requestFor(g.q0, g.goal, true);
+  v1::SolveResponse full;
+  ASSERT_TRUE(client_->solve(req, &full, milliseconds(10000)).ok());
+  ASSERT_EQ(full.status(), v1::NOT_REACHED);
+  int with_answer = 0;
+  for (int t = 0; t < 20 && with_answer < 3; ++t) {
+    v1::SolveResponse r;
+    const grpc::Status st = client_->solve(req, &r, milliseconds(8));
+    ASSERT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << t << ": " << st.error_message();
+    if (r.status() == v1::SOLVE_STATUS_UNSPECIFIED) continue;  // the client's timer won
+    ++with_answer;
+    EXPECT_NE(st.error_message().find("poise-best-answer-bin"), std::string::npos) << st.error_message();
+    EXPECT_EQ(r.status(), v1::NOT_REACHED);
+    EXPECT_GT(r.final_error(), 0.001);
+    ASSERT_EQ(r.q_final_size(), m.numActuated());
+    if (r.trajectory_size() > 0) expectTrajectorySafe(g, r);
   }
-  EXPECT_GT(not_ok, 30);
-  ASSERT_TRUE(server_->running()) << server_->log();
-  const Goal g = randomGoals(14, 1)[0];
-  v1::SolveResponse r;
-  EXPECT_TRUE(client_->solve(requestFor(g.q0, g.goal, false), &r, milliseconds(10000)).ok());
+  EXPECT_GT(with_answer, 0) << "no deadline-cut answer carried the trailer in 20 tries";
+  // A batch cut by its deadline: the answers so far, in order, in the same trailer.
+  v1::SolveBatchRequest batch;
+  for (int i = 0; i < 64; ++i) *batch.add_queries() = requestFor(g.q0, g.goal, false);
+  int batch_answers = 0;
+  for (int t = 0; t < 10 && batch_answers == 0; ++t) {
+    v1::SolveBatchResponse br;
+    const grpc::Status st = client_->solveBatch(batch, &br, milliseconds(40));
+    ASSERT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
+    if (br.results_size() == 0) continue;
+    ++batch_answers;
+    EXPECT_LE(br.results_size(), 64);
+    EXPECT_EQ(br.results(0).status(), v1::NOT_REACHED) << br.results(0).message();
+    EXPECT_EQ(br.results(0).q_final_size(), m.numActuated());
+    const v1::SolveResponse& last = br.results(br.results_size() - 1);
+    EXPECT_TRUE(last.status() == v1::NOT_REACHED || last.message() == "not solved: the deadline passed first") << last.DebugString();
+  }
+  EXPECT_GT(batch_answers, 0) << "no deadline-cut batch carried the trailer in 10 tries";
+}
+
+// Resident memory of a process (VmRSS, kB), -1 when unreadable.
+long residentKb(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::atol(line.c_str() + 6);
+  return -1;
+}
+
+// Seeded fuzzing of a server of its own (--max-batch 8): random bytes, truncated valid messages,
+// NaN / infinite / huge numbers, oversized batches and 1 ms deadlines, each answered with the
+// status its class must get (INVALID_ARGUMENT with a message, DEADLINE_EXCEEDED, or OK only where
+// the bytes left still make a valid request), never INTERNAL or UNKNOWN; the server stays up,
+// answers a good query afterwards, and its resident memory grows by less than 64 MB.
+TEST(IkServiceFuzz, EveryClassGetsItsStatusAndMemoryStaysBounded) {
+  auto server = startServer({"--max-batch", "8"}, "fuzz");
+  ASSERT_NE(server, nullptr);
+  auto client = clientFor(server->address());
+  const std::shared_ptr<grpc::Channel> channel = client->channel();
+  const std::vector<Goal> goals = randomGoals(515, 16);
+  std::mt19937_64 rng(0x5eed);
+  auto pick = [&](int n) { return static_cast<int>(rng() % static_cast<uint64_t>(n)); };
+  const double bad_numbers[] = {std::nan(""), -std::nan(""), INFINITY, -INFINITY, 1e308, -1e308, DBL_MAX};
+  std::map<std::string, int> counts;  // class -> calls, for the log
+  auto expectInvalid = [&](const grpc::Status& st, const std::string& what) {
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << what << ": " << ikrpc::grpcCodeName(st.error_code()) << " " << st.error_message();
+    EXPECT_FALSE(st.error_message().empty()) << what;
+  };
+  auto once = [&](int t) {
+    const Goal& g = goals[static_cast<size_t>(pick(static_cast<int>(goals.size())))];
+    v1::SolveRequest ok = requestFor(g.q0, g.goal, false);
+    ok.set_max_refine_steps(200);  // bounded work per valid query
+    switch (t % 6) {
+      case 0: {  // random bytes
+        std::string bytes(static_cast<size_t>(pick(300)), '\0');
+        for (char& c : bytes) c = static_cast<char>(rng());
+        const bool batch = pick(2);
+        const grpc::Status st = rawCall(channel, batch ? kBatchPath : kSolvePath, bytes, milliseconds(10000));
+        expectInvalid(st, "random bytes #" + std::to_string(t));
+        ++counts["random bytes"];
+        break;
+      }
+      case 1: {  // a valid request cut short
+        const bool batch = pick(2);
+        std::string whole;
+        if (batch) {
+          v1::SolveBatchRequest b;
+          for (int i = 0, n = 1 + pick(4); i < n; ++i) *b.add_queries() = ok;
+          whole = b.SerializeAsString();
+        } else {
+          whole = ok.SerializeAsString();
+        }
+        const std::string cut = whole.substr(0, static_cast<size_t>(pick(static_cast<int>(whole.size()))));
+        // What the prefix still says decides the answer: a parse failure is named; a prefix that
+        // parses into a complete query is solved.
+        v1::SolveRequest one;
+        v1::SolveBatchRequest many;
+        const bool parses = batch ? many.ParseFromString(cut) : one.ParseFromString(cut);
+        const grpc::Status st = rawCall(channel, batch ? kBatchPath : kSolvePath, cut, milliseconds(10000));
+        const std::string what = "truncated " + std::string(batch ? "batch" : "request") + " at " + std::to_string(cut.size()) + " of " +
+                                 std::to_string(whole.size());
+        if (!parses) {
+          expectInvalid(st, what);
+          EXPECT_NE(st.error_message().find(batch ? "cannot parse poise.ik.v1.SolveBatchRequest" : "cannot parse poise.ik.v1.SolveRequest"),
+                    std::string::npos) << what << ": " << st.error_message();
+        } else {
+          const auto complete = [&](const v1::SolveRequest& r) {
+            return r.hand() == "right" && r.has_goal() && r.start().positions_size() == g.q0.size();
+          };
+          bool valid = batch ? many.queries_size() > 0 : complete(one);
+          for (const auto& q : many.queries()) valid = valid && complete(q);
+          if (valid) EXPECT_TRUE(st.ok()) << what << ": " << st.error_message();
+          else expectInvalid(st, what);
+        }
+        ++counts["truncated"];
+        break;
+      }
+      case 2: {  // NaN, infinite or huge numbers
+        v1::SolveRequest r = ok;
+        const double v = bad_numbers[pick(7)];
+        switch (pick(5)) {
+          case 0: r.mutable_goal()->set_x(v); break;
+          case 1: r.mutable_goal()->set_z(v); break;
+          case 2: r.mutable_start()->set_positions(pick(r.start().positions_size()), v); break;
+          case 3: r.set_tolerance(v); break;
+          case 4: {
+            r.mutable_start()->clear_positions();
+            auto* j = r.mutable_start()->add_joints();
+            j->set_name(test::defaultRobot()->joints[test::defaultRobot()->actuated[0]].name);
+            j->set_position(v);
+            break;
+          }
+        }
+        v1::SolveResponse resp;
+        expectInvalid(client->solve(r, &resp, milliseconds(10000)), "bad number " + std::to_string(v) + " in " + r.ShortDebugString());
+        ++counts["bad numbers"];
+        break;
+      }
+      case 3: {  // more queries than --max-batch
+        v1::SolveBatchRequest b;
+        const int n = 9 + pick(24);
+        for (int i = 0; i < n; ++i) *b.add_queries() = ok;
+        v1::SolveBatchResponse resp;
+        const grpc::Status st = client->solveBatch(b, &resp, milliseconds(10000));
+        expectInvalid(st, "batch of " + std::to_string(n));
+        EXPECT_EQ(st.error_message(), "batch has " + std::to_string(n) + " queries, max 8");
+        ++counts["oversized batch"];
+        break;
+      }
+      case 4: {  // a 1 ms deadline: never enough for a solve (its planning deadline is 2 ms earlier)
+        grpc::Status st;
+        if (pick(2)) {
+          v1::SolveResponse resp;
+          st = client->solve(ok, &resp, milliseconds(1));
+          EXPECT_NE(resp.status(), v1::REACHED);  // an answer from the trailer is never complete
+        } else {
+          v1::SolveBatchRequest b;
+          for (int i = 0; i < 4; ++i) *b.add_queries() = ok;
+          v1::SolveBatchResponse resp;
+          st = client->solveBatch(b, &resp, milliseconds(1));
+        }
+        EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << ikrpc::grpcCodeName(st.error_code()) << " " << st.error_message();
+        ++counts["1 ms deadline"];
+        break;
+      }
+      case 5: {  // a good query, so that the mix keeps the solver busy too
+        v1::SolveResponse resp;
+        const grpc::Status st = client->solve(ok, &resp, milliseconds(10000));
+        EXPECT_TRUE(st.ok()) << st.error_message();
+        ++counts["valid"];
+        break;
+      }
+    }
+  };
+  for (int t = 0; t < 300; ++t) once(t);  // warm-up: thread pool, arenas, connections
+  const long rss0 = residentKb(server->pid());
+  ASSERT_GT(rss0, 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int t = 300; t < 3300 && !::testing::Test::HasFatalFailure(); ++t) once(t);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const long rss1 = residentKb(server->pid());
+  std::printf("3000 fuzz calls in %.1f s; server VmRSS %ld -> %ld kB;", secs, rss0, rss1);
+  for (const auto& [k, n] : counts) std::printf(" %s %d,", k.c_str(), n);
+  std::printf("\n");
+  EXPECT_LT(rss1 - rss0, 64 * 1024) << "resident memory grew from " << rss0 << " to " << rss1 << " kB";
+  ASSERT_TRUE(server->running()) << server->log();
+  v1::SolveResponse resp;
+  const grpc::Status st = client->solve(requestFor(goals[0].q0, goals[0].goal, false), &resp, milliseconds(10000));
+  EXPECT_TRUE(st.ok()) << st.error_message();
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
 }
 
 TEST_F(IkService, DeadlineIsHonoured) {

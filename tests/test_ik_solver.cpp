@@ -81,6 +81,12 @@ int runRandomGoals(bool with_policy, double min_success, IkOptions opt = {}) {
     if (sol->status == IkStatus::kReached) {
       EXPECT_LE(sol->final_error, opt.tolerance);
     }
+    // Without a deadline nothing is cut; a passed one cuts every answer short of the tolerance.
+    if (opt.deadline == std::chrono::steady_clock::time_point::max()) {
+      EXPECT_FALSE(sol->stopped_at_deadline) << t;
+    } else if (opt.deadline <= std::chrono::steady_clock::now() && sol->status != IkStatus::kReached) {
+      EXPECT_TRUE(sol->stopped_at_deadline) << t;
+    }
     expectTrajectorySafe(*solver, q0, goal, *sol);
   }
   EXPECT_GE(static_cast<double>(reached) / N, min_success) << reached << " of " << N << " reached 1 mm";
@@ -115,11 +121,29 @@ TEST(IkSolver, ShortBudgetStillSafe) {
   runRandomGoals(false, 0.0, opt);
 }
 
-// A deadline that has passed stops planning at once; the answer is still safe (often the start).
+// A deadline that has passed stops planning at once; the answer is still safe (often the start)
+// and says that it was cut (stopped_at_deadline); a deadline far away cuts nothing.
 TEST(IkSolver, PassedDeadlineStillSafe) {
   IkOptions opt;
   opt.deadline = std::chrono::steady_clock::now();
-  runRandomGoals(true, 0.0, opt);
+  EXPECT_LT(runRandomGoals(true, 0.0, opt), 30);
+}
+
+TEST(IkSolver, DistantDeadlineCutsNothing) {
+  auto solver = solverWith(true);
+  EnvConfig sampler_cfg;
+  sampler_cfg.seed = 11;
+  ReachEnv sampler(test::defaultRobot(), sampler_cfg);
+  IkOptions far;
+  far.deadline = std::chrono::steady_clock::now() + std::chrono::minutes(10);
+  for (int t = 0; t < 10; ++t) {
+    ASSERT_TRUE(sampler.reset().ok());
+    auto with = solver->solve("right", sampler.q(), sampler.goal(), far);
+    auto without = solver->solve("right", sampler.q(), sampler.goal(), IkOptions{});
+    ASSERT_TRUE(with.ok() && without.ok());
+    EXPECT_FALSE(with->stopped_at_deadline) << t;
+    EXPECT_TRUE(with->q_final.isApprox(without->q_final, 1e-12)) << t;
+  }
 }
 
 // The contract says any number of threads may call solve(); answers are deterministic, so threads

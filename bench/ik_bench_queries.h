@@ -1,0 +1,85 @@
+// The IK service benchmarks' queries and figures: reachable goals sampled from the robot's
+// workspace as the environment's episodes start (ReachEnv::reset(): a random stable,
+// collision-free start and a goal the hand can reach), the SolveRequest for one, and latency
+// percentiles.
+//
+// Contract:
+// - sampleGoals(model, seed, n): n goals (fewer only if a reset fails), the same for the same seed.
+// - requestFor(goal, trajectory): right hand, the goal's start in action order, tolerance 1 mm.
+// - latencyStats(): mean, p50, p99 and max of the samples (nearest rank); zeros when empty.
+// - processCpuSeconds(pid): user + system CPU seconds from /proc/PID/stat; < 0 when unreadable.
+// - No state; thread-safe.
+#pragma once
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "common/environment.h"
+#include "proto/ik_service.pb.h"
+
+namespace poise::bench {
+
+struct IkGoal {
+  Eigen::VectorXd q0;    // start, action order
+  Eigen::Vector3d goal;  // m, frame W
+};
+
+inline std::vector<IkGoal> sampleGoals(const RobotModelPtr& model, uint64_t seed, int n) {
+  EnvConfig c;
+  c.seed = seed;
+  ReachEnv env(model, c);
+  std::vector<IkGoal> goals;
+  for (int i = 0; i < n && env.reset().ok(); ++i) goals.push_back({env.q(), env.goal()});
+  return goals;
+}
+
+inline poise::ik::v1::SolveRequest requestFor(const IkGoal& g, bool trajectory) {
+  poise::ik::v1::SolveRequest r;
+  r.set_hand("right");
+  for (int a = 0; a < g.q0.size(); ++a) r.mutable_start()->add_positions(g.q0[a]);
+  r.mutable_goal()->set_x(g.goal.x());
+  r.mutable_goal()->set_y(g.goal.y());
+  r.mutable_goal()->set_z(g.goal.z());
+  r.set_tolerance(0.001);
+  r.set_return_trajectory(trajectory);
+  return r;
+}
+
+struct LatencyStats {
+  double mean = 0, p50 = 0, p99 = 0, max = 0;
+};
+
+inline LatencyStats latencyStats(std::vector<double> v) {
+  LatencyStats s;
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  for (double x : v) s.mean += x;
+  s.mean /= static_cast<double>(v.size());
+  auto q = [&](double p) { return v[std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size() - 1) + 0.5))]; };
+  s.p50 = q(0.5);
+  s.p99 = q(0.99);
+  s.max = v.back();
+  return s;
+}
+
+inline double processCpuSeconds(pid_t pid) {
+  FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+  if (!f) return -1.0;
+  char buf[1024];
+  const size_t n = std::fread(buf, 1, sizeof(buf) - 1, f);
+  std::fclose(f);
+  buf[n] = '\0';
+  const char* p = std::strrchr(buf, ')');  // the command name may hold spaces
+  if (!p) return -1.0;
+  unsigned long long utime = 0, stime = 0;
+  // After ") ": state ppid pgrp session tty_nr tpgid flags minflt cminflt majflt cmajflt utime stime
+  if (std::sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &utime, &stime) != 2) return -1.0;
+  return static_cast<double>(utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
+}
+
+}  // namespace poise::bench
