@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
   binder.bind("actor.max_steps_per_s", &actor.max_steps_per_s);
   binder.bind("actor.shield", &actor.shield);
   binder.bind("actor.claim_window_s", &actor.claim_window_s);
+  binder.bind("actor.retain_rows", &actor.retain_rows);
   if (cli::wantsHelp(argc, argv)) {
     std::fprintf(stdout, "%s", kUsage);
     return 0;

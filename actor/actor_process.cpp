@@ -51,6 +51,7 @@ Status ActorConfig::validate() const {
   if (!(stats_every_s > 0)) return invalidArgument("actor.stats_every_s: must be > 0");
   if (max_steps_per_s < 0) return invalidArgument("actor.max_steps_per_s: must be >= 0");
   if (!(claim_window_s >= 0 && claim_window_s <= 60)) return invalidArgument("actor.claim_window_s: must be in [0, 60]");
+  if (retain_rows < batch) return invalidArgument("actor.retain_rows: must be >= actor.batch (" + std::to_string(batch) + ")");
   return Status::Ok();
 }
 
@@ -62,6 +63,7 @@ Result<std::unique_ptr<ActorProcess>> ActorProcess::create(RobotModelPtr model, 
   if (config.id == 0) config.id = autoActorId(config.origin);
   std::unique_ptr<ActorProcess> a(new ActorProcess());
   a->started_unix_ms_ = unixTimeMs();
+  a->incarnation_ = fnv1a64(config.origin.data(), config.origin.size());  // the origin holds 64 random bits
   a->model_ = model;
   a->env_config_ = env;
   a->config_ = config;
@@ -140,6 +142,11 @@ void ActorProcess::stop() {
   for (std::thread* t : {&act_thread_, &weights_thread_, &stats_thread_})
     if (t->joinable()) t->join();
   if (transitions_writer_) {
+    if (!failed_.load() && flow_reader_) {  // flow_reader_ is null when start() failed early
+      pollFlow(std::chrono::milliseconds(0));
+      const Status resent = resendRequested();
+      if (!resent.ok()) std::fprintf(stderr, "[poise-actor %u] re-send at stop: %s\n", config_.id, resent.message().c_str());
+    }
     if (rows_.count > 0 && !failed_.load()) {
       const Status st = publishBatch();
       if (!st.ok()) std::fprintf(stderr, "[poise-actor %u] last batch not sent: %s\n", config_.id, st.message().c_str());
@@ -167,37 +174,104 @@ double ActorProcess::noiseClock() const {
   return static_cast<double>(std::max(replay_inserted_, steps_.load(std::memory_order_relaxed)));
 }
 
-void ActorProcess::awaitAdmission() {
+void ActorProcess::pollFlow(std::chrono::milliseconds wait) {
   const std::function<void(const poise_wire_FlowControl&)> on_flow = [this](const poise_wire_FlowControl& m) {
     auto f = wire::flowFromWire(m, fingerprint_);
-    if (!f.ok()) return;  // another robot's replay: not ours to obey
+    if (!f.ok()) {
+      // Another robot's (or layout's) replay: not ours to obey, but worth saying while none of ours is heard.
+      if (m.fingerprint != fingerprint_) ++foreign_replays_[m.fingerprint];
+      return;
+    }
+    heard_replay_ = true;
     admitted_ = f->admit;
     last_flow_at_ = Clock::now();
     replay_inserted_ = f->inserted;
+    const int mine = f->findStream(config_.id, incarnation_);
+    if (f->replay_instance != replay_instance_) {
+      // A new replay (restarted from its snapshot): re-send what it does not hold.
+      const bool first = replay_instance_ == 0;
+      replay_instance_ = f->replay_instance;
+      handled_nacks_ = 0;
+      if (!first || !kept_.empty()) {
+        rewind_pending_ = true;
+        rewind_to_ = mine >= 0 ? f->stream_expected[mine] : (kept_.empty() ? sequence_number_ : kept_.front().sequence_number);
+      }
+    }
+    if (mine < 0) return;
+    // Durable batches are on the replay's disk: forget them.
+    const uint64_t durable = f->stream_durable[mine];
+    while (!kept_.empty() && kept_.front().sequence_number < durable) {
+      kept_rows_ -= static_cast<uint64_t>(kept_.front().rows.count);
+      kept_.pop_front();
+    }
+    if (f->stream_nacks[mine] > handled_nacks_) {
+      handled_nacks_ = f->stream_nacks[mine];
+      rewind_pending_ = true;
+      rewind_to_ = f->stream_expected[mine];
+    }
   };
-  (void)flow_reader_->takeEach<poise_wire_FlowControl>(std::chrono::milliseconds(0), 8, on_flow);
-  if (admitted_ || stopping_.load()) return;
+  (void)flow_reader_->takeEach<poise_wire_FlowControl>(wait, 8, on_flow);
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  retained_batches_ = kept_.size();
+  retained_transitions_ = kept_rows_;
+  for (const auto& [fp, n] : foreign_replays_) {
+    char b[24];
+    std::snprintf(b, sizeof b, "0x%016llx", static_cast<unsigned long long>(fp));
+    foreign_replays_seen_[b] = n;
+  }
+}
+
+std::string ActorProcess::waitingFor() const {
+  if (!heard_replay_ || Clock::now() - last_flow_at_ > std::chrono::seconds(2)) return "replay";
+  if (!admitted_) return "admit";
+  if (transitions_writer_->matchedReaders() == 0) return "match";
+  return "";
+}
+
+void ActorProcess::awaitAdmission() {
+  pollFlow(std::chrono::milliseconds(0));
+  std::string why = waitingFor();
+  if (why.empty() || stopping_.load()) return;
   const auto t0 = Clock::now();
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++flow_waits_;
     holding_ = true;
     held_since_ = t0;
+    waiting_for_ = why;
   }
-  while (!admitted_ && !stopping_.load() && Clock::now() - last_flow_at_ < std::chrono::seconds(2))
-    (void)flow_reader_->takeEach<poise_wire_FlowControl>(std::chrono::milliseconds(50), 8, on_flow);
+  auto next_log = t0 + std::chrono::seconds(10);
+  while (!why.empty() && !stopping_.load()) {
+    pollFlow(std::chrono::milliseconds(50));
+    why = waitingFor();
+    if (why == "replay" && Clock::now() >= next_log) {
+      std::string foreign;
+      for (const auto& [fp, n] : foreign_replays_) {
+        char b[24];
+        std::snprintf(b, sizeof b, "0x%016llx", static_cast<unsigned long long>(fp));
+        foreign += (foreign.empty() ? "" : ", ") + std::string(b);
+      }
+      std::fprintf(stderr, "[poise-actor %u] holding for %.0f s: no replay of fingerprint 0x%016llx on domain %u%s\n", config_.id,
+                   std::chrono::duration<double>(Clock::now() - t0).count(), static_cast<unsigned long long>(fingerprint_),
+                   config_.domain_id,
+                   foreign.empty() ? "" : ("; heard only replays of other robots or state layouts (" + foreign + "), which refuse this actor").c_str());
+      next_log += std::chrono::seconds(10);
+    }
+  }
   std::lock_guard<std::mutex> lock(stats_mutex_);
   holding_ = false;
+  waiting_for_.clear();
   flow_wait_s_ += std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-Status ActorProcess::publishBatch() {
+Status ActorProcess::writeBatch(const wire::TransitionRows& rows, uint64_t sequence_number) {
   poise_wire_TransitionBatch msg;
-  wire::transitionsToWire(rows_, config_.id, sequence_number_, fingerprint_, &msg);
-  const bool matched = transitions_writer_->matchedReaders() > 0;
+  const wire::StreamPosition position{config_.id, incarnation_, sequence_number,
+                                      kept_.empty() ? sequence_number : std::min(sequence_number, kept_.front().sequence_number)};
+  wire::transitionsToWire(rows, position, fingerprint_, &msg);
   for (;;) {
     const Status st = transitions_writer_->write(&msg);
-    if (st.ok()) break;
+    if (st.ok()) return st;
     if (st.code() != StatusCode::kDeadlineExceeded) return st;
     {
       std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -205,16 +279,55 @@ Status ActorProcess::publishBatch() {
     }
     if (stopping_.load()) return st;  // stopping: give up after one timeout (stop() tries once more)
   }
+}
+
+Status ActorProcess::resendRequested() {
+  if (!rewind_pending_) return Status::Ok();
+  rewind_pending_ = false;
+  uint64_t batches = 0, rows = 0;
+  for (const KeptBatch& b : kept_) {
+    if (b.sequence_number < rewind_to_) continue;
+    POISE_RETURN_IF_ERROR(writeBatch(b.rows, b.sequence_number));
+    ++batches;
+    rows += static_cast<uint64_t>(b.rows.count);
+  }
+  if (batches > 0)
+    std::fprintf(stderr, "[poise-actor %u] the replay asked for batches from %llu: re-sent %llu batches (%llu transitions)\n", config_.id,
+                 static_cast<unsigned long long>(rewind_to_), static_cast<unsigned long long>(batches),
+                 static_cast<unsigned long long>(rows));
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  resent_batches_ += batches;
+  resent_transitions_ += rows;
+  return Status::Ok();
+}
+
+Status ActorProcess::publishBatch() {
+  POISE_RETURN_IF_ERROR(resendRequested());
+  const bool matched = transitions_writer_->matchedReaders() > 0;
+  POISE_RETURN_IF_ERROR(writeBatch(rows_, sequence_number_));
+  // Kept until durable; past retain_rows the oldest go (lost only if the replay dies before its next snapshot).
+  uint64_t dropped = 0;
+  while (!kept_.empty() && kept_rows_ + static_cast<uint64_t>(rows_.count) > static_cast<uint64_t>(config_.retain_rows)) {
+    dropped += static_cast<uint64_t>(kept_.front().rows.count);
+    kept_rows_ -= static_cast<uint64_t>(kept_.front().rows.count);
+    kept_.pop_front();
+  }
+  const int count = rows_.count;
+  kept_rows_ += static_cast<uint64_t>(count);
+  kept_.push_back({sequence_number_, std::move(rows_)});
+  rows_ = wire::TransitionRows(ReplayDims{state_size_, action_size_, 3});
   std::lock_guard<std::mutex> lock(stats_mutex_);
   ++sequence_number_;
   ++published_batches_;
-  published_transitions_ += static_cast<uint64_t>(rows_.count);
+  published_transitions_ += static_cast<uint64_t>(count);
+  retention_dropped_ += dropped;
+  retained_batches_ = kept_.size();
+  retained_transitions_ = kept_rows_;
   counterfactuals_published_ = counterfactuals_;  // every counterfactual so far was in this or an earlier batch
   if (!matched) {
     ++unmatched_batches_;
-    unmatched_transitions_ += static_cast<uint64_t>(rows_.count);
+    unmatched_transitions_ += static_cast<uint64_t>(count);
   }
-  rows_.clear();
   return Status::Ok();
 }
 
@@ -325,6 +438,7 @@ void ActorProcess::onWeights(const poise_wire_PolicyWeights& msg) {
     return;
   }
   auto next = std::make_shared<const Policy>(std::move(p).value());
+  const uint64_t version = next->meta().version;
   {
     std::lock_guard<std::mutex> lock(policy_mutex_);
     if (policy_ && policy_->meta().version >= next->meta().version) return;  // stale or repeated
@@ -332,6 +446,7 @@ void ActorProcess::onWeights(const poise_wire_PolicyWeights& msg) {
   }
   std::lock_guard<std::mutex> lock(stats_mutex_);
   ++weights_received_;
+  policy_version_ = version;  // in use from the acting thread's next step
 }
 
 void ActorProcess::weightsLoop() {
@@ -392,6 +507,19 @@ std::string ActorProcess::statsJson() const {
   j["flow_waits"] = flow_waits_;
   j["flow_wait_s"] = flow_wait_s_ + (holding_ ? std::chrono::duration<double>(Clock::now() - held_since_).count() : 0.0);
   j["holding"] = holding_;
+  j["waiting_for"] = waiting_for_;
+  {
+    char inc[24];
+    std::snprintf(inc, sizeof inc, "0x%016llx", static_cast<unsigned long long>(incarnation_));
+    j["incarnation"] = inc;
+  }
+  j["retained_batches"] = retained_batches_;
+  j["retained_transitions"] = retained_transitions_;
+  j["resent_batches"] = resent_batches_;
+  j["resent_transitions"] = resent_transitions_;
+  j["retention_dropped_transitions"] = retention_dropped_;
+  j["foreign_replays"] = nlohmann::json::object();
+  for (const auto& [fp, n] : foreign_replays_seen_) j["foreign_replays"][fp] = n;
   j["policy_version"] = policy_version_;
   j["weights_received"] = weights_received_;
   j["weights_rejected"] = nlohmann::json::object();

@@ -14,31 +14,41 @@
 // - Exploration noise decays with the env steps of the whole service (the replay's inserted count,
 //   carried by FlowControl), so the schedule matches the in-process trainer's whatever the number
 //   of actors, and continues on resume; before the first FlowControl message, the actor's own count.
-// - Flow control: before each batch the acting thread reads the replay's FlowControl topic and,
-//   while it says admit = 0 (the replay's rate limiter: the learner is behind), holds the batch
-//   and stops acting (waits in 50 ms slices, counted in flow_waits / flow_wait_s). It assumes
-//   admit when it has heard nothing from a replay for 2 s, and never holds while stopping.
-// - Backpressure: a write blocks up to dds::kTransitionsMaxBlocking; on timeout the same batch is
-//   retried (counted in write_timeouts) until it goes through or stop() is called. Nothing is
-//   dropped silently: batches written while no replay was matched are counted (unmatched_batches,
-//   unmatched_transitions): DDS does not deliver them (volatile topic), every other batch arrives.
+// - Publishing only to its replay: before each batch the acting thread reads the replay's
+//   FlowControl topic and holds the batch, and stops acting, until (a) it has heard a FlowControl
+//   of its own fingerprint within the last 2 s (a replay of this robot and state layout is there:
+//   none, or only foreign ones, means wait; what it waits for is logged every 10 s), (b) that
+//   replay admits (admit = 0 is its rate limiter: the learner is behind), and (c) the transitions
+//   writer is matched. Waits go in 50 ms slices (flow_waits / flow_wait_s) and never while stopping.
+// - Nothing lost (replay/replay_server.h, "Streams"): the actor is the stream (id, incarnation)
+//   and keeps each published batch until the replay's FlowControl says it is durable (in a
+//   snapshot on disk), at most retain_rows rows (beyond that the oldest go first, counted in
+//   retention_dropped_transitions: lost only if the replay then dies before its next snapshot).
+//   When its replay's nack count for this stream grows, or a new replay (another instance)
+//   appears, it re-sends every kept batch from the replay's expected sequence number before any
+//   new one (resent_batches); a write blocks up to dds::kTransitionsMaxBlocking and is retried
+//   (write_timeouts) until it goes through or stop() is called.
 // - Identity: ids are unique among running actors. start() publishes a heartbeat carrying the
 //   actor's origin (host, pid, start time, random bits) and listens claim_window_s for heartbeats
 //   of other actors with the same id; if one started earlier (ties: the smaller origin), start()
 //   fails naming both and nothing is published. A running actor that hears a later claimant logs
 //   it (the claimant stops itself). Seeds derive from (seed, id), so unique ids mean seeds never
 //   repeat. With id 0 the id is autoActorId(origin).
-// - stop() is idempotent: wakes and joins every thread, publishes the partial last batch, waits
+// - stop() is idempotent: wakes and joins every thread, re-sends what the replay asked for,
+//   publishes the partial last batch, waits
 //   up to 2 s for the replay's acknowledgements, writes the final stats. The destructor calls it.
 // - Stats JSON (every second, atomically, to stats_path): {"id", "steps", "steps_per_s",
 //   "episodes", "published_batches", "published_transitions", "unmatched_batches", "unmatched_transitions",
 //   "write_timeouts", "policy_version", "weights_received", "weights_rejected": {reason: n},
-//   "sigma", "envs", "flow_waits", "flow_wait_s", "origin", "started_unix_ms"}.
+//   "sigma", "envs", "flow_waits", "flow_wait_s", "waiting_for" ("" or what holds it), "origin",
+//   "started_unix_ms", "incarnation", "retained_batches", "retained_transitions", "resent_batches",
+//   "resent_transitions", "retention_dropped_transitions", "foreign_replays"}.
 #pragma once
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <deque>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -77,6 +87,9 @@ struct ActorConfig {
   // by create()), and how long start() listens for another actor with the same id before acting.
   std::string origin;
   double claim_window_s = 1.5;    // longer than the stats/heartbeat period of a running actor
+  // Published batches kept until the replay reports them durable (~0.5-1 KB a row): 65536 rows
+  // cover a minute between snapshots at ~1,000 steps/s per actor.
+  int retain_rows = 65536;
 
   Status validate() const;
 };
@@ -107,7 +120,12 @@ class ActorProcess {
   void weightsLoop();
   void onWeights(const poise_wire_PolicyWeights& msg);
   Status publishBatch();
+  // Writes one batch of this stream, retrying write timeouts until stop() (write_timeouts).
+  Status writeBatch(const wire::TransitionRows& rows, uint64_t sequence_number);
+  Status resendRequested();   // re-sends kept batches from rewind_to_ when one is pending
   void awaitAdmission();
+  void pollFlow(std::chrono::milliseconds wait);  // acting thread (or stop() after the join)
+  std::string waitingFor() const;                 // "" when it may publish; acting thread
   double noiseClock() const;  // acting thread only
   void statsLoop();
   void writeStats();
@@ -130,9 +148,21 @@ class ActorProcess {
   std::unique_ptr<dds::Reader> weights_reader_, flow_reader_, heartbeat_reader_;
   int64_t started_unix_ms_ = 0;
   std::map<std::string, bool> claimants_logged_;  // stats thread only
-  bool admitted_ = true;                                  // acting thread only
-  uint64_t replay_inserted_ = 0;                          // acting thread only: from FlowControl
-  std::chrono::steady_clock::time_point last_flow_at_{};  // acting thread only
+  // Acting thread only (and stop() after the join): what the replay's FlowControl said.
+  bool admitted_ = false, heard_replay_ = false;
+  uint64_t replay_inserted_ = 0, replay_instance_ = 0;
+  uint32_t handled_nacks_ = 0;
+  bool rewind_pending_ = false;
+  uint64_t rewind_to_ = 0;
+  std::chrono::steady_clock::time_point last_flow_at_{};
+  std::map<uint64_t, uint64_t> foreign_replays_;  // fingerprint -> FlowControl messages heard
+  struct KeptBatch {
+    uint64_t sequence_number;
+    wire::TransitionRows rows;
+  };
+  std::deque<KeptBatch> kept_;  // published, not yet durable, oldest first
+  uint64_t kept_rows_ = 0;
+  uint64_t incarnation_ = 0;
   std::thread act_thread_, weights_thread_, stats_thread_;
   std::mutex wake_mutex_;
   std::condition_variable wake_;  // the stats thread waits on it (guarded by wake_mutex_)
@@ -149,7 +179,10 @@ class ActorProcess {
   mutable std::mutex stats_mutex_;             // guards everything below
   std::atomic<uint64_t> steps_{0};              // written by the acting thread only
   uint64_t episodes_ = 0, published_batches_ = 0, published_transitions_ = 0, unmatched_batches_ = 0, unmatched_transitions_ = 0,
-           write_timeouts_ = 0, flow_waits_ = 0, counterfactuals_published_ = 0;
+           write_timeouts_ = 0, flow_waits_ = 0, counterfactuals_published_ = 0, resent_batches_ = 0, resent_transitions_ = 0,
+           retention_dropped_ = 0, retained_batches_ = 0, retained_transitions_ = 0;
+  std::string waiting_for_;
+  std::map<std::string, uint64_t> foreign_replays_seen_;  // "0x..." -> messages, for stats
   double flow_wait_s_ = 0;                     // finished waits; a wait in progress counts from held_since_
   bool holding_ = false;
   std::chrono::steady_clock::time_point held_since_;

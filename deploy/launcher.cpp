@@ -31,6 +31,7 @@ volatile sig_atomic_t g_stop_signal = 0;
 void onStopSignal(int sig) { g_stop_signal = sig; }
 
 constexpr int kMaxRestartsPerActor = 10;
+constexpr int kMaxRestartsPerService = 10;  // replay, learner
 constexpr auto kStopTimeout = std::chrono::seconds(10);
 
 // One supervised child process. fork + exec; stdout/stderr appended to its log.
@@ -159,6 +160,20 @@ std::string fmtDuration(double s) {
   return b;
 }
 
+// Why a child exited: the last line of its log that starts with "<program>: " (its error; a usage
+// text may follow it), else the last non-empty line; at most 400 characters.
+std::string lastLogLine(const std::string& path, const std::string& program) {
+  std::ifstream in(path);
+  std::string line, last, error;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    last = line;
+    if (line.rfind(program + ": ", 0) == 0) error = line;
+  }
+  const std::string& why = error.empty() ? last : error;
+  return why.size() > 400 ? why.substr(0, 400) + "..." : why;
+}
+
 // Counters of an actor across incarnations: the current stats plus what earlier ones reported.
 uint64_t actorTotal(const Child& a, const nlohmann::json& now, const char* key) { return u64(now, key) + u64(a.carried, key); }
 
@@ -279,6 +294,43 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   Status error = Status::Ok();
   std::string stop_reason;
   const auto started = Clock::now();
+  // Readiness is this launch's stats files: an earlier launch's (a --resume) are moved aside first.
+  for (Child* c : all)
+    if (fs::exists(c->stats_path)) fs::rename(c->stats_path, c->stats_path + ".prev", ec);
+  // What the replay held before this launch (its snapshot), from its first stats: this launch's
+  // progress and per-actor receipts are counted above it, across replay restarts.
+  bool have_baseline = false;
+  uint64_t baseline_inserted = 0;
+  nlohmann::json baseline_per_actor = nlohmann::json::object();
+  auto takeBaseline = [&](const nlohmann::json& rj) {
+    if (have_baseline || !rj.contains("inserted")) return;
+    have_baseline = true;
+    baseline_inserted = u64(rj, "inserted") - std::min(u64(rj, "inserted"), u64(rj, "inserted_since_start"));
+    if (rj.contains("restored_per_actor") && rj["restored_per_actor"].is_object()) baseline_per_actor = rj["restored_per_actor"];
+  };
+  // Transitions of actor `id` the replay took in this launch.
+  auto receivedThisLaunch = [&](const nlohmann::json& rj, const std::string& id) -> uint64_t {
+    const uint64_t now = rj.contains("per_actor") && rj["per_actor"].contains(id) ? rj["per_actor"][id].get<uint64_t>() : 0;
+    const uint64_t before = baseline_per_actor.contains(id) ? baseline_per_actor[id].get<uint64_t>() : 0;
+    return now - std::min(now, before);
+  };
+  uint64_t learner_lost_updates = 0, learner_updates_at_death = 0;
+  bool learner_lost_pending = false;
+  // The replay or the learner died: logs it and says whether it may start again (its stats file
+  // kept as .dead-N); if not (bad input, exit 2, or too many deaths), `error` says why.
+  auto mayRestart = [&](Child& c) -> bool {
+    std::fprintf(stderr, "\n[poise train] poise-%s exited unexpectedly (%s)", c.name.c_str(), c.howItEnded().c_str());
+    if (c.exit_code == 2 || c.restarts >= kMaxRestartsPerService) {
+      error = Status(StatusCode::kUnavailable, "poise-" + c.name + " exited unexpectedly (" + c.howItEnded() + ")" +
+                                                   (c.exit_code == 2 ? "" : " " + std::to_string(c.restarts + 1) + " times") + "; see " +
+                                                   c.log_path);
+      std::fprintf(stderr, "\n");
+      return false;
+    }
+    ++c.restarts;
+    fs::rename(c.stats_path, c.stats_path + ".dead-" + std::to_string(c.restarts), ec);
+    return true;
+  };
 
   // Waits (bounded) for a child's first stats file. A stop request during start-up ends the run as
   // a stop, not as a start-up failure: with Ctrl-C the children get the signal too and may already
@@ -288,7 +340,9 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     while (!fs::exists(c.stats_path) && Clock::now() < deadline && !g_stop_signal && !c.reap())
       std::this_thread::sleep_for(milliseconds(50));
     if (g_stop_signal) return Status::Ok();
-    if (!c.running()) return Status(StatusCode::kUnavailable, "poise-" + c.name + " exited at start; see " + c.log_path);
+    if (!c.running())
+      return Status(StatusCode::kUnavailable,
+                    "poise-" + c.name + " exited at start (" + c.howItEnded() + "): " + lastLogLine(c.log_path, "poise-" + c.name) + "; see " + c.log_path);
     if (!fs::exists(c.stats_path))
       return Status(StatusCode::kDeadlineExceeded,
                     "poise-" + c.name + ": no stats within " + std::to_string(seconds) + " s; see " + c.log_path);
@@ -298,6 +352,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   // learner loads LibTorch and builds its networks: actors start once it reports (bounded).
   error = replay.spawn();
   if (error.ok()) error = awaitFirstStats(replay, 15);
+  if (error.ok()) takeBaseline(readJson(replay.stats_path));
   if (error.ok() && !g_stop_signal) error = learner.spawn();
   if (error.ok() && !g_stop_signal) error = awaitFirstStats(learner, 60);
   for (auto& a : actors)
@@ -316,14 +371,40 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       stop_reason = g_stop_signal == SIGINT ? "SIGINT" : "SIGTERM";
       break;
     }
-    for (Child* c : {&replay, &learner})
-      if (c->reap()) error = Status(StatusCode::kUnavailable, "poise-" + c->name + " exited unexpectedly (" + c->howItEnded() + "); see " + c->log_path);
-    if (!error.ok()) break;
+    // The replay restarts from its snapshot (the actors re-send what it lacks), the learner from
+    // its checkpoint; bad input (exit 2, e.g. a corrupt snapshot set aside) or too many deaths end the run.
+    if (replay.reap()) {
+      if (!mayRestart(replay)) break;
+      std::fprintf(stderr, "; restart %d from its snapshot\n", replay.restarts);
+      error = replay.spawn();
+      if (!error.ok()) break;
+    }
+    if (learner.reap()) {
+      const uint64_t updates_at_death = u64(readJson(learner.stats_path), "updates");
+      if (!mayRestart(learner)) break;
+      learner_updates_at_death = std::max(learner_updates_at_death, updates_at_death);
+      learner_lost_pending = true;
+      const std::string ckpt = (run / "learner" / "checkpoint.bin").string();
+      const auto resume_flag = std::find(learner.args.begin(), learner.args.end(), "--resume");
+      if (resume_flag != learner.args.end()) learner.args.erase(resume_flag, resume_flag + 2);
+      if (fs::exists(ckpt)) learner.args.insert(learner.args.end(), {"--resume", ckpt});
+      std::fprintf(stderr, "; restart %d %s\n", learner.restarts, fs::exists(ckpt) ? ("from " + ckpt).c_str() : "from scratch (no checkpoint yet)");
+      error = learner.spawn();
+      if (!error.ok()) break;
+    }
+    if (learner_lost_pending && fs::exists(learner.stats_path)) {
+      // Updates since the dead learner's last checkpoint (counted from its last stats, <= 1 s old).
+      const uint64_t resumed = u64(readJson(learner.stats_path), "resumed_updates");
+      learner_lost_updates += learner_updates_at_death - std::min(learner_updates_at_death, resumed);
+      learner_updates_at_death = 0;
+      learner_lost_pending = false;
+    }
     for (auto& a : actors) {
       if (!a.reap()) continue;
       // Keep the dead incarnation's counters, move its stats aside, start a new one.
       const nlohmann::json last = readJson(a.stats_path);
-      for (const char* k : {"steps", "published_transitions", "published_batches", "unmatched_transitions", "episodes"})
+      for (const char* k : {"steps", "published_transitions", "published_batches", "unmatched_transitions", "episodes", "resent_transitions",
+                            "retention_dropped_transitions"})
         a.carried[k] = u64(a.carried, k) + u64(last, k);
       fs::rename(a.stats_path, a.stats_path + "." + std::to_string(a.restarts), ec);
       if (a.restarts >= kMaxRestartsPerActor) {
@@ -339,9 +420,9 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
 
     // Progress from the stats files.
     const nlohmann::json rj = readJson(replay.stats_path), lj = readJson(learner.stats_path);
-    // Progress = transitions the replay received (what the learner can train on); actors may be
-    // a DDS queue ahead of it.
-    const uint64_t steps = u64(rj, "inserted_since_start");
+    // Progress = transitions the replay took in this launch (what the learner can train on), each
+    // once across replay restarts; actors may be a DDS queue ahead of it.
+    const uint64_t steps = rj.contains("inserted") ? u64(rj, "inserted") - std::min(u64(rj, "inserted"), baseline_inserted) : last_steps;
     const auto now = Clock::now();
     const double dt = std::chrono::duration<double>(now - last_t).count();
     if (dt > 0) steps_per_s = static_cast<double>(steps - std::min(steps, last_steps)) / dt;
@@ -397,8 +478,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       const nlohmann::json rj = readJson(replay.stats_path);
       bool caught_up = rj.contains("per_actor");
       for (size_t i = 0; caught_up && i < actors.size(); ++i) {
-        const std::string id = std::to_string(i + 1);
-        const uint64_t got = rj["per_actor"].contains(id) ? rj["per_actor"][id].get<uint64_t>() : 0;
+        const uint64_t got = receivedThisLaunch(rj, std::to_string(i + 1));
         caught_up = got >= actorTotal(actors[i], readJson(actors[i].stats_path), "published_transitions");
       }
       if (caught_up) break;
@@ -430,7 +510,12 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     o["episodes"] = actorTotal(a, aj, "episodes");
     o["transitions_published"] = actorTotal(a, aj, "published_transitions");
     o["transitions_unmatched"] = actorTotal(a, aj, "unmatched_transitions");
-    o["transitions_received"] = rj.contains("per_actor") && rj["per_actor"].contains(id) ? rj["per_actor"][id].get<uint64_t>() : 0;
+    o["transitions_received"] = receivedThisLaunch(rj, id);
+    // Published but never taken by the replay (at stop, or lost for good): 0 is the contract.
+    o["transitions_lost"] = o["transitions_published"].get<uint64_t>() - std::min(o["transitions_published"].get<uint64_t>(),
+                                                                                o["transitions_received"].get<uint64_t>());
+    o["transitions_resent"] = actorTotal(a, aj, "resent_transitions");
+    o["retention_dropped_transitions"] = actorTotal(a, aj, "retention_dropped_transitions");
     o["final_policy_version"] = u64(aj, "policy_version");
     o["restarts"] = a.restarts;
     o["exit_code"] = a.exit_code;
@@ -440,7 +525,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
     s["actors"].push_back(o);
   }
   s["env_steps"] = total_steps;
-  s["env_steps_received"] = u64(rj, "inserted_since_start");
+  s["env_steps_received"] = u64(rj, "inserted") - std::min(u64(rj, "inserted"), baseline_inserted);
   double actor_lag_median = 0;
   if (!actor_lags.empty()) {
     std::nth_element(actor_lags.begin(), actor_lags.begin() + static_cast<long>(actor_lags.size() / 2), actor_lags.end());
@@ -460,6 +545,8 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                   {"actor_loss", f64(lj, "actor_loss")},
                   {"checkpoint_path", lj.contains("checkpoint_path") ? lj["checkpoint_path"] : nlohmann::json("")},
                   {"checkpoints_written", u64(lj, "checkpoints_written")},
+                  {"restarts", learner.restarts},
+                  {"lost_updates", learner_lost_updates},
                   {"exit_code", learner.exit_code},
                   {"signal", learner.signalName()},
                   {"killed", learner.killed}};
@@ -468,6 +555,12 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                  {"rejected", rj.contains("rejected") ? rj["rejected"] : nlohmann::json::object()},
                  {"missing_batches", rj.contains("missing_batches") ? rj["missing_batches"] : nlohmann::json::object()},
                  {"samples_served", u64(rj, "samples_served")},
+                 {"restarts", replay.restarts},
+                 {"restored_rows", u64(rj, "restored_rows")},
+                 {"restore_error", rj.contains("restore_error") ? rj["restore_error"] : nlohmann::json("")},
+                 {"snapshot_kept_aside", rj.contains("snapshot_kept_aside") ? rj["snapshot_kept_aside"] : nlohmann::json("")},
+                 {"duplicate_batches", u64(rj, "duplicate_batches")},
+                 {"nacks", u64(rj, "nacks")},
                  {"rate_limiter", rj.contains("rate_limiter") ? rj["rate_limiter"] : nlohmann::json::object()},
                  {"exit_code", replay.exit_code},
                  {"signal", replay.signalName()},

@@ -1,20 +1,29 @@
 // The `poise train` launcher: starts poise-replay, poise-learner and N poise-actor processes on one
 // DDS domain (loopback unless dds.* settings or CYCLONEDDS_URI say otherwise: the children inherit
 // the environment and get the same --dds-config and dds.* settings),
-// shows one progress line refreshed in place each second, restarts an actor that dies unexpectedly,
-// and stops everything on a stop request (SIGINT/SIGTERM), at max_minutes or at max_steps.
+// shows one progress line refreshed in place each second, restarts any child that dies
+// unexpectedly, and stops everything on a stop request (SIGINT/SIGTERM), at max_minutes or at max_steps.
 //
 // Contract: every child gets SIGTERM, up to 10 s to exit, then SIGKILL; every child is reaped on
 // every path (no orphans). Children are forked into the launcher's process group and carry
 // PR_SET_PDEATHSIG(SIGTERM), so they also stop when the launcher is killed. Each child's stats file
 // (<run>/<name>.json) and log (<run>/<name>.log) live in the run folder, the learner's checkpoints
 // in <run>/learner/ (with its evals.csv and policy_<env_steps>.bin files; policy.bin is the final
-// policy). At the end <run>/summary.json is written atomically. The replay or learner
-// dying unexpectedly stops the run with a non-ok Status (the summary is still written). Start
-// order: replay, then learner, then actors once the learner reports (its stats file exists).
-// --steps counts the transitions the replay received in this launch (actors may be a DDS queue
-// ahead). On stop the replay is told to drain (SIGUSR1: admit every batch whatever its rate
-// limiter says) before the actors get SIGTERM, so their last batches arrive.
+// policy). At the end <run>/summary.json is written atomically, also after SIGINT/SIGTERM (a
+// SIGKILL of the launcher leaves none: the children stop cleanly, see docs/reliability.md).
+// Crashes: an actor that dies is restarted (a new stream: what it published arrived); the replay
+// is restarted from its snapshot, the actors re-sending what it lacks (replay/replay_server.h,
+// "Streams"); the learner is restarted with --resume from its latest checkpoint (updates since
+// then are lost and counted, learner.lost_updates). Up to 10 restarts each; a child that exits 2
+// (bad input: a corrupt snapshot or checkpoint, set aside) or dies more often ends the run with a
+// non-ok Status (poise train: exit 3; the summary is still written). Start order: replay, then
+// learner, then actors once the learner reports; readiness is this launch's stats files (an
+// earlier launch's are moved aside to *.json.prev first).
+// --steps counts the transitions the replay took in this launch, each once across replay restarts
+// (actors may be a DDS queue ahead); per actor, the summary has published, received (in this
+// launch), lost (published - received, 0 unless something failed), resent and
+// retention_dropped transitions. On stop the replay is told to drain (SIGUSR1: admit every batch
+// whatever its rate limiter says) before the actors get SIGTERM, so their last batches arrive.
 // Step and time limits are checked once a second from the stats files, so a run overshoots
 // --steps by up to one second of acting.
 // Not thread-safe: one launch per process (it installs SIGINT/SIGTERM handlers for its duration).

@@ -15,7 +15,7 @@ namespace {
 
 const char* kUsage =
     "usage: poise-learner [--domain N] [--id N] [--robot CFG] [--preset NAME|FILE] [--set key=value]...\n"
-    "                     [--out DIR] [--publish-every K] [--checkpoint-every N] [--prefetch D]\n"
+    "                     [--out DIR] [--publish-every K] [--checkpoint-every N] [--checkpoint-every-s S] [--prefetch D]\n"
     "                     [--minutes M] [--stats PATH] [--resume CHECKPOINT]\n"
     "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
     "presets: configs/NAME.yaml (paper, fast, paper_td3) or a YAML file; keys: learner.*, train.*, env.*, replay.*\n";
@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   }
   auto args = cli::parseProcessFlags(argc, argv,
                                      {"--robot", "--preset", "--out", "--stats", "--resume", "--domain", "--id", "--publish-every",
-                                      "--checkpoint-every", "--prefetch", "--minutes", dds::kNetworkConfigFlag},
+                                      "--checkpoint-every", "--checkpoint-every-s", "--prefetch", "--minutes", dds::kNetworkConfigFlag},
                                      dds::networkFlagAliases());
   if (!args.ok()) return usage(args.status().message());
   const cli::Flags& flags = args->flags;
@@ -62,6 +62,9 @@ int main(int argc, char** argv) {
                            intFlag("--checkpoint-every", 1, 1 << 30, &config.checkpoint_every),
                            intFlag("--prefetch", 2, 64, &config.prefetch)})
     if (!st.ok()) return usage(st.message());
+  auto every_s = flags.getDouble("--checkpoint-every-s", config.checkpoint_every_s);
+  if (!every_s.ok()) return usage(every_s.status().message());
+  config.checkpoint_every_s = *every_s;
   auto minutes = flags.getDouble("--minutes", config.max_minutes);
   if (!minutes.ok()) return usage(minutes.status().message());
   config.max_minutes = *minutes;

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <filesystem>
@@ -29,6 +30,7 @@ Status LearnerProcessConfig::validate() const {
   if (domain_id > 232) return invalidArgument("learner.domain: must be in [0, 232]");
   if (publish_every < 1) return invalidArgument("--publish-every: must be >= 1");
   if (checkpoint_every < 1) return invalidArgument("--checkpoint-every: must be >= 1");
+  if (!std::isfinite(checkpoint_every_s)) return invalidArgument("--checkpoint-every-s: must be finite");
   if (prefetch < 2) return invalidArgument("--prefetch: must be >= 2");
   if (request_timeout_ms < 1) return invalidArgument("--request-timeout-ms: must be >= 1");
   if (max_minutes < 0) return invalidArgument("--minutes: must be >= 0");
@@ -62,9 +64,18 @@ Result<std::unique_ptr<LearnerProcess>> LearnerProcess::create(TrainConfig train
   p->agent_ = std::make_unique<Agent>(S, A, env->actionBound(), train.learner);
   if (!config.resume.empty()) {
     auto extra = p->agent_->loadCheckpoint(config.resume);
-    if (!extra.ok()) return extra.status().withContext("--resume");
+    if (!extra.ok()) {
+      if (extra.status().code() == StatusCode::kNotFound || !std::filesystem::exists(config.resume))
+        return extra.status().withContext("--resume");
+      // Kept, never overwritten by this learner's first checkpoint.
+      const std::string aside = config.resume + ".bad-" + std::to_string(unixTimeMs());
+      std::error_code ec;
+      std::filesystem::rename(config.resume, aside, ec);
+      return Status(extra.status().code(), "--resume: " + extra.status().message() + "; the file is " +
+                                               (ec ? "left in place (cannot rename it: " + ec.message() + ")" : "kept as " + aside));
+    }
     p->resumed_from_ = config.resume;
-    p->updates_ = p->weights_version_ = p->agent_->updates();
+    p->updates_ = p->weights_version_ = p->resumed_updates_ = p->agent_->updates();
   }
   p->meta_.robot_fingerprint = (*model)->fingerprint;
   p->meta_.state_layout = train.env.state;
@@ -288,6 +299,9 @@ void LearnerProcess::learnLoop() {
   };
 
   uint64_t since_publish = 0, since_checkpoint = 0;
+  auto last_checkpoint_at = Clock::now();
+  const auto checkpoint_period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+      config_.checkpoint_every_s > 0 ? config_.checkpoint_every_s : 1e9));
   const uint64_t eval_every = static_cast<uint64_t>(train_.eval_every);
   uint64_t next_eval = (env_steps_.load() / eval_every + 1) * eval_every, last_eval_steps = 0;
   while (!stopping_.load()) {
@@ -354,8 +368,9 @@ void LearnerProcess::learnLoop() {
       const Status st = publishWeights();
       if (st.code() != StatusCode::kOk) std::fprintf(stderr, "[poise-learner] publish: %s\n", st.message().c_str());
     }
-    if (++since_checkpoint >= static_cast<uint64_t>(config_.checkpoint_every)) {
+    if (++since_checkpoint >= static_cast<uint64_t>(config_.checkpoint_every) || Clock::now() - last_checkpoint_at >= checkpoint_period) {
       since_checkpoint = 0;
+      last_checkpoint_at = Clock::now();
       const Status st = checkpoint();
       if (!st.ok()) std::fprintf(stderr, "[poise-learner] checkpoint: %s\n", st.message().c_str());
     }
@@ -422,6 +437,7 @@ std::string LearnerProcess::statsJson() const {
   j["env_steps"] = env_steps_.load();
   j["priority_updates_sent"] = priority_updates_sent_;
   j["resumed_from"] = resumed_from_;
+  j["resumed_updates"] = resumed_updates_;
   if (!lags_.empty()) {
     std::vector<double> sorted = lags_;
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());

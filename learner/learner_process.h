@@ -29,8 +29,12 @@
 //   start; weights versions continue from its update count; evals.csv is appended to.
 // - Every publish_every updates (and once at stop): exportPolicy with version = update count and
 //   publishes encodePolicy bytes on the weights topic (transient-local keep-last 1).
-// - Every checkpoint_every updates and at stop: Agent::saveCheckpoint to out_dir/checkpoint.bin
-//   (atomic: the Agent writes path.tmp and renames); the path is in the stats once written.
+// - Every checkpoint_every updates, every checkpoint_every_s seconds (when there were updates) and
+//   at stop: Agent::saveCheckpoint to out_dir/checkpoint.bin (atomic: the Agent writes path.tmp
+//   and renames); the path is in the stats once written. A killed learner so loses at most
+//   checkpoint_every_s of updates (poise train restarts it from the checkpoint).
+// - A --resume checkpoint that fails its check is never overwritten: it is moved aside to
+//   <path>.bad-<unix_ms> and create() fails naming both files.
 // - done() turns true once max_minutes have passed (0 = never); main then calls stop().
 // - stop() is idempotent: stops and joins the threads (the learn thread takes the final
 //   checkpoint and publishes the final weights before it exits), waits up to 1 s for the weights'
@@ -43,7 +47,7 @@
 //   "policy_lag_median" (over the last 2048 batches), "env_steps" (replay's inserted count),
 //   "eval": {"env_steps", "updates", "success_0.01", "success_0.02", "success_0.05",
 //   "mean_final_error", "stable_fraction"} (the latest evaluation; absent before the first),
-//   "resumed_from", "priority_updates_sent"}.
+//   "resumed_from", "resumed_updates" (the checkpoint's update count), "priority_updates_sent"}.
 #pragma once
 
 #include <atomic>
@@ -76,6 +80,7 @@ struct LearnerProcessConfig {
   std::string out_dir = "runs/learner";
   int publish_every = 200;          // updates between weight publications
   int checkpoint_every = 5000;      // updates between checkpoints
+  double checkpoint_every_s = 60;   // and at least this often while updating (<= 0: by count only)
   int prefetch = 16;                // sample requests kept in flight (>= 2): 16 keep a 50 ms link busy (bench/bench_latency.sh)
   int request_timeout_ms = 5000;    // re-send a request unanswered this long
   double max_minutes = 0;           // 0 = until stopped
@@ -138,6 +143,7 @@ class LearnerProcess {
   double policy_lag_ = 0, critic_loss_ = 0, actor_loss_ = 0, mean_q_ = 0;
   std::map<std::string, uint64_t> rejected_;
   std::string checkpoint_path_, error_, resumed_from_;
+  uint64_t resumed_updates_ = 0;
   std::vector<double> lags_;  // ring of the last kLagWindow batches' policy lag
   size_t lag_next_ = 0;
   std::string eval_json_;     // latest evaluation, JSON object text

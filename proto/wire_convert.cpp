@@ -100,13 +100,15 @@ TransitionView TransitionRows::view(int i, uint32_t actor_id) const {
 
 // ---- TransitionBatch ----
 
-void transitionsToWire(const TransitionRows& rows, uint32_t actor_id, uint64_t sequence_number, uint64_t fingerprint,
+void transitionsToWire(const TransitionRows& rows, const StreamPosition& position, uint64_t fingerprint,
                        poise_wire_TransitionBatch* out) {
   *out = poise_wire_TransitionBatch{};
   out->format_version = kFormatVersion;
   out->fingerprint = fingerprint;
-  out->actor_id = actor_id;
-  out->sequence_number = sequence_number;
+  out->actor_id = position.actor_id;
+  out->incarnation = position.incarnation;
+  out->sequence_number = position.sequence_number;
+  out->first_retained = position.first_retained;
   out->count = static_cast<uint32_t>(rows.count);
   out->state_dim = static_cast<uint32_t>(rows.dims.state);
   out->action_dim = static_cast<uint32_t>(rows.dims.action);
@@ -138,6 +140,9 @@ Status validateTransitions(const poise_wire_TransitionBatch& m, const Transition
   POISE_RETURN_IF_ERROR(dim("state_dim", m.state_dim, e.dims.state));
   POISE_RETURN_IF_ERROR(dim("action_dim", m.action_dim, e.dims.action));
   POISE_RETURN_IF_ERROR(dim("goal_dim", m.goal_dim, e.dims.goal));
+  if (m.first_retained > m.sequence_number)
+    return invalidArgument("TransitionBatch.first_retained: " + std::to_string(m.first_retained) + " is after sequence_number " +
+                           std::to_string(m.sequence_number));
   if (m.count == 0 || m.count > kMaxBatchRows)
     return invalidArgument("TransitionBatch.count: expected 1.." + std::to_string(kMaxBatchRows) + ", got " + std::to_string(m.count));
   const uint32_t n = m.count;
@@ -395,6 +400,26 @@ void flowToWire(const FlowInfo& info, uint64_t fingerprint, poise_wire_FlowContr
   out->sequence_number = info.sequence_number;
   out->admit = info.admit ? 1 : 0;
   out->inserted = info.inserted;
+  out->replay_instance = info.replay_instance;
+  pointTo(info.stream_actor_ids, &out->stream_actor_ids);
+  pointTo(info.stream_incarnations, &out->stream_incarnations);
+  pointTo(info.stream_expected, &out->stream_expected);
+  pointTo(info.stream_durable, &out->stream_durable);
+  pointTo(info.stream_nacks, &out->stream_nacks);
+}
+
+void FlowInfo::addStream(uint32_t actor_id, uint64_t incarnation, uint64_t expected, uint64_t durable, uint32_t nacks) {
+  stream_actor_ids.push_back(actor_id);
+  stream_incarnations.push_back(incarnation);
+  stream_expected.push_back(expected);
+  stream_durable.push_back(durable);
+  stream_nacks.push_back(nacks);
+}
+
+int FlowInfo::findStream(uint32_t actor_id, uint64_t incarnation) const {
+  for (size_t i = 0; i < stream_actor_ids.size(); ++i)
+    if (stream_actor_ids[i] == actor_id && stream_incarnations[i] == incarnation) return static_cast<int>(i);
+  return -1;
 }
 
 Result<FlowInfo> flowFromWire(const poise_wire_FlowControl& m, uint64_t expected_fingerprint) {
@@ -404,10 +429,24 @@ Result<FlowInfo> flowFromWire(const poise_wire_FlowControl& m, uint64_t expected
   if (m.fingerprint != expected_fingerprint)
     return invalidArgument("FlowControl.fingerprint: expected " + hex(expected_fingerprint) + ", got " + hex(m.fingerprint));
   if (m.admit > 1) return invalidArgument("FlowControl.admit: expected 0 or 1, got " + std::to_string(m.admit));
+  const uint32_t n = m.stream_actor_ids._length;
+  if (n > kMaxFlowStreams)
+    return invalidArgument("FlowControl.stream_actor_ids: at most " + std::to_string(kMaxFlowStreams) + " streams, got " + std::to_string(n));
+  POISE_RETURN_IF_ERROR(checkLength("stream_incarnations", m.stream_incarnations, n, 1, "ids", "FlowControl"));
+  POISE_RETURN_IF_ERROR(checkLength("stream_expected", m.stream_expected, n, 1, "ids", "FlowControl"));
+  POISE_RETURN_IF_ERROR(checkLength("stream_durable", m.stream_durable, n, 1, "ids", "FlowControl"));
+  POISE_RETURN_IF_ERROR(checkLength("stream_nacks", m.stream_nacks, n, 1, "ids", "FlowControl"));
   FlowInfo f;
   f.sequence_number = m.sequence_number;
   f.admit = m.admit == 1;
   f.inserted = m.inserted;
+  f.replay_instance = m.replay_instance;
+  for (uint32_t i = 0; i < n; ++i) {
+    if (m.stream_durable._buffer[i] > m.stream_expected._buffer[i])
+      return invalidArgument("FlowControl.stream_durable[" + std::to_string(i) + "]: after stream_expected");
+    f.addStream(m.stream_actor_ids._buffer[i], m.stream_incarnations._buffer[i], m.stream_expected._buffer[i], m.stream_durable._buffer[i],
+                m.stream_nacks._buffer[i]);
+  }
   return f;
 }
 

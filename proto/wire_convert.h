@@ -56,7 +56,14 @@ struct TransitionRows {
 };
 
 // ---- TransitionBatch ----
-void transitionsToWire(const TransitionRows& rows, uint32_t actor_id, uint64_t sequence_number, uint64_t fingerprint,
+// Where a batch sits in its actor's stream (proto/poise_wire.idl, TransitionBatch).
+struct StreamPosition {
+  uint32_t actor_id = 0;
+  uint64_t incarnation = 0;
+  uint64_t sequence_number = 0;
+  uint64_t first_retained = 0;
+};
+void transitionsToWire(const TransitionRows& rows, const StreamPosition& position, uint64_t fingerprint,
                        poise_wire_TransitionBatch* out);
 Status validateTransitions(const poise_wire_TransitionBatch& msg, const TransitionShape& expected);
 Result<std::vector<TransitionView>> transitionsFromWire(const poise_wire_TransitionBatch& msg, const TransitionShape& expected);
@@ -126,14 +133,25 @@ void prioritiesToWire(const std::vector<uint64_t>& keys, const std::vector<float
 Status prioritiesFromWire(const poise_wire_PriorityUpdate& msg, uint64_t expected_fingerprint, std::vector<uint64_t>* keys,
                           std::vector<float>* td_errors);
 
-// The replay's flow control (rate limiter state) for the actors.
+// The replay's flow control (rate limiter state) and acknowledgements for the actors.
 struct FlowInfo {
   uint64_t sequence_number = 0;
   bool admit = true;
   uint64_t inserted = 0;
+  uint64_t replay_instance = 0;
+  // One entry per stream, equal lengths (the wire's stream_* columns).
+  std::vector<uint32_t> stream_actor_ids, stream_nacks;
+  std::vector<uint64_t> stream_incarnations, stream_expected, stream_durable;
+
+  void addStream(uint32_t actor_id, uint64_t incarnation, uint64_t expected, uint64_t durable, uint32_t nacks);
+  // The index of the stream (actor_id, incarnation), or -1.
+  int findStream(uint32_t actor_id, uint64_t incarnation) const;
 };
+inline constexpr uint32_t kMaxFlowStreams = 4096;
+// Points into `info`'s vectors (see *ToWire above).
 void flowToWire(const FlowInfo& info, uint64_t fingerprint, poise_wire_FlowControl* out);
-// Checks format_version and fingerprint.
+// Checks format_version, fingerprint, admit and the stream columns (equal lengths, at most
+// kMaxFlowStreams, expected >= durable).
 Result<FlowInfo> flowFromWire(const poise_wire_FlowControl& msg, uint64_t expected_fingerprint);
 
 // "TransitionBatch.states" for "TransitionBatch.states: expected ..."; "unknown" when there is none.

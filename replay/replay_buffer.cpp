@@ -18,7 +18,9 @@ namespace poise {
 namespace {
 
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'R', 'B', '\0'};
-constexpr uint32_t kFormatVersion = 1;
+// 2: `reserved` is the length of the caller's extra bytes, stored after the rows (1: always 0).
+constexpr uint32_t kFormatVersion = 2;
+constexpr uint32_t kMaxExtraBytes = 64u << 20;
 constexpr size_t kMinGrowRows = 1024;
 constexpr double kPriorityEpsilon = 1e-6;  // keeps a zero-error transition drawable
 
@@ -370,8 +372,19 @@ void ReplayBuffer::copyRow(size_t slot, int row, SampleBatch* out) const {
 
 void ReplayBuffer::insert(const TransitionView& t) {
   POISE_DEMAND(t.state && t.action && t.next_state && (dims_.goal == 0 || t.achieved_goal));
-  const size_t cap = static_cast<size_t>(config_.capacity);
   std::lock_guard<std::mutex> lock(mutex_);
+  insertLocked(t);
+}
+
+void ReplayBuffer::insertAll(const std::vector<TransitionView>& rows, const std::function<void()>& under_lock) {
+  for (const TransitionView& t : rows) POISE_DEMAND(t.state && t.action && t.next_state && (dims_.goal == 0 || t.achieved_goal));
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const TransitionView& t : rows) insertLocked(t);
+  if (under_lock) under_lock();
+}
+
+void ReplayBuffer::insertLocked(const TransitionView& t) {
+  const size_t cap = static_cast<size_t>(config_.capacity);
   if (size_ == cap) {
     indexRemove(head_);  // evict the oldest; its row is overwritten below
   } else {
@@ -501,7 +514,7 @@ uint64_t ReplayBuffer::sampled() const {
 //   terminal u8, achieved_goal f32, safe u8, actor_id u32, episode u64, step u32, policy_version u64,
 //   priority f64; then u64 FNV-1a of every preceding byte.
 
-Status ReplayBuffer::save(const std::string& path) const {
+Status ReplayBuffer::save(const std::string& path, const std::function<std::string()>& capture_extra) const {
   Columns snap;
   SnapshotHeader h;
   h.state = dims_.state;
@@ -515,6 +528,7 @@ Status ReplayBuffer::save(const std::string& path) const {
   // copies in one lock hold (the old way), so a snapshot is never emptied by a fast producer.
   size_t n0 = 0, head0 = 0, cut = 0;
   uint64_t inserted0 = 0, generation0 = 0;
+  std::string extra;
   double max_lock_ms = 0;
   const size_t cap = static_cast<size_t>(config_.capacity);
   const size_t S = dims_.state, A = dims_.action, G = dims_.goal;
@@ -528,6 +542,7 @@ Status ReplayBuffer::save(const std::string& path) const {
       generation0 = generation_;
       h.sampled = sampled_;
       h.max_priority = max_priority_;
+      if (capture_extra) extra = capture_extra();
     }
     snap.resizeRows(n0, dims_, true);  // allocated (and faulted in) without the lock
     cut = 0;  // rows [0, cut) of the copy are dropped (overwritten before they were copied)
@@ -563,6 +578,8 @@ Status ReplayBuffer::save(const std::string& path) const {
     if (cut <= n0 / 2) break;
   }
   if (cut > 0) snap.dropFront(cut, dims_);
+  if (extra.size() > kMaxExtraBytes) return invalidArgument(path + ": extra: " + std::to_string(extra.size()) + " bytes, more than 64 MiB");
+  h.reserved = static_cast<uint32_t>(extra.size());
   h.count = n0 - cut;
   h.inserted = inserted0;
   {
@@ -583,7 +600,7 @@ Status ReplayBuffer::save(const std::string& path) const {
          w.writeVector(snap.action) && w.writeVector(snap.reward) && w.writeVector(snap.next_state) &&
          w.writeVector(snap.terminal) && w.writeVector(snap.achieved_goal) && w.writeVector(snap.safe) &&
          w.writeVector(snap.actor_id) && w.writeVector(snap.episode) && w.writeVector(snap.step) &&
-         w.writeVector(snap.policy_version) && w.writeVector(snap.priority);
+         w.writeVector(snap.policy_version) && w.writeVector(snap.priority) && (extra.empty() || w.write(extra.data(), extra.size()));
     const uint64_t checksum = w.checksum();
     ok = ok && w.writeRaw(&checksum, sizeof(checksum)) && w.flush() && ::fsync(fd) == 0;
     if (!ok) {
@@ -608,7 +625,7 @@ Status ReplayBuffer::save(const std::string& path) const {
   return Status::Ok();
 }
 
-Status ReplayBuffer::load(const std::string& path) {
+Status ReplayBuffer::load(const std::string& path, std::string* extra) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
     if (errno == ENOENT) return notFound(path + ": cannot open: " + errnoText());
@@ -629,14 +646,18 @@ Status ReplayBuffer::load(const std::string& path) {
         r.read(&h.sampled, 8) && r.read(&h.max_priority, 8)))
     return dataLoss(path + ": cannot read the header");
   if (std::memcmp(magic, kMagic, sizeof(kMagic)) != 0) return dataLoss(path + ": magic: not a Poise replay snapshot");
-  if (h.version != kFormatVersion)
+  if (h.version == 1 && h.reserved != 0) return dataLoss(path + ": reserved: not 0 in a format 1 file (corrupt header)");
+  if (h.reserved > kMaxExtraBytes) return dataLoss(path + ": extra: length " + std::to_string(h.reserved) + " too large (corrupt header)");
+  if (h.version != kFormatVersion && h.version != 1)
     return invalidArgument(path + ": version: file has " + std::to_string(h.version) + ", this build reads " +
                            std::to_string(kFormatVersion));
   const ReplayDims file_dims{h.state, h.action, h.goal};
   if (!file_dims.validate().ok()) return dataLoss(path + ": dims: invalid in the file (corrupt header)");
   // Size check before allocating anything, so a corrupt count cannot ask for absurd memory.
   const uint64_t row_bytes = rowBytes(file_dims);
-  const uint64_t payload = file_bytes - kHeaderBytes - kChecksumBytes;
+  if (file_bytes < kHeaderBytes + kChecksumBytes + h.reserved)
+    return dataLoss(path + ": truncated: " + std::to_string(file_bytes) + " bytes, fewer than the header and its extra bytes");
+  const uint64_t payload = file_bytes - kHeaderBytes - kChecksumBytes - h.reserved;
   if (h.count > payload / row_bytes || h.count * row_bytes != payload)
     return dataLoss(path + ": truncated or padded: " + std::to_string(file_bytes) + " bytes, " +
                     std::to_string(h.count) + " transitions need " +
@@ -650,8 +671,10 @@ Status ReplayBuffer::load(const std::string& path) {
                        r.readVector(&snap.achieved_goal) && r.readVector(&snap.safe) &&
                        r.readVector(&snap.actor_id) && r.readVector(&snap.episode) && r.readVector(&snap.step) &&
                        r.readVector(&snap.policy_version) && r.readVector(&snap.priority);
+  std::string extra_bytes(h.reserved, '\0');
+  const bool extra_ok = h.reserved == 0 || r.read(extra_bytes.data(), extra_bytes.size());
   uint64_t stored = 0;
-  if (!read_ok || !r.readRaw(&stored, sizeof(stored))) return dataLoss(path + ": truncated while reading the rows");
+  if (!read_ok || !extra_ok || !r.readRaw(&stored, sizeof(stored))) return dataLoss(path + ": truncated while reading the rows");
   if (stored != r.checksum()) return dataLoss(path + ": checksum: mismatch, the file is corrupt");
 
   // A well-formed snapshot of another buffer shape is the caller's mistake, not corruption.
@@ -711,6 +734,7 @@ Status ReplayBuffer::load(const std::string& path) {
   ++generation_;
   sampled_ = h.sampled;
   max_priority_ = h.max_priority;
+  if (extra) *extra = std::move(extra_bytes);
   return Status::Ok();
 }
 

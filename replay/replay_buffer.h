@@ -85,6 +85,11 @@ class ReplayBuffer {
   // Copies one transition in, evicting the oldest when full. O(log n) with the sum tree; a new
   // transition gets the largest priority seen so far.
   void insert(const TransitionView& t);
+  // Inserts `rows` under one hold of the lock, then calls `under_lock` (if set) still holding it:
+  // a save() sees either none or all of them, together with what under_lock recorded (the replay
+  // server's per-actor stream positions, kept consistent with its snapshot's rows this way).
+  // under_lock must not call back into the buffer.
+  void insertAll(const std::vector<TransitionView>& rows, const std::function<void()>& under_lock = nullptr);
 
   // Fills `out` with batch_size transitions drawn with replacement; returns false (and leaves `out`
   // empty) when batch_size <= 0 or the buffer holds fewer than max(min_size, 1) transitions.
@@ -105,12 +110,16 @@ class ReplayBuffer {
   // Snapshot: writes every live transition (oldest first, with its priority), the counters, a format
   // version and the dims to `path` atomically (write path.tmp, fsync, rename), followed by a 64-bit
   // FNV-1a checksum of everything before it. Host byte order (little-endian on our targets).
-  Status save(const std::string& path) const;
+  // `capture_extra`, if set, is called under the lock at the moment the copy is taken (the rows it
+  // sees are exactly the snapshot's) and its bytes (at most 64 MiB) are stored in the file, under
+  // the checksum; load() hands them back. It must not call back into the buffer.
+  Status save(const std::string& path, const std::function<std::string()>& capture_extra = nullptr) const;
   // Replaces the contents and counters with a snapshot (the sampling stream is not part of it).
   // Rejects, leaving the buffer unchanged, a missing file (notFound), a truncated or corrupt one
   // (dataLoss) and one whose version or dims do not match (invalidArgument); messages name the file
-  // and the field. A snapshot larger than this buffer's capacity keeps its newest rows.
-  Status load(const std::string& path);
+  // and the field. A snapshot larger than this buffer's capacity keeps its newest rows. `extra`
+  // (if set) receives the bytes save() stored (empty for a snapshot without them, or of format 1).
+  Status load(const std::string& path, std::string* extra = nullptr);
 
  private:
   // Flat per-field arrays; `rows` rows are allocated, the live ones are tracked by the ring below.
@@ -162,6 +171,7 @@ class ReplayBuffer {
   // All of these expect mutex_ held.
   void growStorageFor(size_t slot);
   void writeRow(size_t slot, const TransitionView& t);
+  void insertLocked(const TransitionView& t);  // mutex_ held
   void indexRemove(size_t slot);
   uint64_t keyOfSlot(size_t slot) const;
   bool slotOfKey(uint64_t key, size_t* slot) const;

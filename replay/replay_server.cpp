@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <random>
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
@@ -15,6 +17,28 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// The streams' positions inside a snapshot (ReplayBuffer's extra bytes), little-endian:
+// u32 format (1), u32 count, then per stream u32 actor_id, u64 incarnation, u64 next batch,
+// u64 rows, u64 batches lost for good.
+constexpr uint32_t kStreamsFormat = 1;
+constexpr size_t kStreamRecordBytes = 4 + 8 * 4;
+
+template <typename T>
+void put(std::string* out, T v) {
+  out->append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+template <typename T>
+T get(const std::string& in, size_t* at) {
+  T v;
+  std::memcpy(&v, in.data() + *at, sizeof v);
+  *at += sizeof v;
+  return v;
+}
+
+uint64_t randomInstance() {
+  std::random_device rd;
+  return (static_cast<uint64_t>(rd()) << 32) ^ rd() ^ static_cast<uint64_t>(unixTimeMs());
+}
 
 }  // namespace
 
@@ -24,6 +48,7 @@ void ReplayServerConfig::bind(ConfigBinder& b, const std::string& p) {
   b.bind(p + "stats_path", &stats_path);
   b.bind(p + "stats_every_s", &stats_every_s);
   b.bind(p + "take_max", &take_max);
+  b.bind(p + "start_empty_on_bad_snapshot", &start_empty_on_bad_snapshot);
   rate.bind(b);
 }
 
@@ -55,11 +80,13 @@ Result<std::unique_ptr<ReplayServer>> ReplayServer::create(RobotModelPtr model, 
     relabel = [env, A](float* st, float* s2, float* r, float* term, const float* goal, bool safe) {
       ReachEnv::relabelGoal(env, A, st, s2, r, term, goal, safe);
     };
+  s->relabel_ = relabel;
   auto buffer = ReplayBuffer::create(s->shape_.dims, replay, relabel);
   if (!buffer.ok()) return buffer.status();
   s->buffer_ = std::move(buffer).value();
   s->limiter_ = std::make_unique<RateLimiter>(server.rate);
   if (server.rate.samples_per_insert > 0) s->config_.take_max = std::min(server.take_max, 4);
+  s->replay_instance_ = randomInstance();
   return s;
 }
 
@@ -68,17 +95,9 @@ ReplayServer::~ReplayServer() { stop(); }
 Status ReplayServer::start() {
   if (started_.exchange(true)) return Status(StatusCode::kFailedPrecondition, "ReplayServer: already started");
   started_at_ = Clock::now();
-  if (!config_.snapshot_path.empty() && std::filesystem::exists(config_.snapshot_path)) {
-    const Status st = buffer_->load(config_.snapshot_path);
-    std::lock_guard<std::mutex> lock(counters_mutex_);
-    if (st.ok()) {
-      restored_rows_ = buffer_->size();
-      limiter_->restore(buffer_->inserted(), buffer_->sampled());
-      std::fprintf(stderr, "[poise-replay] restored %zu transitions from %s\n", buffer_->size(), config_.snapshot_path.c_str());
-    } else {
-      restore_error_ = st.message();
-      std::fprintf(stderr, "[poise-replay] snapshot not restored, starting empty: %s\n", st.message().c_str());
-    }
+  if (Status restored = restoreSnapshot(); !restored.ok()) {
+    started_ = false;  // stop() then writes nothing: no snapshot over the path, no stats
+    return restored;
   }
   auto participant = dds::Participant::create(config_.domain_id, config_.network);
   if (!participant.ok()) return participant.status();
@@ -136,6 +155,88 @@ void ReplayServer::stop() {
   participant_.reset();
 }
 
+Status ReplayServer::restoreSnapshot() {
+  if (config_.snapshot_path.empty() || !std::filesystem::exists(config_.snapshot_path)) return Status::Ok();
+  std::string extra;
+  Status st = buffer_->load(config_.snapshot_path, &extra);
+  if (st.ok()) st = decodeStreams(extra).withContext(config_.snapshot_path);
+  if (st.ok()) {
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    restored_rows_ = buffer_->size();
+    limiter_->restore(buffer_->inserted(), buffer_->sampled());
+    std::fprintf(stderr, "[poise-replay] restored %zu transitions and %zu actor streams from %s\n", buffer_->size(), streams_.size(),
+                 config_.snapshot_path.c_str());
+    return Status::Ok();
+  }
+  // Never overwritten: the next snapshot would replace it with whatever this run holds.
+  const std::string aside = config_.snapshot_path + ".bad-" + std::to_string(unixTimeMs());
+  std::error_code ec;
+  std::filesystem::rename(config_.snapshot_path, aside, ec);
+  const std::string kept = ec ? "left in place (cannot rename it to " + aside + ": " + ec.message() + ")" : "kept as " + aside;
+  {
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    restore_error_ = st.message();
+    if (!ec) snapshot_kept_aside_ = aside;
+  }
+  if (ec || !config_.start_empty_on_bad_snapshot)
+    return Status(st.code() == StatusCode::kInvalidArgument ? StatusCode::kInvalidArgument : StatusCode::kDataLoss,
+                  "snapshot not restored: " + st.message() + "; the file is " + kept +
+                      (ec ? "" : "; restart with --set server.start_empty_on_bad_snapshot=true to start empty"));
+  // load() leaves the buffer unchanged on error, but a bad stream table may follow a good load.
+  auto fresh = ReplayBuffer::create(buffer_->dims(), buffer_->config(), relabel_);
+  if (!fresh.ok()) return fresh.status();
+  buffer_ = std::move(fresh).value();
+  std::fprintf(stderr, "[poise-replay] snapshot not restored (%s); the file is %s; starting empty as told\n", st.message().c_str(),
+               kept.c_str());
+  std::lock_guard<std::mutex> lock(streams_mutex_);
+  streams_.clear();
+  restored_per_actor_.clear();
+  return Status::Ok();
+}
+
+std::string ReplayServer::encodeStreams() const {
+  std::string out;
+  put<uint32_t>(&out, kStreamsFormat);
+  put<uint32_t>(&out, static_cast<uint32_t>(streams_.size()));
+  for (const auto& [key, st] : streams_) {
+    put<uint32_t>(&out, key.first);
+    put<uint64_t>(&out, key.second);
+    put<uint64_t>(&out, st.in_buffer);
+    put<uint64_t>(&out, st.rows_in_buffer);
+    put<uint64_t>(&out, st.lost);
+  }
+  return out;
+}
+
+Status ReplayServer::decodeStreams(const std::string& bytes) {
+  std::map<StreamKey, Stream> streams;
+  std::map<uint32_t, uint64_t> restored;
+  if (!bytes.empty()) {
+    if (bytes.size() < 8) return dataLoss("streams: truncated (" + std::to_string(bytes.size()) + " bytes)");
+    size_t at = 0;
+    const uint32_t format = get<uint32_t>(bytes, &at), count = get<uint32_t>(bytes, &at);
+    if (format != kStreamsFormat) return invalidArgument("streams.format: file has " + std::to_string(format) + ", this build reads 1");
+    if (bytes.size() != 8 + size_t{count} * kStreamRecordBytes)
+      return dataLoss("streams: " + std::to_string(count) + " streams need " + std::to_string(8 + size_t{count} * kStreamRecordBytes) +
+                      " bytes, got " + std::to_string(bytes.size()));
+    for (uint32_t i = 0; i < count; ++i) {
+      const uint32_t actor = get<uint32_t>(bytes, &at);
+      const uint64_t incarnation = get<uint64_t>(bytes, &at);
+      Stream st;
+      st.expected = st.in_buffer = st.durable = get<uint64_t>(bytes, &at);
+      st.rows_taken = st.rows_in_buffer = get<uint64_t>(bytes, &at);
+      st.lost = get<uint64_t>(bytes, &at);
+      st.last_seen = Clock::now();
+      restored[actor] += st.rows_taken;
+      streams[{actor, incarnation}] = st;
+    }
+  }
+  std::lock_guard<std::mutex> lock(streams_mutex_);
+  streams_ = std::move(streams);
+  restored_per_actor_ = std::move(restored);
+  return Status::Ok();
+}
+
 void ReplayServer::fail(const Status& s) {
   std::fprintf(stderr, "[poise-replay] error: %s\n", s.message().c_str());
   {
@@ -182,7 +283,15 @@ uint64_t ReplayServer::stagedRows() const {
 void ReplayServer::insertStaged() {
   while (!staged_.empty() && limiter_->canInsert()) {
     const StagedBatch& b = staged_.front();
-    for (int i = 0; i < b.rows.count; ++i) buffer_->insert(b.rows.view(i, b.actor_id));
+    insert_views_.clear();
+    for (int i = 0; i < b.rows.count; ++i) insert_views_.push_back(b.rows.view(i, b.stream.first));
+    // The stream's position moves with its rows, under the buffer's lock: a snapshot holds both or neither.
+    buffer_->insertAll(insert_views_, [&] {
+      std::lock_guard<std::mutex> lock(streams_mutex_);
+      Stream& st = streams_[b.stream];
+      st.in_buffer = b.sequence_number + 1;
+      st.rows_in_buffer += static_cast<uint64_t>(b.rows.count);
+    });
     limiter_->inserted(b.rows.count);
     {
       std::lock_guard<std::mutex> lock(counters_mutex_);
@@ -202,11 +311,22 @@ void ReplayServer::flowLoop() {
     // Before warm-up, with the ratio off, or while draining, everything is admitted.
     const int admit = !limiter_->ratioActive() || (limiter_->canInsert() && stagedRows() == 0) ? 1 : 0;
     const auto now = Clock::now();
-    if (admit == last_admit && now - last_sent < std::chrono::milliseconds(200)) continue;
+    const bool nack = streams_changed_.exchange(false);
+    if (!nack && admit == last_admit && now - last_sent < std::chrono::milliseconds(200)) continue;
     wire::FlowInfo info;
     info.sequence_number = sequence_number++;
     info.admit = admit == 1;
     info.inserted = limiter_->stats().inserted;
+    info.replay_instance = replay_instance_;
+    {
+      // The acknowledgements: streams heard from (or restored) in the last two minutes.
+      std::lock_guard<std::mutex> lock(streams_mutex_);
+      for (const auto& [key, st] : streams_) {
+        if (info.stream_actor_ids.size() >= wire::kMaxFlowStreams) break;
+        if (now - st.last_seen > std::chrono::minutes(2)) continue;
+        info.addStream(key.first, key.second, st.expected, std::min(st.durable, st.expected), st.nacks);
+      }
+    }
     poise_wire_FlowControl msg;
     wire::flowToWire(info, shape_.fingerprint, &msg);
     const Status st = flow_writer_->write(&msg);
@@ -342,32 +462,71 @@ void ReplayServer::onBatch(const poise_wire_TransitionBatch& msg) {
                    static_cast<unsigned long long>(count), reason.c_str(), views.status().message().c_str());
     return;
   }
-  StagedBatch staged{msg.actor_id, wire::TransitionRows(shape_.dims)};
+  const StreamKey key{msg.actor_id, msg.incarnation};
+  const uint64_t seq = msg.sequence_number;
+  {
+    std::lock_guard<std::mutex> lock(streams_mutex_);
+    Stream& st = streams_[key];
+    const auto now = Clock::now();
+    st.last_seen = now;
+    if (seq < st.expected) {  // a re-send of what this replay already holds
+      ++st.duplicates;
+      return;
+    }
+    if (seq > st.expected && msg.first_retained > st.expected) {
+      // The actor no longer holds the batches in between: lost for good, and said so.
+      const uint64_t gone = msg.first_retained - st.expected;
+      st.lost += gone;
+      std::fprintf(stderr, "[poise-replay] actor %u: batches %llu..%llu are lost (the actor no longer holds them)\n", msg.actor_id,
+                   static_cast<unsigned long long>(st.expected), static_cast<unsigned long long>(msg.first_retained - 1));
+      st.expected = msg.first_retained;
+    }
+    if (seq > st.expected) {  // a gap: ask for a re-send from expected (at most once a second)
+      ++st.out_of_order;
+      if (now - st.last_nack > std::chrono::seconds(1)) {
+        ++st.nacks;
+        st.last_nack = now;
+        streams_changed_ = true;
+      }
+      return;
+    }
+    st.expected = seq + 1;
+    st.rows_taken += views->size();
+    ++st.batches;
+  }
+  StagedBatch staged{key, seq, wire::TransitionRows(shape_.dims)};
   for (const TransitionView& v : *views) staged.rows.append(v);
   staged_.push_back(std::move(staged));
   {
     std::lock_guard<std::mutex> lock(counters_mutex_);
     staged_rows_ += views->size();
+    inserted_since_start_ += views->size();
   }
-  limiter_->notifyChange();  // the flow thread re-evaluates admit
-  std::lock_guard<std::mutex> lock(counters_mutex_);
-  inserted_since_start_ += views->size();
-  per_actor_[msg.actor_id] += views->size();
-  batches_per_actor_[msg.actor_id] += 1;
-  auto next = next_sequence_.find(msg.actor_id);
-  if (next != next_sequence_.end() && msg.sequence_number > next->second)
-    missing_batches_[msg.actor_id] += msg.sequence_number - next->second;
-  else if (next == next_sequence_.end())
-    missing_batches_[msg.actor_id] += 0;
-  next_sequence_[msg.actor_id] = msg.sequence_number + 1;
+  limiter_->notifyChange();  // the flow thread re-evaluates admit (and publishes a nack at once)
 }
 
 Status ReplayServer::writeSnapshot() {
   const auto t0 = Clock::now();
-  const Status st = buffer_->save(config_.snapshot_path);
+  std::map<StreamKey, std::pair<uint64_t, uint64_t>> positions;  // what the snapshot holds: (batches, rows)
+  const Status st = buffer_->save(config_.snapshot_path, [&] {
+    std::lock_guard<std::mutex> lock(streams_mutex_);
+    positions.clear();
+    for (const auto& [key, s] : streams_) positions[key] = {s.in_buffer, s.rows_in_buffer};
+    return encodeStreams();
+  });
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   if (st.ok()) {
+    uint64_t rows = 0;
+    {
+      // On disk now: the actors may forget these batches.
+      std::lock_guard<std::mutex> lock(streams_mutex_);
+      for (const auto& [key, p] : positions) {
+        streams_[key].durable = p.first;
+        rows += p.second;
+      }
+    }
     std::lock_guard<std::mutex> lock(counters_mutex_);
+    snapshot_rows_ = rows;
     ++snapshots_written_;
     last_snapshot_ms_ = ms;
   }
@@ -410,9 +569,33 @@ std::string ReplayServer::statsJson() const {
     for (const auto& [id, n] : m) o[std::to_string(id)] = n;
     return o;
   };
-  j["per_actor"] = perId(per_actor_);
-  j["batches_per_actor"] = perId(batches_per_actor_);
-  j["missing_batches"] = perId(missing_batches_);
+  {
+    std::map<uint32_t, uint64_t> rows, batches, lost;
+    uint64_t duplicates = 0, out_of_order = 0, nacks = 0;
+    std::lock_guard<std::mutex> streams_lock(streams_mutex_);
+    for (const auto& [key, st] : streams_) {
+      rows[key.first] += st.rows_taken;
+      batches[key.first] += st.batches;
+      lost[key.first] += st.lost;
+      duplicates += st.duplicates;
+      out_of_order += st.out_of_order;
+      nacks += st.nacks;
+    }
+    j["per_actor"] = perId(rows);
+    j["restored_per_actor"] = perId(restored_per_actor_);
+    j["batches_per_actor"] = perId(batches);
+    j["missing_batches"] = perId(lost);
+    j["duplicate_batches"] = duplicates;
+    j["out_of_order_batches"] = out_of_order;
+    j["nacks"] = nacks;
+    j["streams"] = streams_.size();
+  }
+  {
+    char inst[24];
+    std::snprintf(inst, sizeof inst, "0x%016llx", static_cast<unsigned long long>(replay_instance_));
+    j["replay_instance"] = inst;
+  }
+  j["snapshot_kept_aside"] = snapshot_kept_aside_;
   j["rejected"] = nlohmann::json::object();
   for (const auto& [reason, n] : rejected_) j["rejected"][reason] = n;
   j["sample_requests"] = sample_requests_;
@@ -438,6 +621,7 @@ std::string ReplayServer::statsJson() const {
                          {"sample_waits", r.sample_waits}, {"sample_wait_s", r.sample_wait_s}};
   }
   j["snapshots_written"] = snapshots_written_;
+  j["snapshot_rows"] = snapshot_rows_;
   j["last_snapshot_ms"] = last_snapshot_ms_;
   j["snapshot_max_lock_ms"] = buffer_->lastSaveMaxLockMs();  // longest inserts/samples waited for it
   j["restored_rows"] = restored_rows_;

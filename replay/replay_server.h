@@ -5,11 +5,25 @@
 //
 // Contract:
 // - create() validates the config and builds the buffer (dims from the robot and env.state); it
-//   does no DDS or file I/O. start() restores the snapshot when the file exists (a bad snapshot is
-//   logged and counted in stats as restore_error, the buffer starts empty), joins the DDS domain
-//   and starts four threads: receive (WaitSet with a 100 ms timeout), sample (answers SampleRequest
-//   messages, WaitSet with a 100 ms timeout), snapshot (every snapshot_every_s, on a condition
-//   variable) and stats (every stats_every_s).
+//   does no DDS or file I/O. start() restores the snapshot when the file exists, joins the DDS
+//   domain and starts five threads: receive (WaitSet with a 100 ms timeout), sample (answers
+//   SampleRequest messages, WaitSet with a 100 ms timeout), snapshot (every snapshot_every_s, on a
+//   condition variable), flow and stats (every stats_every_s).
+// - A snapshot that fails its check (checksum, truncation, dims) is never overwritten: it is moved
+//   aside to <path>.bad-<unix_ms> and start() fails (kDataLoss / kInvalidArgument naming both
+//   files), or, with start_empty_on_bad_snapshot, the server starts empty and reports it in stats
+//   (restore_error, snapshot_kept_aside).
+// - Streams, nothing lost: each actor process is a stream (actor_id, incarnation) numbering its
+//   batches 0, 1, 2, ... The receive thread takes a stream's batches in order only: a repeat
+//   (sequence < expected) is dropped and counted (duplicate_batches); one ahead of expected is
+//   dropped (out_of_order_batches) and the stream's nack count grows (at most once a second), which
+//   asks the actor, through FlowControl, to re-send from expected. When the actor says it no longer
+//   holds expected (first_retained > expected), the gap is counted in missing_batches (lost) and
+//   the stream moves on. The snapshot stores every stream's position (the batches its rows hold,
+//   captured atomically with the rows: ReplayBuffer::insertAll / save); once a snapshot is on disk
+//   its positions are announced as durable, and actors forget what is durable. So a replay killed
+//   at any moment loses nothing: restarted, it restores the snapshot and the positions, and the
+//   actors re-send the rest.
 // - Rate limiting (replay/rate_limiter.h, config rate.*), as flow control: a flow thread publishes
 //   FlowControl{admit} on "poise_flow" whenever admit = (limiter admits inserts AND nothing is
 //   staged) flips, and every 200 ms; actors hold their next batch while admit is 0, so they slow
@@ -35,9 +49,13 @@
 // - A rejected message is counted under rejectionReason() of its Status ("TransitionBatch.fingerprint")
 //   and logged (the first 5 per reason, then every 1000th); it never stops the server.
 // - Stats JSON: {"inserted": buffer's total (restored included), "inserted_since_start", "size",
-//   "capacity", "per_actor": {"<id>": transitions received}, "batches_per_actor": {...},
-//   "missing_batches": {"<id>": gaps in the actor's sequence numbers}, "rejected": {reason: count},
-//   "snapshots_written", "snapshot_path", "last_snapshot_ms", "snapshot_max_lock_ms", "restored_rows", "restore_error",
+//   "capacity", "per_actor": {"<id>": transitions taken from that id's streams, the restored ones
+//   included}, "restored_per_actor": {...} (of those, restored from the snapshot at start),
+//   "batches_per_actor": {...} (taken since start), "missing_batches": {"<id>": batches lost for
+//   good}, "duplicate_batches", "out_of_order_batches", "nacks", "streams", "replay_instance",
+//   "snapshot_kept_aside", "rejected": {reason: count},
+//   "snapshots_written", "snapshot_rows" (the actors' transitions the last snapshot holds, restored
+//   ones included), "snapshot_path", "last_snapshot_ms", "snapshot_max_lock_ms", "restored_rows", "restore_error",
 //   "fingerprint", "uptime_s", "sample_requests" (valid requests), "samples_served" (rows sent),
 //   "sample_replies_empty", "sample_write_errors", "sample_requests_cancelled", "sample_requests_pending",
 //   "staged_rows" (taken from DDS, waiting for the limiter), "flow_messages", "priority_updates",
@@ -77,6 +95,7 @@ struct ReplayServerConfig {
   double stats_every_s = 1.0;
   int take_max = 32;              // batches taken per wakeup (4 while the rate limiter is on, to bound its overshoot)
   RateLimiterConfig rate;         // "rate.*"; library default: off (samples_per_insert 0)
+  bool start_empty_on_bad_snapshot = false;  // a bad snapshot (kept aside) is not an error
 
   void bind(ConfigBinder& b, const std::string& prefix = "server.");
   Status validate() const;
@@ -103,6 +122,7 @@ class ReplayServer {
   uint64_t fingerprint() const { return shape_.fingerprint; }
 
  private:
+  using Clock = std::chrono::steady_clock;
   ReplayServer() = default;
   void receiveLoop();
   void sampleLoop();
@@ -121,6 +141,9 @@ class ReplayServer {
   void flowLoop();
   static constexpr uint64_t kMaxStagedRows = 32768;  // ~1 KB each with the extended state
   Status writeSnapshot();
+  Status restoreSnapshot();
+  std::string encodeStreams() const;  // streams_mutex_ held
+  Status decodeStreams(const std::string& bytes);
   void writeStats();
   void fail(const Status& s);
 
@@ -129,6 +152,7 @@ class ReplayServer {
   ReplayServerConfig config_;
   wire::TransitionShape shape_;
   std::unique_ptr<ReplayBuffer> buffer_;
+  GoalRelabeler relabel_;  // kept to rebuild the buffer when a bad snapshot is set aside
 
   std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<dds::Reader> reader_;
@@ -137,8 +161,20 @@ class ReplayServer {
   std::vector<uint64_t> priority_keys_;   // sample thread only
   std::vector<float> priority_errors_;    // sample thread only
   std::unique_ptr<dds::Writer> reply_writer_, flow_writer_;
+  using StreamKey = std::pair<uint32_t, uint64_t>;  // (actor_id, incarnation)
+  struct Stream {
+    uint64_t expected = 0;       // next sequence number taken (receive thread)
+    uint64_t rows_taken = 0;     // rows taken, the restored ones included
+    uint64_t in_buffer = 0;      // batches < this are in the buffer (set under the buffer's lock)
+    uint64_t rows_in_buffer = 0;
+    uint64_t durable = 0;        // batches < this are in the last snapshot on disk
+    uint64_t batches = 0, duplicates = 0, out_of_order = 0, lost = 0;
+    uint32_t nacks = 0;
+    Clock::time_point last_nack{}, last_seen{};
+  };
   struct StagedBatch {
-    uint32_t actor_id;
+    StreamKey stream;
+    uint64_t sequence_number;
     wire::TransitionRows rows;
   };
   std::deque<StagedBatch> staged_;  // receive thread only
@@ -151,16 +187,24 @@ class ReplayServer {
   std::mutex wake_mutex_;
   std::condition_variable wake_;  // snapshot and stats threads wait on it (guarded by wake_mutex_)
 
+  uint64_t replay_instance_ = 0;
+  std::vector<TransitionView> insert_views_;  // receive thread only
+
+  // Innermost lock: taken alone, or under the buffer's lock (insertAll, save); never the reverse.
+  mutable std::mutex streams_mutex_;
+  std::map<StreamKey, Stream> streams_;
+  std::map<uint32_t, uint64_t> restored_per_actor_;
+  std::atomic<bool> streams_changed_{false};  // a nack: the flow thread publishes at once
+
   mutable std::mutex counters_mutex_;  // guards everything below
-  std::map<uint32_t, uint64_t> per_actor_, batches_per_actor_, missing_batches_, next_sequence_;
   std::map<std::string, uint64_t> rejected_;
   uint64_t sample_requests_ = 0, samples_served_ = 0, sample_replies_empty_ = 0, sample_write_errors_ = 0,
            sample_requests_cancelled_ = 0, sample_requests_pending_ = 0, flow_messages_ = 0, staged_rows_ = 0,
            priority_updates_ = 0, priority_rows_ = 0;
-  uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
+  uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, snapshot_rows_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
   double last_snapshot_ms_ = 0;
   double sample_write_s_ = 0, sample_write_max_s_ = 0;  // time spent in the sample replies' dds_write
-  std::string restore_error_, error_;
+  std::string restore_error_, error_, snapshot_kept_aside_;
   std::chrono::steady_clock::time_point started_at_;
 };
 

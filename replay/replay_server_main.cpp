@@ -1,7 +1,11 @@
 // poise-replay: the replay server process (replay/replay_server.h). Parses flags, loads the robot
 // and config, wires the server and runs it until SIGINT/SIGTERM; exit 0 on a clean stop, 1 on a
 // runtime failure, 2 on bad input.
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
+#include <thread>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -23,6 +27,8 @@ const char* kUsage =
     "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
     "--set is applied after the other flags and the --config file\n"
     "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*, rate.*\n"
+    "a snapshot that fails its check is kept as PATH.bad-<unix ms> and the replay exits 2, unless\n"
+    "--set server.start_empty_on_bad_snapshot=true (then it starts empty)\n"
     "--config takes a training preset (configs/*.yaml); its env.* and replay.* sections apply, and the rate\n"
     "limiter defaults to the preset's ratio: rate.samples_per_insert = learner.batch_size * train.updates_per_step,\n"
     "rate.min_size = train.warmup_steps (set rate.samples_per_insert=0 to turn it off).\n";
@@ -100,7 +106,9 @@ int main(int argc, char** argv) {
   const Status st = s.start();
   if (!st.ok()) {
     std::fprintf(stderr, "poise-replay: %s\n", st.message().c_str());
-    return 1;
+    // A bad snapshot is bad input (it was set aside, never overwritten); anything else is runtime.
+    const bool bad_input = st.code() == StatusCode::kDataLoss || st.code() == StatusCode::kInvalidArgument;
+    return bad_input ? 2 : 1;
   }
   std::fprintf(stderr,
                "[poise-replay] domain %d, capacity %d, state %s, fingerprint 0x%016llx, rate limiter %.0f samples per insert "
@@ -112,6 +120,7 @@ int main(int argc, char** argv) {
   sigemptyset(&drain_action.sa_mask);
   ::sigaction(SIGUSR1, &drain_action, nullptr);
   bool drained = false;
+  const pid_t parent = ::getppid();
   while (!(*signals)->wait(std::chrono::milliseconds(100))) {
     if (s.failed()) break;
     if (g_drain && !drained) {
@@ -119,6 +128,13 @@ int main(int argc, char** argv) {
       s.drain();
       std::fprintf(stderr, "[poise-replay] draining: admitting every batch until stop\n");
     }
+  }
+  if (parent != 1 && ::getppid() != parent && !s.failed()) {
+    // The launcher died (PR_SET_PDEATHSIG sent the stop): the actors are stopping at this moment
+    // too, flushing their last batches. Take them before the final snapshot.
+    s.drain();
+    std::fprintf(stderr, "[poise-replay] the launcher is gone: taking the actors' last batches for 3 s\n");
+    for (int i = 0; i < 30 && !s.failed(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   const bool failed = s.failed();
   s.stop();

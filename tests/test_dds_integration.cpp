@@ -5,6 +5,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -61,6 +62,39 @@ uint64_t count(const nlohmann::json& j, const char* field, const std::string& ke
   if (j.is_null() || !j.contains(field) || !j[field].contains(key)) return 0;
   return j[field][key].get<uint64_t>();
 }
+
+// Plays the replay's flow control for an actor read straight off DDS: FlowControl{admit} of one
+// fingerprint every 100 ms on its own thread (an actor publishes only while it hears its replay).
+class FlowPublisher {
+ public:
+  FlowPublisher(dds::Participant& participant, uint64_t fingerprint) : fingerprint_(fingerprint) {
+    auto w = dds::Writer::create<poise_wire_FlowControl>(participant);
+    EXPECT_TRUE(w.ok()) << w.status().message();
+    if (!w.ok()) return;
+    writer_ = std::move(w).value();
+    thread_ = std::thread([this] {
+      wire::FlowInfo info;
+      info.replay_instance = 0x7e57;
+      while (!stop_.load()) {
+        poise_wire_FlowControl msg;
+        wire::flowToWire(info, fingerprint_, &msg);
+        (void)writer_->write(&msg);
+        ++info.sequence_number;
+        std::this_thread::sleep_for(milliseconds(100));
+      }
+    });
+  }
+  ~FlowPublisher() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  uint64_t fingerprint_;
+  std::unique_ptr<dds::Writer> writer_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
 
 class DdsIntegration : public ::testing::Test {
  protected:
@@ -123,10 +157,10 @@ TEST_F(DdsIntegration, ReplayReceivesFromTwoActorsRejectsForeignAndSnapshots) {
     for (int i = 0; i < 4; ++i) rows.append(TransitionView{s.data(), a.data(), -1.0f, s.data(), false, g.data(), true, 99, 0, 1, 0});
   }
   poise_wire_TransitionBatch foreign;
-  wire::transitionsToWire(rows, 99, 0, fingerprint_ ^ 0x1234, &foreign);
+  wire::transitionsToWire(rows, wire::StreamPosition{99, 1, 0, 0}, fingerprint_ ^ 0x1234, &foreign);
   ASSERT_TRUE((*writer)->write(&foreign).ok());
   poise_wire_TransitionBatch truncated;
-  wire::transitionsToWire(rows, 99, 1, fingerprint_, &truncated);
+  wire::transitionsToWire(rows, wire::StreamPosition{99, 1, 1, 0}, fingerprint_, &truncated);
   truncated.states._length = 10;
   ASSERT_TRUE((*writer)->write(&truncated).ok());
   EXPECT_FALSE(wire::validateTransitions(truncated, {fingerprint_, {S_, A_, 3}}).ok());
@@ -230,7 +264,9 @@ Policy makePolicy(const RobotModel& model, int S, int A, uint64_t version) {
   return std::move(p).value();
 }
 
-TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
+// Without a replay of its own fingerprint (none, or only another robot's) an actor holds its first
+// batch and stops acting, saying what it waits for; its weights thread still swaps in newer weights.
+TEST_F(DdsIntegration, ActorHoldsWithoutItsReplayAndSwapsInNewerWeights) {
   const uint32_t dom = domain(1);
   auto participant = dds::Participant::create(dom);
   ASSERT_TRUE(participant.ok()) << participant.status().message();
@@ -246,6 +282,8 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
   };
   // Published before the actor exists: transient-local hands it to the late joiner.
   publish(makePolicy(*model_, S_, A_, 7), fingerprint_);
+  // Another robot's replay on the domain: it refuses this actor, so the actor must not flood it.
+  FlowPublisher foreign_replay(**participant, fingerprint_ ^ 0xabc);
 
   Child actor("poise-actor", {"--id", "5", "--domain", std::to_string(dom), "--stats", path("actor.json"), "--max-steps-per-s", "2000"},
               path("actor.log"));
@@ -264,13 +302,22 @@ TEST_F(DdsIntegration, ActorActsWithoutPeersAndSwapsInNewerWeights) {
   EXPECT_EQ(aj["policy_version"].get<uint64_t>(), 9u) << aj.dump();
   EXPECT_EQ(aj["weights_received"].get<uint64_t>(), 2u);
 
-  // No replay on this domain: the actor kept acting and counted what nobody received.
+  // No replay of its own: one batch acted (64 steps, one env), nothing published, holding for the
+  // replay, the foreign one heard and named in the stats.
+  aj = waitForJson(path("actor.json"), seconds(5), [](const nlohmann::json& j) { return !j["foreign_replays"].empty(); });
+  EXPECT_EQ(aj["steps"].get<uint64_t>(), 64u) << aj.dump();
+  EXPECT_EQ(aj["published_batches"].get<uint64_t>(), 0u) << aj.dump();
+  EXPECT_TRUE(aj["holding"].get<bool>()) << aj.dump();
+  EXPECT_EQ(aj["waiting_for"].get<std::string>(), "replay") << aj.dump();
+  char foreign[24];
+  std::snprintf(foreign, sizeof foreign, "0x%016llx", static_cast<unsigned long long>(fingerprint_ ^ 0xabc));
+  EXPECT_TRUE(aj["foreign_replays"].contains(foreign)) << aj.dump();
   EXPECT_EQ(actor.stop(), 0) << actor.log();
+  // At stop it sends its held batch anyway; nobody of its fingerprint took it, and that is counted.
   aj = readJson(path("actor.json"));
   ASSERT_FALSE(aj.is_null());
-  EXPECT_GT(aj["steps"].get<uint64_t>(), 1000u);
-  EXPECT_EQ(aj["unmatched_batches"].get<uint64_t>(), aj["published_batches"].get<uint64_t>());
-  EXPECT_GT(aj["published_batches"].get<uint64_t>(), 0u);
+  EXPECT_EQ(aj["steps"].get<uint64_t>(), 64u);
+  EXPECT_LE(aj["published_batches"].get<uint64_t>(), 1u);
 }
 
 // Actor identity: two actors without --id get distinct automatic ids (top bit set, so never a
@@ -323,6 +370,7 @@ TEST_F(DdsIntegration, ShieldedActorPublishesCounterfactualRows) {
   ASSERT_TRUE(participant.ok()) << participant.status().message();
   auto reader = dds::Reader::create<poise_wire_TransitionBatch>(**participant);
   ASSERT_TRUE(reader.ok()) << reader.status().message();
+  FlowPublisher flow(**participant, fingerprint_);
   Child actor("poise-actor", {"--id", "3", "--domain", std::to_string(dom), "--stats", path("actor.json"), "--max-steps-per-s", "4000",
                               "--set", "actor.shield=true"},
               path("actor.log"));
@@ -580,7 +628,10 @@ TEST(WireConvert, RowsRoundTripAndFieldNamedErrors) {
   rows.append(TransitionView{s.data(), a.data(), -2.5f, s2.data(), true, g.data(), false, 3, 17, 4, 12});
   rows.append(TransitionView{s2.data(), a.data(), 1.0f, s.data(), false, g.data(), true, 3, 17, 5, 12});
   poise_wire_TransitionBatch msg;
-  wire::transitionsToWire(rows, 3, 8, fp, &msg);
+  wire::transitionsToWire(rows, wire::StreamPosition{3, 0xabcdefull, 8, 6}, fp, &msg);
+  EXPECT_EQ(msg.incarnation, 0xabcdefull);
+  EXPECT_EQ(msg.sequence_number, 8u);
+  EXPECT_EQ(msg.first_retained, 6u);
   auto views = wire::transitionsFromWire(msg, {fp, dims});
   ASSERT_TRUE(views.ok()) << views.status().message();
   ASSERT_EQ(views->size(), 2u);
@@ -615,6 +666,39 @@ TEST(WireConvert, RowsRoundTripAndFieldNamedErrors) {
   bad = msg;
   bad.count = 0;
   EXPECT_EQ(reason(bad, {fp, dims}), "TransitionBatch.count");
+  bad = msg;
+  bad.first_retained = 9;  // after its own sequence number
+  EXPECT_EQ(reason(bad, {fp, dims}), "TransitionBatch.first_retained");
+}
+
+TEST(WireConvert, FlowControlCarriesStreamAcknowledgements) {
+  wire::FlowInfo info;
+  info.sequence_number = 4;
+  info.admit = false;
+  info.inserted = 1000;
+  info.replay_instance = 77;
+  info.addStream(1, 11, 9, 5, 2);
+  info.addStream(2, 22, 3, 3, 0);
+  poise_wire_FlowControl msg;
+  wire::flowToWire(info, 0x55, &msg);
+  auto back = wire::flowFromWire(msg, 0x55);
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_FALSE(back->admit);
+  EXPECT_EQ(back->replay_instance, 77u);
+  ASSERT_EQ(back->findStream(1, 11), 0);
+  EXPECT_EQ(back->findStream(1, 22), -1);
+  EXPECT_EQ(back->stream_expected[0], 9u);
+  EXPECT_EQ(back->stream_durable[0], 5u);
+  EXPECT_EQ(back->stream_nacks[0], 2u);
+  EXPECT_EQ(back->findStream(2, 22), 1);
+  EXPECT_EQ(wire::rejectionReason(wire::flowFromWire(msg, 0x56).status()), "FlowControl.fingerprint");
+  poise_wire_FlowControl bad = msg;
+  bad.stream_durable._length = 1;
+  EXPECT_EQ(wire::rejectionReason(wire::flowFromWire(bad, 0x55).status()), "FlowControl.stream_durable");
+  std::vector<uint64_t> ahead{10, 3};  // durable after expected for stream 0
+  bad = msg;
+  bad.stream_durable._buffer = ahead.data();
+  EXPECT_EQ(wire::rejectionReason(wire::flowFromWire(bad, 0x55).status()), "FlowControl.stream_durable[0]");
 }
 
 }  // namespace

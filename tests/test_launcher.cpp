@@ -10,6 +10,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -70,11 +71,22 @@ class LauncherTest : public ::testing::Test {
             "--domain", std::to_string(domain), "--set", "learner.hidden=32,32", "--set", "learner.batch_size=32",
             "--set", "train.warmup_steps=256", "--out", run_};
   }
-  // A domain of its own per test (each test its own offset: ctest runs two tests side by side, in
-  // processes whose pid-based bases can coincide) and per process (the base). Offsets 0..4, so
-  // 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own and 0 the killed-replay
-  // test's; the DDS integration test uses 40..216, the IK reload test 1..39.
-  uint32_t domain(uint32_t offset) const { return 217 + static_cast<uint32_t>(::getpid() % 3) * 5 + offset; }
+  // A domain of its own per test (offsets 0..14, one per test, so two tests side by side never
+  // share one): 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own and 0 the
+  // killed-replay test's; the DDS integration test uses 40..216, the IK reload test 1..39.
+  uint32_t domain(uint32_t offset) const { return 217 + offset; }
+  // SIGKILLs `pid` (a child of the running launcher `l`), expects the run to go on to a clean end
+  // (exit 0) with `logged` in the launcher's log, and returns the summary (null on failure).
+  nlohmann::json killAndFinish(test::ChildProcess& l, pid_t pid, const std::string& logged) {
+    EXPECT_GT(pid, 0);
+    if (pid <= 0 || ::kill(pid, SIGKILL) != 0) return nullptr;
+    EXPECT_TRUE(l.waitExit(seconds(150))) << slurp(dir_ + "/launcher.log");
+    EXPECT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
+    EXPECT_NE(slurp(dir_ + "/launcher.log").find(logged), std::string::npos) << slurp(dir_ + "/launcher.log");
+    const auto s = summary();
+    EXPECT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
+    return s;
+  }
   nlohmann::json summary() const {
     std::ifstream in(run_ + "/summary.json");
     if (!in) return nullptr;
@@ -127,10 +139,10 @@ TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
   for (const auto& a : s["actors"]) {
     const uint64_t published = a["transitions_published"], received = a["transitions_received"], unmatched = a["transitions_unmatched"];
     EXPECT_GT(published, 0u) << a.dump();
-    // Batches written before discovery matched the replay are counted as unmatched; one written
-    // while discovery completes may still arrive. Nothing else is lost.
-    EXPECT_LE(received, published) << a.dump();
-    EXPECT_GE(received + unmatched, published) << a.dump();
+    // An actor publishes only once its replay is matched: every published transition arrives.
+    EXPECT_EQ(received, published) << a.dump();
+    EXPECT_EQ(unmatched, 0u) << a.dump();
+    EXPECT_EQ(a["transitions_lost"].get<uint64_t>(), 0u) << a.dump();
     EXPECT_GT(a["final_policy_version"].get<uint64_t>(), 0u) << a.dump();
     EXPECT_EQ(a["exit_code"], 0) << a.dump();
     EXPECT_FALSE(a["killed"].get<bool>());
@@ -170,10 +182,16 @@ TEST_F(LauncherTest, ResumeContinuesTheRun) {
   // Counters continue: more updates and newer weights than the first run ended with.
   EXPECT_GT(s2["learner"]["updates"].get<uint64_t>(), s1["learner"]["updates"].get<uint64_t>()) << s2.dump();
   EXPECT_GT(s2["learner"]["weights_version"].get<uint64_t>(), s1["learner"]["weights_version"].get<uint64_t>()) << s2.dump();
-  // The replay came back with the first run's experience.
+  // The replay came back with the first run's experience, and the resumed actors lost nothing
+  // (they waited for this launch's replay, not for the earlier launch's stats files).
   std::ifstream in(run_ + "/replay.json");
   const auto rj = nlohmann::json::parse(in, nullptr, false);
   EXPECT_GT(rj["restored_rows"].get<uint64_t>(), 1000u) << rj.dump();
+  for (const auto& a : s2["actors"]) {
+    EXPECT_GT(a["transitions_published"].get<uint64_t>(), 0u) << a.dump();
+    EXPECT_EQ(a["transitions_received"], a["transitions_published"]) << a.dump();
+    EXPECT_EQ(a["transitions_lost"].get<uint64_t>(), 0u) << a.dump();
+  }
   EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
 }
 
@@ -186,27 +204,166 @@ TEST_F(LauncherTest, ResumeWithoutACheckpointIsAnError) {
   EXPECT_NE(slurp(dir_ + "/launcher.log").find("--resume"), std::string::npos) << slurp(dir_ + "/launcher.log");
 }
 
-// A replay killed by a signal ends the run (restarting it is future work) with the launcher's own
-// exit code for a dead child, 3 (not 2, bad input), the death logged by the signal's name, the
-// summary written with that signal, and no process left.
-TEST_F(LauncherTest, ChildKilledBySignalIsNamedAndExitsThree) {
-  Launcher l(args("100000000", "10", 0), dir_ + "/launcher.log");  // domain 0: no other test's
-  ASSERT_GT(l.pid(), 0);
-  const auto deadline = std::chrono::steady_clock::now() + seconds(60);
-  while (!fs::exists(run_ + "/learner.json") && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(milliseconds(100));
-  ASSERT_TRUE(fs::exists(run_ + "/learner.json")) << slurp(dir_ + "/launcher.log");
-  std::vector<std::string> replays;
-  for (const std::string& p : leftovers(run_))
-    if (p.find("poise-replay") != std::string::npos) replays.push_back(p.substr(0, p.find(':')));
-  ASSERT_EQ(replays.size(), 1u);
-  ASSERT_EQ(::kill(std::stoi(replays[0]), SIGKILL), 0);
-  ASSERT_TRUE(l.waitExit(seconds(60))) << slurp(dir_ + "/launcher.log");
-  EXPECT_TRUE(l.exitedWith(3)) << slurp(dir_ + "/launcher.log");
-  EXPECT_NE(slurp(dir_ + "/launcher.log").find("poise-replay exited unexpectedly (signal SIGKILL)"), std::string::npos)
+// The pid of the run's one process running `binary` (0 when there is none, or several).
+pid_t onlyPid(const std::string& run, const std::string& binary) {
+  std::vector<std::string> found;
+  for (const std::string& p : leftovers(run))
+    if (p.find(binary + " ") != std::string::npos) found.push_back(p.substr(0, p.find(':')));
+  return found.size() == 1 ? static_cast<pid_t>(std::stoi(found[0])) : 0;
+}
+
+// Waits (bounded) until the stats file at `path` satisfies pred.
+bool waitForStats(const std::string& path, seconds timeout, const std::function<bool(const nlohmann::json&)>& pred) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::ifstream in(path);
+    const auto j = nlohmann::json::parse(in, nullptr, false);
+    if (j.is_object() && pred(j)) return true;
+    std::this_thread::sleep_for(milliseconds(100));
+  }
+  return false;
+}
+
+// Every actor's transitions arrived, each once: published = received, none lost.
+void expectNothingLost(const nlohmann::json& s) {
+  ASSERT_FALSE(s["actors"].empty()) << s.dump();
+  for (const auto& a : s["actors"]) {
+    EXPECT_GT(a["transitions_published"].get<uint64_t>(), 0u) << a.dump();
+    EXPECT_EQ(a["transitions_received"], a["transitions_published"]) << a.dump();
+    EXPECT_EQ(a["transitions_lost"].get<uint64_t>(), 0u) << a.dump();
+  }
+  for (const auto& [id, n] : s["replay"]["missing_batches"].items()) EXPECT_EQ(n.get<uint64_t>(), 0u) << id << " " << s.dump();
+}
+
+// kill -9 of the replay mid-run: the launcher restarts it (logged by the signal's name), it
+// restores its snapshot, the actors re-send what it lacks, and the run reaches its budget with
+// every published transition received once. A short lease, so DDS lets go of the dead replay
+// (whose unacknowledged batches hold the actors' writers) within seconds.
+TEST_F(LauncherTest, ReplayKilledMidRunRestartsAndLosesNothing) {
+  std::vector<std::string> a = args("16000", "3", 0);  // domain 0: no other test's
+  a.insert(a.end(), {"--set", "server.snapshot_every_s=2", "--set", "dds.lease_duration_s=5"});
+  Launcher l(a, dir_ + "/launcher.log");
+  ASSERT_TRUE(waitForStats(run_ + "/replay.json", seconds(60), [](const nlohmann::json& j) {
+    return j.value("inserted", uint64_t{0}) > 3000 && j.value("snapshot_rows", uint64_t{0}) > 1000;
+  })) << slurp(dir_ + "/launcher.log");
+  const auto s = killAndFinish(l, onlyPid(run_, "poise-replay"), "poise-replay exited unexpectedly (signal SIGKILL); restart 1");
+  ASSERT_FALSE(s.is_null());
+  EXPECT_EQ(s["stop_reason"], "steps") << s.dump();
+  EXPECT_EQ(s["replay"]["restarts"], 1) << s.dump();
+  EXPECT_GT(s["replay"]["restored_rows"].get<uint64_t>(), 0u) << s.dump() << slurp(run_ + "/replay.log");
+  expectNothingLost(s);
+  EXPECT_GE(s["env_steps_received"].get<uint64_t>(), 16000u) << s.dump();
+  EXPECT_TRUE(fs::exists(s["policy_path"].get<std::string>())) << s.dump();
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// kill -9 of an actor mid-run: restarted as a new stream (restarts 1), its counters carried over;
+// every transition any incarnation published reached the replay (the dead one's last second may
+// be received without being in its last stats file, so received >= published), none lost.
+TEST_F(LauncherTest, ActorKilledMidRunIsRestartedAndLosesNothing) {
+  Launcher l(args("16000", "3", domain(9)), dir_ + "/launcher.log");
+  ASSERT_TRUE(waitForStats(run_ + "/actor1.json", seconds(60),
+                           [](const nlohmann::json& j) { return j.value("published_transitions", uint64_t{0}) > 2000; }))
       << slurp(dir_ + "/launcher.log");
-  const auto s = summary();
-  ASSERT_FALSE(s.is_null()) << slurp(dir_ + "/launcher.log");
-  EXPECT_EQ(s["replay"]["signal"], "SIGKILL") << s.dump();
+  std::vector<std::string> actor1;
+  for (const std::string& p : leftovers(run_))
+    if (p.find("poise-actor --id 1 ") != std::string::npos) actor1.push_back(p.substr(0, p.find(':')));
+  ASSERT_EQ(actor1.size(), 1u);
+  const auto s = killAndFinish(l, static_cast<pid_t>(std::stoi(actor1[0])), "actor1 exited (signal SIGKILL); restart 1");
+  ASSERT_FALSE(s.is_null());
+  EXPECT_EQ(s["actors"][0]["restarts"], 1) << s.dump();
+  for (const auto& a : s["actors"]) {
+    EXPECT_GE(a["transitions_received"].get<uint64_t>(), a["transitions_published"].get<uint64_t>()) << a.dump();
+    EXPECT_EQ(a["transitions_lost"].get<uint64_t>(), 0u) << a.dump();
+  }
+  for (const auto& [id, n] : s["replay"]["missing_batches"].items()) EXPECT_EQ(n.get<uint64_t>(), 0u) << id << " " << s.dump();
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// kill -9 of the learner after its first checkpoint: restarted from it (--resume), updates go
+// on, the summary counts the restart and the updates lost, and the run ends with a policy and an
+// evaluation; no transition is lost meanwhile.
+TEST_F(LauncherTest, LearnerKilledMidRunResumesFromItsCheckpoint) {
+  std::vector<std::string> a = args("24000", "3", domain(7));
+  a.insert(a.end(), {"--set", "dds.lease_duration_s=5"});
+  Launcher l(a, dir_ + "/launcher.log");
+  ASSERT_TRUE(waitForStats(run_ + "/learner.json", seconds(90),
+                           [](const nlohmann::json& j) { return j.value("checkpoints_written", uint64_t{0}) > 0; }))
+      << slurp(dir_ + "/launcher.log");
+  const auto s = killAndFinish(l, onlyPid(run_, "poise-learner"), "poise-learner exited unexpectedly (signal SIGKILL); restart 1 from");
+  ASSERT_FALSE(s.is_null());
+  EXPECT_EQ(s["learner"]["restarts"], 1) << s.dump();
+  EXPECT_EQ(s["learner"]["resumed_from"].get<std::string>(), run_ + "/learner/checkpoint.bin") << s.dump();
+  EXPECT_GE(s["learner"]["lost_updates"].get<uint64_t>(), 0u);
+  EXPECT_GT(s["learner"]["updates"].get<uint64_t>(), 5000u) << s.dump();
+  ASSERT_TRUE(s["evaluation"]["available"].get<bool>()) << s.dump();
+  EXPECT_TRUE(fs::exists(s["policy_path"].get<std::string>())) << s.dump();
+  expectNothingLost(s);
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// One flipped byte in the snapshot, then in the checkpoint: each resume fails loudly (exit 3, a
+// child that could not start, naming the check and the kept file), and the bad file is kept
+// aside, byte for byte, never overwritten.
+TEST_F(LauncherTest, CorruptSnapshotOrCheckpointIsKeptAndTheResumeFails) {
+  {
+    Launcher first(args("2000", "1", domain(8)), dir_ + "/launcher1.log");
+    ASSERT_TRUE(first.waitExit(seconds(90))) << slurp(dir_ + "/launcher1.log");
+    ASSERT_TRUE(first.exitedWith(0)) << slurp(dir_ + "/launcher1.log");
+  }
+  auto flipByte = [](const std::string& path) {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekg(0, std::ios::end);
+    const std::streamoff mid = f.tellg() / 2;
+    f.seekg(mid);
+    char c = 0;
+    f.read(&c, 1);
+    c = static_cast<char>(c ^ 0x5a);
+    f.seekp(mid);
+    f.write(&c, 1);
+  };
+  auto keptAs = [](const std::string& path) {
+    std::vector<std::string> kept;
+    for (const auto& e : fs::directory_iterator(fs::path(path).parent_path()))
+      if (e.path().string().rfind(path + ".bad-", 0) == 0) kept.push_back(e.path().string());
+    return kept;
+  };
+  std::vector<std::string> resume = args("2000", "1", domain(8));
+  resume.push_back("--resume");
+  const std::string snap = run_ + "/replay.snap", ckpt = run_ + "/learner/checkpoint.bin";
+  fs::copy_file(snap, dir_ + "/good.snap");
+  const std::string good_snap = slurp(snap);
+  flipByte(snap);
+  const std::string bad_snap = slurp(snap);
+  {
+    Launcher second(resume, dir_ + "/launcher2.log");
+    ASSERT_TRUE(second.waitExit(seconds(60))) << slurp(dir_ + "/launcher2.log");
+    EXPECT_TRUE(second.exitedWith(3)) << slurp(dir_ + "/launcher2.log");
+    const std::string log = slurp(dir_ + "/launcher2.log");
+    EXPECT_NE(log.find("poise-replay exited at start (code 2)"), std::string::npos) << log;
+    EXPECT_NE(log.find("checksum"), std::string::npos) << log;
+    const auto kept = keptAs(snap);
+    ASSERT_EQ(kept.size(), 1u) << log;
+    EXPECT_NE(log.find(kept[0]), std::string::npos) << log;
+    EXPECT_EQ(slurp(kept[0]), bad_snap);
+    EXPECT_FALSE(fs::exists(snap));
+    EXPECT_FALSE(summary().is_null());
+  }
+  fs::copy_file(dir_ + "/good.snap", snap);
+  flipByte(ckpt);
+  const std::string bad_ckpt = slurp(ckpt);
+  {
+    Launcher third(resume, dir_ + "/launcher3.log");
+    ASSERT_TRUE(third.waitExit(seconds(90))) << slurp(dir_ + "/launcher3.log");
+    EXPECT_TRUE(third.exitedWith(3)) << slurp(dir_ + "/launcher3.log");
+    const std::string log = slurp(dir_ + "/launcher3.log");
+    EXPECT_NE(log.find("poise-learner exited at start (code 2)"), std::string::npos) << log;
+    const auto kept = keptAs(ckpt);
+    ASSERT_EQ(kept.size(), 1u) << log;
+    EXPECT_NE(log.find(kept[0]), std::string::npos) << log;
+    EXPECT_EQ(slurp(kept[0]), bad_ckpt);
+    EXPECT_EQ(slurp(snap), good_snap) << "the replay's snapshot must survive the failed start";
+  }
   EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
 }
 
@@ -220,7 +377,7 @@ TEST_F(LauncherTest, ChildrenHonourCycloneddsUri) {
          "</General></Domain></CycloneDDS>";
   }
   ::setenv("CYCLONEDDS_URI", ("file://" + xml).c_str(), 1);
-  Launcher l(args("100", "1", domain(2)), dir_ + "/launcher.log");
+  Launcher l(args("100", "1", domain(3)), dir_ + "/launcher.log");
   ::unsetenv("CYCLONEDDS_URI");
   ASSERT_TRUE(l.waitExit(seconds(60))) << slurp(dir_ + "/launcher.log");
   EXPECT_FALSE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
@@ -231,14 +388,14 @@ TEST_F(LauncherTest, ChildrenHonourCycloneddsUri) {
 // Network flags: a malformed peer list is refused before anything starts, naming the field; valid
 // ones reach every process (each logs the network its participant uses) and the run trains.
 TEST_F(LauncherTest, NetworkFlagsAreCheckedAndForwarded) {
-  std::vector<std::string> bad = args("100", "1", domain(2));
+  std::vector<std::string> bad = args("100", "1", domain(4));
   bad.insert(bad.end(), {"--dds-peers", "127.0.0.1,10.0.0.300"});
   Launcher refused(bad, dir_ + "/refused.log");
   ASSERT_TRUE(refused.waitExit(seconds(30)));
   EXPECT_TRUE(refused.exitedWith(2)) << slurp(dir_ + "/refused.log");
   EXPECT_NE(slurp(dir_ + "/refused.log").find("dds.peers: '10.0.0.300'"), std::string::npos) << slurp(dir_ + "/refused.log");
   EXPECT_FALSE(fs::exists(run_ + "/replay.log"));
-  std::vector<std::string> good = args("3000", "1", domain(2));
+  std::vector<std::string> good = args("3000", "1", domain(4));
   good.insert(good.end(), {"--dds-interface", "lo", "--set", "dds.lease_duration_s=30"});
   Launcher l(good, dir_ + "/launcher.log");
   ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher.log");
@@ -251,11 +408,11 @@ TEST_F(LauncherTest, NetworkFlagsAreCheckedAndForwarded) {
 }
 
 TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
-  Launcher l(args("100000000", "10", domain(3)), dir_ + "/launcher.log");
+  Launcher l(args("100000000", "10", domain(5)), dir_ + "/launcher.log");
   ASSERT_GT(l.pid(), 0);
   std::this_thread::sleep_for(seconds(5));
   // While it runs, `poise stats` on the same domain summarises every process from its heartbeats.
-  test::ChildProcess stats("poise", {"stats", "--domain", std::to_string(domain(3)), "--seconds", "3", "--out", dir_ + "/stats.json"},
+  test::ChildProcess stats("poise", {"stats", "--domain", std::to_string(domain(5)), "--seconds", "3", "--out", dir_ + "/stats.json"},
                            dir_ + "/stats.log");
   ASSERT_TRUE(stats.waitExit(seconds(30))) << slurp(dir_ + "/stats.log");
   EXPECT_TRUE(stats.exitedWith(0)) << slurp(dir_ + "/stats.log");
@@ -282,7 +439,7 @@ TEST_F(LauncherTest, SigintStopsEverythingAndSummarizes) {
 // its networks are up, seconds on this machine) is a stop, not a start-up failure. Found when a
 // loaded machine stretched the start-up past the test above's 5 s and the run ended "no stats".
 TEST_F(LauncherTest, SigintDuringStartUpIsAStopNotAnError) {
-  Launcher l(args("100000000", "10", domain(4)), dir_ + "/launcher.log");
+  Launcher l(args("100000000", "10", domain(6)), dir_ + "/launcher.log");
   ASSERT_GT(l.pid(), 0);
   // The replay reports first; the learner then needs seconds: stop in between.
   const auto deadline = std::chrono::steady_clock::now() + seconds(30);
