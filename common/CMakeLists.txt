@@ -5,6 +5,7 @@ add_library(poise_common STATIC
   cli_flags.cpp
   config.cpp
   robot_model.cpp
+  robot_check.cpp
   kinematics.cpp
   support_polygon.cpp
   zmp.cpp

@@ -63,7 +63,7 @@ Pose toPose(const urdf::Pose& u) {
 
 class Loader {
  public:
-  explicit Loader(std::string path) : path_(std::move(path)) {}
+  Loader(std::string path, RobotLoadOptions options) : path_(std::move(path)), options_(options) {}
 
   Result<RobotModelPtr> load() {
     auto text = readWholeFile(path_);
@@ -117,7 +117,7 @@ class Loader {
     POISE_RETURN_IF_ERROR(readCollision(root["collision"]));
     for (const Link& l : m.links) m.total_mass += l.mass;
     if (!(m.total_mass > 0.0)) return invalidArgument("urdf: total mass from <inertial> tags must be positive");
-    return checkStaticPairs();
+    return options_.allow_static_overlaps ? Status::Ok() : checkStaticPairs();
   }
 
   Status buildTree(const urdf::ModelInterface& u) {
@@ -159,6 +159,7 @@ class Loader {
           link.axis_J = axis.normalized();
           JointInfo j;
           j.name = uj->name;
+          if (uj->mimic) j.mimic_of = uj->mimic->joint_name;
           j.link = static_cast<int>(m.links.size());
           if (link.joint_type == JointType::kContinuous) {
             j.lower = -M_PI;
@@ -382,6 +383,7 @@ class Loader {
   }
 
   std::string path_;
+  RobotLoadOptions options_;
   std::shared_ptr<RobotModel> model_;
 };
 
@@ -431,7 +433,9 @@ Eigen::VectorXd RobotModel::actuatedUpper() const {
   return v;
 }
 
-Result<RobotModelPtr> loadRobotModel(const std::string& config_path) { return Loader(config_path).load(); }
+Result<RobotModelPtr> loadRobotModel(const std::string& config_path, const RobotLoadOptions& options) {
+  return Loader(config_path, options).load();
+}
 
 std::string modelsDir() {
   const char* env = std::getenv("POISE_MODELS_DIR");

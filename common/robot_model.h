@@ -60,6 +60,7 @@ struct JointInfo {
   int link = -1;                 // child link of the joint
   double lower = 0.0, upper = 0.0;  // rad (or m), after config overrides
   double velocity_limit = 0.0;   // from URDF, 0 if absent
+  std::string mimic_of;          // the URDF <mimic joint=...>, "" if none (a follower, not a motor)
 };
 
 struct EndEffector {
@@ -112,7 +113,12 @@ using RobotModelPtr = std::shared_ptr<const RobotModel>;
 
 // Loads the robot config YAML and the URDF it names (relative paths resolve against the YAML's
 // folder). Every error names the file and the field.
-Result<RobotModelPtr> loadRobotModel(const std::string& config_path);
+struct RobotLoadOptions {
+  // Keep capsule pairs that overlap at the stance and that no actuated joint moves apart (normally
+  // an error naming the first such pair): `poise robot check` loads this way to report them all.
+  bool allow_static_overlaps = false;
+};
+Result<RobotModelPtr> loadRobotModel(const std::string& config_path, const RobotLoadOptions& options = {});
 
 // The models folder: $POISE_MODELS_DIR when set; else PREFIX/share/poise/models when this executable
 // is PREFIX/bin/NAME and that folder holds poise_humanoid.yaml (an installed or copied tree); else

@@ -1,9 +1,13 @@
-// `poise robot` (robot summary at a configuration) and `poise episode` (one random-policy episode).
+// `poise robot` (robot summary at a configuration), `poise robot check` (common/robot_check.h),
+// `poise robot frames` (every link's pose) and `poise episode` (one random-policy episode).
+#include <cmath>
 #include <cstdio>
+#include <string>
 #include <nlohmann/json.hpp>
 
 #include "common/environment.h"
 #include "common/kinematics.h"
+#include "common/robot_check.h"
 #include "common/self_collision.h"
 #include "common/support_polygon.h"
 #include "common/zmp.h"
@@ -43,9 +47,108 @@ Result<RobotModelPtr> robotFromFlags(const Flags& flags) {
   return loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
 }
 
+json pose(const Pose& X) {
+  json R = json::array();
+  for (int r = 0; r < 3; ++r) R.push_back({X.R(r, 0), X.R(r, 1), X.R(r, 2)});
+  return {{"p", vec(X.p)}, {"R", R}};
+}
+
+std::string axisName(const Eigen::Vector3d& a_W) {
+  // The W axis a link axis points along, when it does (within 1 deg): what a config's
+  // `forward` / `up` / `tip` fields are read against.
+  static const char* kNames[] = {"+x", "-x", "+y", "-y", "+z", "-z"};
+  for (int k = 0; k < 6; ++k) {
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    e[k / 2] = k % 2 ? -1.0 : 1.0;
+    if (a_W.dot(e) > std::cos(M_PI / 180.0)) return std::string("W") + kNames[k];
+  }
+  char b[64];
+  std::snprintf(b, sizeof b, "[%.2f %.2f %.2f]", a_W.x(), a_W.y(), a_W.z());
+  return b;
+}
+
+// `poise robot frames`: every link frame in W and in its parent, at the nominal pose (or --q).
+int framesCommand(int argc, char** argv) {
+  Flags flags({"--robot"}, {"--q"}, {"--json"});
+  if (Status st = flags.parse(argc, argv, 3); !st.ok()) return fail("robot frames", st);
+  auto model = robotFromFlags(flags);
+  if (!model.ok()) return fail("robot frames", model.status());
+  const RobotModel& m = **model;
+  auto q = configurationFromFlags(m, flags.all("--q"));
+  if (!q.ok()) return fail("robot frames", q.status());
+  KinematicsData data(m);
+  forwardKinematics(m, data, *q);
+  json links = json::array();
+  for (size_t l = 0; l < m.links.size(); ++l) {
+    const Link& link = m.links[l];
+    const Pose X_parent_link = link.parent >= 0 ? data.X_W_link[link.parent].inverse() * data.X_W_link[l] : data.X_W_link[l];
+    links.push_back({{"link", link.name},
+                     {"parent", link.parent >= 0 ? m.links[link.parent].name : ""},
+                     {"joint", link.joint_name},
+                     {"mass", link.mass},
+                     {"X_W", pose(data.X_W_link[l])},
+                     {"X_parent", pose(X_parent_link)}});
+  }
+  if (flags.has("--json")) {
+    std::printf("%s\n", json{{"robot", m.name}, {"frame", "W: base sole centre, x forward, z up"}, {"links", links}}.dump().c_str());
+    return kExitOk;
+  }
+  std::printf("%s: link frames in W (base sole centre, x forward, z up), m; axes: where the link's x / y / z point in W\n", m.name.c_str());
+  std::printf("%-24s %-24s %-28s %-10s %-10s %-10s\n", "link", "parent", "p_W", "x", "y", "z");
+  for (size_t l = 0; l < m.links.size(); ++l) {
+    const Pose& X = data.X_W_link[l];
+    char p[64];
+    std::snprintf(p, sizeof p, "[%.4f %.4f %.4f]", X.p.x(), X.p.y(), X.p.z());
+    std::printf("%-24s %-24s %-28s %-10s %-10s %-10s\n", m.links[l].name.c_str(),
+                m.links[l].parent >= 0 ? m.links[m.links[l].parent].name.c_str() : "-", p, axisName(X.R.col(0)).c_str(),
+                axisName(X.R.col(1)).c_str(), axisName(X.R.col(2)).c_str());
+  }
+  return kExitOk;
+}
+
+// `poise robot check`: every problem at once (common/robot_check.h); exit 0 only when clean.
+int checkCommand(int argc, char** argv) {
+  Flags flags({"--robot", "--samples", "--seed"}, {}, {"--json"});
+  if (Status st = flags.parse(argc, argv, 3); !st.ok()) return fail("robot check", st);
+  RobotCheckOptions options;
+  auto samples = flags.getIntInRange("--samples", 1, 1000000, options.samples);
+  if (!samples.ok()) return fail("robot check", samples.status());
+  auto seed = flags.getIntInRange("--seed", 0, 1 << 30, static_cast<int>(options.seed));
+  if (!seed.ok()) return fail("robot check", seed.status());
+  options.samples = *samples;
+  options.seed = static_cast<uint64_t>(*seed);
+  RobotLoadOptions load;
+  load.allow_static_overlaps = true;  // reported below, every one of them
+  auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()), load);
+  if (!model.ok()) return fail("robot check", model.status());
+  const std::vector<RobotProblem> problems = checkRobot(**model, options);
+  if (flags.has("--json")) {
+    json list = json::array();
+    for (const RobotProblem& p : problems)
+      list.push_back({{"check", p.check}, {"field", p.field}, {"message", p.message}, {"suggestion", p.suggestion}});
+    std::printf("%s\n", json{{"robot", (*model)->name},
+                             {"config", (*model)->config_path},
+                             {"samples", options.samples},
+                             {"clean", problems.empty()},
+                             {"problems", list}}
+                            .dump()
+                            .c_str());
+  } else if (problems.empty()) {
+    std::printf("%s: clean (%d actuated joints, %zu collision pairs over %d sampled configurations)\n", (*model)->name.c_str(),
+                (*model)->numActuated(), (*model)->collision_pairs.size(), options.samples);
+  } else {
+    std::printf("%s: %zu problem%s\n", (*model)->name.c_str(), problems.size(), problems.size() == 1 ? "" : "s");
+    for (const RobotProblem& p : problems)
+      std::printf("- [%s] %s: %s\n  suggestion: %s\n", p.check.c_str(), p.field.c_str(), p.message.c_str(), p.suggestion.c_str());
+  }
+  return problems.empty() ? kExitOk : kExitBadInput;
+}
+
 }  // namespace
 
 int robotCommand(int argc, char** argv) {
+  if (argc > 2 && std::string(argv[2]) == "check") return checkCommand(argc, argv);
+  if (argc > 2 && std::string(argv[2]) == "frames") return framesCommand(argc, argv);
   Flags flags({"--robot"}, {"--q"}, {"--json"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("robot", st);
   auto model = robotFromFlags(flags);

@@ -26,6 +26,8 @@ void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: poise <command> [flags]\n"
                "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
+               "  robot check  --robot CFG [--samples N] [--json]   every misconfiguration, with the field to change\n"
+               "  robot frames --robot CFG [--q NAME=RAD ...] [--json]   every link's pose in W and in its parent\n"
                "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
                "  learn    [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
                "           [--resume CKPT] [--set key=value ...]    in-process training\n"

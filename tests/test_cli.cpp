@@ -33,6 +33,42 @@ ProcResult runShell(const std::string& command) {
 
 ProcResult run(const std::string& args) { return runShell(std::string(POISE_BIN_DIR) + "/poise " + args); }
 
+// `poise robot check`: exit 0 and "clean" for the shipped robot, exit 2 with every problem (its
+// field and a suggestion) for a copy whose base sole is upside down; `poise robot frames --json`
+// gives every link, the base sole's foot on the ground plane.
+TEST(Cli, RobotCheckAndFrames) {
+  const ProcResult clean = run("robot check --robot " + test::defaultRobotPath() + " --json --samples 200");
+  ASSERT_EQ(clean.code, 0) << clean.out;
+  EXPECT_TRUE(nlohmann::json::parse(clean.out)["clean"].get<bool>()) << clean.out;
+
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / ("poise_check_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::string yaml = test::slurp(test::defaultRobotPath());
+  const std::string up = "up: [0, 0, 1], length: 0.14";
+  for (size_t at = yaml.find(up); at != std::string::npos; at = yaml.find(up, at + 1)) yaml.replace(at, up.size(), "up: [0, 0, -1], length: 0.14");
+  std::ofstream(dir / "robot.yaml") << yaml;
+  std::filesystem::copy_file(std::string(POISE_MODELS_DIR) + "/poise_humanoid.urdf", dir / "poise_humanoid.urdf",
+                             std::filesystem::copy_options::overwrite_existing);
+  const ProcResult broken = run("robot check --robot " + (dir / "robot.yaml").string() + " --json --samples 200");
+  EXPECT_EQ(broken.code, 2) << broken.out;
+  const auto j = nlohmann::json::parse(broken.out);
+  EXPECT_FALSE(j["clean"].get<bool>());
+  ASSERT_FALSE(j["problems"].empty()) << broken.out;
+  EXPECT_EQ(j["problems"][0]["field"], "feet.right.up") << broken.out;
+  EXPECT_FALSE(j["problems"][0]["suggestion"].get<std::string>().empty());
+  const ProcResult text = run("robot check --robot " + (dir / "robot.yaml").string() + " --samples 200");
+  EXPECT_EQ(text.code, 2);
+  EXPECT_NE(text.out.find("suggestion: up:"), std::string::npos) << text.out;
+  std::filesystem::remove_all(dir);
+
+  const ProcResult frames = run("robot frames --robot " + test::defaultRobotPath() + " --json");
+  ASSERT_EQ(frames.code, 0) << frames.out;
+  const auto f = nlohmann::json::parse(frames.out);
+  ASSERT_EQ(f["links"].size(), 28u) << frames.out;  // 27 joints below the root
+  for (const auto& l : f["links"])
+    if (l["link"] == "r_foot") EXPECT_NEAR(l["X_W"]["p"][2].get<double>(), 0.04, 1e-9) << l.dump();  // the sole is 4 cm below it
+}
+
 TEST(Cli, RobotJsonHasTheDocumentedFields) {
   const ProcResult r = run("robot --robot " + test::defaultRobotPath() + " --json");
   ASSERT_EQ(r.code, 0) << r.out;
