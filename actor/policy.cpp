@@ -840,8 +840,12 @@ Result<Policy> decodePolicy(const std::vector<uint8_t>& bytes, const std::string
   }
 
   if (expected_fingerprint != 0 && meta.robot_fingerprint != expected_fingerprint) {
+    const std::string notes = meta.notes.size() > 160 ? meta.notes.substr(0, 160) + "..." : meta.notes;
     return invalidArgument(path + ": robot_fingerprint " + hex64(meta.robot_fingerprint) + " does not match the robot " +
-                           hex64(expected_fingerprint));
+                           hex64(expected_fingerprint) + ": the policy was trained for another robot or config" +
+                           (notes.empty() ? "" : " (its notes: " + notes + ")") +
+                           "; serve this robot with --policy none (refinement only) or train a policy for it; a policy "
+                           "made before fingerprints were semantic: poise policy migrate");
   }
   if (expected_state_size >= 0 && meta.state_size != expected_state_size) {
     return invalidArgument(path + ": state_size " + std::to_string(meta.state_size) +

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -23,10 +24,50 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// FNV-1a-style 64-bit hash: a stable fingerprint, identical across builds and hosts. Its offset
-// basis (1469598103934665603) is a digit short of the standard FNV one; kept, because shipped
-// policies carry fingerprints made with it.
+// FNV-1a-style 64-bit hash of the files' text: the legacy fingerprint (policies made before the
+// semantic one carry it; `poise policy migrate` rewrites them). Its offset basis
+// (1469598103934665603) is a digit short of the standard FNV one, as those policies need.
 uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) { return fnv1a64(s.data(), s.size(), h); }
+
+// What the robot is, not how its files are written: every value the model was built from (links,
+// joints, masses, inertias, limits, the action's joints and order, the poses, hands, soles,
+// capsules and the pairs checked), lengths and angles to 1e-9. Comments, formatting, the robot's
+// name and file paths do not count.
+class ValueHash {
+ public:
+  void add(const std::string& s) {
+    add(static_cast<int64_t>(s.size()));
+    h_ = fnv1a64(s.data(), s.size(), h_);
+  }
+  void add(int64_t v) { h_ = fnv1a64(&v, sizeof v, h_); }
+  void add(double v) { add(static_cast<int64_t>(std::llround(v * 1e9))); }
+  template <typename Derived>
+  void add(const Eigen::MatrixBase<Derived>& m) {
+    for (int i = 0; i < m.rows(); ++i)
+      for (int j = 0; j < m.cols(); ++j) add(static_cast<double>(m(i, j)));
+  }
+  void add(const Pose& X) { add(X.R), add(X.p); }
+  uint64_t value() const { return h_; }
+
+ private:
+  uint64_t h_ = fnv1a64("poise robot v1", 14);
+};
+
+uint64_t semanticFingerprint(const RobotModel& m) {
+  ValueHash h;
+  for (const Link& l : m.links) {
+    h.add(l.name), h.add(int64_t{l.parent}), h.add(l.joint_name), h.add(static_cast<int64_t>(l.joint_type)), h.add(int64_t{l.q_index});
+    h.add(l.X_parent_joint), h.add(l.axis_J), h.add(l.mass), h.add(l.com_L), h.add(l.inertia_L);
+  }
+  for (const JointInfo& j : m.joints) h.add(j.name), h.add(j.lower), h.add(j.upper), h.add(j.velocity_limit), h.add(j.mimic_of);
+  for (int q : m.actuated) h.add(int64_t{q});
+  h.add(m.q_nominal);
+  for (const EndEffector& e : m.end_effectors) h.add(e.name), h.add(int64_t{e.link}), h.add(e.p_L_tip);
+  for (const Foot& f : m.feet) h.add(f.name), h.add(int64_t{f.link}), h.add(f.X_L_sole), h.add(f.length), h.add(f.width);
+  for (const Capsule& c : m.capsules) h.add(int64_t{c.link}), h.add(c.a_L), h.add(c.b_L), h.add(c.radius);
+  for (const auto& [a, b] : m.collision_pairs) h.add(int64_t{a}), h.add(int64_t{b});
+  return h.value();
+}
 
 // Field readers: every error names the dotted field path.
 Status readDouble(const YAML::Node& n, const std::string& field, double* out) {
@@ -95,7 +136,7 @@ class Loader {
     if (!urdf_text.ok()) return invalidArgument("urdf: " + urdf_text.status().message());
     urdf::ModelInterfaceSharedPtr urdf_model = urdf::parseURDF(*urdf_text);
     if (!urdf_model) return invalidArgument("urdf: " + m.urdf_path + ": not a valid URDF (urdfdom rejected it)");
-    m.fingerprint = fnv1a(*urdf_text, fnv1a(yaml_text));
+    m.legacy_fingerprint = fnv1a(*urdf_text, fnv1a(yaml_text));
 
     POISE_RETURN_IF_ERROR(buildTree(*urdf_model));
     POISE_RETURN_IF_ERROR(readLimits(root["joint_limits"]));
@@ -117,6 +158,7 @@ class Loader {
     POISE_RETURN_IF_ERROR(readCollision(root["collision"]));
     for (const Link& l : m.links) m.total_mass += l.mass;
     if (!(m.total_mass > 0.0)) return invalidArgument("urdf: total mass from <inertial> tags must be positive");
+    m.fingerprint = semanticFingerprint(m);
     return options_.allow_static_overlaps ? Status::Ok() : checkStaticPairs();
   }
 
@@ -455,5 +497,15 @@ std::string modelsDir() {
 }
 
 std::string defaultRobotConfigPath() { return modelsDir() + "/poise_humanoid.yaml"; }
+
+}  // namespace poise
+
+namespace poise {
+
+std::string fingerprintHex(uint64_t fingerprint) {
+  char b[24];
+  std::snprintf(b, sizeof b, "0x%016llx", static_cast<unsigned long long>(fingerprint));
+  return b;
+}
 
 }  // namespace poise

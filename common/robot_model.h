@@ -95,7 +95,11 @@ struct RobotModel {
   std::vector<std::pair<int, int>> collision_pairs;          // capsule index pairs that are checked
   std::vector<std::pair<int, int>> dynamic_collision_pairs;  // subset that the actuated joints can change
   double total_mass = 0.0;
-  uint64_t fingerprint = 0;            // FNV-1a of the config and URDF text
+  // What the robot is (every parsed value that shapes kinematics, dynamics, the action and the
+  // checks; not comments, formatting, the name or paths): policies and wire messages carry it.
+  // Printed everywhere as fingerprintHex(): 0x and 16 hex digits.
+  uint64_t fingerprint = 0;
+  uint64_t legacy_fingerprint = 0;     // FNV-1a of the config and URDF text (older policies carry it)
 
   int dof() const { return static_cast<int>(joints.size()); }
   int numActuated() const { return static_cast<int>(actuated.size()); }
@@ -110,6 +114,9 @@ struct RobotModel {
 };
 
 using RobotModelPtr = std::shared_ptr<const RobotModel>;
+
+// "0x" and 16 hex digits: how every program prints a fingerprint.
+std::string fingerprintHex(uint64_t fingerprint);
 
 // Loads the robot config YAML and the URDF it names (relative paths resolve against the YAML's
 // folder). Every error names the file and the field.

@@ -1,5 +1,5 @@
 # `poise`: the front door (robot, episode, eval, train, ik). No LibTorch: it starts in milliseconds.
-add_executable(poise poise_cli.cpp cli_robot.cpp cli_eval.cpp cli_train.cpp launcher.cpp)
+add_executable(poise poise_cli.cpp cli_robot.cpp cli_eval.cpp cli_policy.cpp cli_train.cpp launcher.cpp)
 target_link_libraries(poise PRIVATE poise_common poise_policy poise_dds_network nlohmann_json::nlohmann_json)
 # `poise learn` is this executable (the in-process trainer, LibTorch), started by the front door.
 add_executable(poise-learn poise_learn_main.cpp)

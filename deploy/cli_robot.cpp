@@ -166,7 +166,8 @@ int robotCommand(int argc, char** argv) {
 
   json out;
   out["robot"] = m.name;
-  out["fingerprint"] = m.fingerprint;
+  out["config"] = m.config_path;
+  out["fingerprint"] = fingerprintHex(m.fingerprint);
   out["dof_total"] = m.dof();
   json names = json::array();
   for (int q_index : m.actuated) names.push_back(m.joints[q_index].name);

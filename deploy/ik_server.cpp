@@ -452,7 +452,9 @@ Result<std::unique_ptr<IkServer>> IkServer::create(IkServerConfig config) {
     if (!text.ok()) return text.status().withContext("--policy");
     const std::vector<uint8_t> bytes(text->begin(), text->end());
     auto p = decodePolicy(bytes, im.policy_path_, im.model_->fingerprint);
-    if (!p.ok()) return p.status().withContext("--policy");
+    if (!p.ok())
+      return p.status().withContext("--policy (robot '" + im.model_->name + "', " + im.model_->config_path + ", fingerprint " +
+                                    fingerprintHex(im.model_->fingerprint) + ")");
     POISE_RETURN_IF_ERROR(im.install(std::move(p).value(), im.policy_path_, checksumOf(bytes), false).withContext("--policy"));
   }
   return s;

@@ -19,6 +19,7 @@ int episodeCommand(int argc, char** argv);
 int evalCommand(int argc, char** argv);
 int trainCommand(int argc, char** argv);
 int ikCommand(int argc, char** argv);
+int policyCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
@@ -28,6 +29,7 @@ void usage(std::FILE* out) {
                "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
                "  robot check  --robot CFG [--samples N] [--json]   every misconfiguration, with the field to change\n"
                "  robot frames --robot CFG [--q NAME=RAD ...] [--json]   every link's pose in W and in its parent\n"
+               "  policy migrate --policy FILE [--robot CFG] [--out FILE]   re-stamp a policy made with the text fingerprint\n"
                "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
                "  learn    [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
                "           [--resume CKPT] [--set key=value ...]    in-process training\n"
@@ -82,6 +84,7 @@ int main(int argc, char** argv) {
   if (cmd == "eval") return poise::cli::evalCommand(argc, argv);
   if (cmd == "train") return poise::cli::trainCommand(argc, argv);
   if (cmd == "ik") return poise::cli::ikCommand(argc, argv);
+  if (cmd == "policy") return poise::cli::policyCommand(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
   usage(stderr);
   return poise::cli::kExitBadInput;

@@ -233,8 +233,8 @@ TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
 }
 
 // The models folder moves with the binaries: a copy of `poise` in PREFIX/bin with the models in
-// PREFIX/share/poise/models reads those (its robot's fingerprint is the copy's, which differs by a
-// comment line), and POISE_MODELS_DIR overrides both; a folder without the robot is an error
+// PREFIX/share/poise/models reads those (the copy's config, which differs by a comment line: the
+// same robot, so the same fingerprint), and POISE_MODELS_DIR overrides both; a folder without the robot is an error
 // naming the file.
 TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
   namespace fs = std::filesystem;
@@ -256,8 +256,11 @@ TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
   const ProcResult installed = runIn("env -u POISE_MODELS_DIR");
   ASSERT_EQ(shipped.code, 0) << shipped.out;
   ASSERT_EQ(installed.code, 0) << installed.out;
-  const auto fp = [](const std::string& out) { return nlohmann::json::parse(out)["fingerprint"].dump(); };
-  EXPECT_NE(fp(installed.out), fp(shipped.out));  // the copy's YAML, not the source tree's
+  const auto fp = [](const std::string& out) { return nlohmann::json::parse(out)["config"].get<std::string>(); };
+  EXPECT_EQ(fp(installed.out), (models / "poise_humanoid.yaml").string());  // the copy's YAML, not the source tree's
+  // A comment is no change of robot: the semantic fingerprint stays, printed in hex.
+  EXPECT_EQ(nlohmann::json::parse(installed.out)["fingerprint"], nlohmann::json::parse(shipped.out)["fingerprint"]);
+  EXPECT_EQ(nlohmann::json::parse(shipped.out)["fingerprint"].get<std::string>().rfind("0x", 0), 0u) << shipped.out;
   const ProcResult variable = runIn("POISE_MODELS_DIR=" + std::string(POISE_MODELS_DIR));
   ASSERT_EQ(variable.code, 0) << variable.out;
   EXPECT_EQ(fp(variable.out), fp(shipped.out));

@@ -116,9 +116,12 @@ echo "[multihost] link up; waiting for both actors' transitions to arrive again"
 waitFor "beyond:$before" 120
 
 # One summary of the three hosts, gathered from the heartbeats by poise stats on the replay's host.
+# A new participant discovers the other hosts' processes within a few seconds; on a loaded machine
+# (CI runs two tests at once) one 3 s window can close first, so up to four windows.
+summarise() {
 ip netns exec "$NS_R" "$BIN/poise-stats" --domain $DOMAIN "${NET[@]}" --seconds 3 --out "$WORK/summary.json" > /dev/null ||
   fail "poise stats heard no process"
-/usr/bin/python3 - "$WORK/summary.json" << 'EOF' || fail "poise stats: not every process in the summary"
+/usr/bin/python3 - "$WORK/summary.json" << 'EOF'
 import json, sys
 s = json.load(open(sys.argv[1]))
 ok = len(s["replay"]) == 1 and len(s["learner"]) == 1 and sorted(s["actors"]) == ["1", "2"]
@@ -127,6 +130,11 @@ print("  poise stats: %d processes, %d actors; published %d, received %d, unmatc
     s["totals"]["processes"], s["totals"]["actors"], s["totals"]["published"], s["totals"]["received"], s["totals"]["unmatched"]))
 sys.exit(0 if ok else 1)
 EOF
+}
+for attempt in 1 2 3 4; do
+  summarise && break
+  [ $attempt -eq 4 ] && fail "poise stats: not every process in the summary after 4 windows of 3 s"
+done
 
 # Stop the actors first with the replay draining (it admits every batch), then read the counts.
 kill -USR1 "$REPLAY"

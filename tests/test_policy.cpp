@@ -762,8 +762,11 @@ TEST(PolicyFile, FingerprintAndStateSizeMismatchesNameTheField) {
   auto q = loadPolicy(path, 0xfeedull);
   ASSERT_FALSE(q.ok());
   EXPECT_EQ(q.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(q.status().message(),
-            path + ": robot_fingerprint 0x0123456789abcdef does not match the robot 0x000000000000feed");
+  const std::string said = q.status().message();
+  EXPECT_EQ(said.rfind(path + ": robot_fingerprint 0x0123456789abcdef does not match the robot 0x000000000000feed: ", 0), 0u) << said;
+  // What to do about it: the policy's own description, and the ways out.
+  EXPECT_NE(said.find("(its notes: unit test; 1000 steps)"), std::string::npos) << said;
+  EXPECT_NE(said.find("--policy none"), std::string::npos) << said;
 
   q = loadPolicy(path, 0, 40);
   ASSERT_FALSE(q.ok());

@@ -2,6 +2,7 @@
 // configs fail with errors that name the file and the field.
 #include <Eigen/Eigenvalues>
 #include <fstream>
+#include <iterator>
 
 #include "common/kinematics.h"
 #include "tests/test_support.h"
@@ -121,6 +122,29 @@ TEST_F(BadConfig, NotAUrdf) {
 TEST_F(BadConfig, LimitOverrideMustBeOrdered) {
   const std::string e = errorOf(defaultWith("joint_limits:", "joint_limits: {abs_y: [0.5, -0.5]}"));
   EXPECT_NE(e.find("joint_limits.abs_y"), std::string::npos) << e;
+}
+
+// The fingerprint is what the robot is: the config with a comment, another name and the URDF by
+// an absolute path is the same robot; a different nominal pose or capsule radius is not.
+TEST_F(BadConfig, FingerprintIsSemantic) {
+  auto base = test::defaultRobot();
+  std::ifstream in(test::defaultRobotPath());
+  std::string same((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  same = "# a comment\n" + same;
+  const size_t name = same.find("name: poise_humanoid");
+  ASSERT_NE(name, std::string::npos);
+  same.replace(name, 20, "name: renamed_copy  ");
+  const size_t urdf = same.find("urdf: poise_humanoid.urdf");
+  ASSERT_NE(urdf, std::string::npos);
+  same.replace(urdf, 25, "urdf: " + std::string(POISE_MODELS_DIR) + "/poise_humanoid.urdf");
+  auto copy = loadRobotModel(write(same));
+  ASSERT_TRUE(copy.ok()) << copy.status().message();
+  EXPECT_EQ((*copy)->fingerprint, base->fingerprint);
+  EXPECT_NE((*copy)->legacy_fingerprint, base->legacy_fingerprint);  // the text did change
+  auto moved = loadRobotModel(defaultWith("nominal:", "nominal: {r_elbow_y: -0.5}"));
+  ASSERT_TRUE(moved.ok()) << moved.status().message();
+  EXPECT_NE((*moved)->fingerprint, base->fingerprint);
+  EXPECT_EQ(fingerprintHex(0xabcull), "0x0000000000000abc");
 }
 
 TEST(RobotModel, FingerprintDependsOnTheConfig) {

@@ -6,6 +6,10 @@
 // compiler or vector width changes the last bits of the dynamics).
 #include <nlohmann/json.hpp>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
 #include <fstream>
 
 #include "actor/evaluation.h"
@@ -114,6 +118,48 @@ TEST(ShippedPolicy, CorruptCopyIsRejected) {
   auto p = loadPolicy(path);
   ASSERT_FALSE(p.ok());
   EXPECT_NE(p.status().message().find(path), std::string::npos);
+}
+
+}  // namespace
+}  // namespace poise
+
+namespace poise {
+namespace {
+
+int runPoise(const std::string& args, std::string* out) {
+  FILE* p = popen((std::string(POISE_BIN_DIR) + "/poise " + args + " 2>&1").c_str(), "r");
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, p)) out->append(buf, n);
+  return WEXITSTATUS(pclose(p));
+}
+
+// A policy made when fingerprints hashed the files' text carries the robot's legacy fingerprint:
+// it no longer loads, its error says why and what to do, and `poise policy migrate` re-stamps it
+// (only for the very files it was made for), after which it loads and acts as before.
+TEST(ShippedPolicy, LegacyFingerprintIsMigratedOnlyForItsOwnRobot) {
+  auto model = test::defaultRobot();
+  auto shipped = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin", model->fingerprint);
+  ASSERT_TRUE(shipped.ok()) << shipped.status().message();
+  PolicyMeta meta = shipped->meta();
+  meta.robot_fingerprint = model->legacy_fingerprint;
+  auto legacy = Policy::fromLayers(meta, shipped->layers());
+  ASSERT_TRUE(legacy.ok());
+  const std::string path = ::testing::TempDir() + "/legacy_" + std::to_string(::getpid()) + ".bin";
+  ASSERT_TRUE(savePolicy(*legacy, path).ok());
+  const Status refused = loadPolicy(path, model->fingerprint).status();
+  EXPECT_NE(refused.message().find("--policy none"), std::string::npos) << refused.message();
+  EXPECT_NE(refused.message().find("poise policy migrate"), std::string::npos) << refused.message();
+
+  std::string out;
+  EXPECT_EQ(runPoise("policy migrate --policy " + path + " --robot " + test::poppyConfigPath(), &out), 2) << out;  // not its robot
+  EXPECT_NE(out.find("migrating would lie"), std::string::npos) << out;
+  out.clear();
+  ASSERT_EQ(runPoise("policy migrate --policy " + path, &out), 0) << out;
+  auto migrated = loadPolicy(path, model->fingerprint);
+  ASSERT_TRUE(migrated.ok()) << migrated.status().message();
+  const Eigen::VectorXd state = Eigen::VectorXd::LinSpaced(shipped->stateSize(), -0.5, 0.5);
+  EXPECT_EQ(migrated->act(state), shipped->act(state));
+  std::remove(path.c_str());
 }
 
 }  // namespace
