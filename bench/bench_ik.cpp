@@ -45,13 +45,16 @@ struct Query {
 };
 
 // Exactly ReachEnv::reset()'s draws (goal configuration, then start), keeping the goal configuration.
+std::string g_hand = "right";  // --hand: the end effector every baseline solves for
+
 std::vector<Query> makeQueries(const RobotModelPtr& m, int count, uint64_t seed) {
   poise::EnvConfig c;
   c.seed = seed;
+  c.hand = g_hand;
   ReachEnv env(m, c);
   std::vector<Query> out;
   poise::KinematicsData data(*m);
-  const int hand = m->findEndEffector("right");
+  const int hand = m->findEndEffector(g_hand);
   for (int i = 0; i < count; ++i) {
     Query q;
     if (!env.sampleRestingConfiguration(&q.q_goal).ok() || !env.sampleRestingConfiguration(&q.q_start).ok()) break;
@@ -131,7 +134,7 @@ Row runSolver(const std::string& name, const IkSolver& solver, const RobotModelP
   for (size_t i = 0; i < qs.size(); ++i) {
     const Query& q = qs[i];
     const double t0 = nowUs();
-    auto sol = solver.solve("right", q.q_start, q.p_W_goal, opt);
+    auto sol = solver.solve(g_hand, q.q_start, q.p_W_goal, opt);
     Outcome o;
     o.time_us = nowUs() - t0;
     if (sol.ok()) {
@@ -166,7 +169,7 @@ Row runDlsRetry(const RobotModelPtr& m, const std::vector<Query>& qs, double tol
   Row row{"(d) DLS + random restarts until stable (" + std::to_string(tries) + " tries)", {}};
   StaticChecker check(m);
   poise::KinematicsData data(*m);
-  const int n = m->numActuated(), hand = m->findEndEffector("right");
+  const int n = m->numActuated(), hand = m->findEndEffector(g_hand);
   const Eigen::VectorXd lo = m->actuatedLower(), hi = m->actuatedUpper();
   Eigen::MatrixXd J_W_hand(3, n);
   poise::Rng rng(99);
@@ -211,7 +214,7 @@ Row runDlsRetry(const RobotModelPtr& m, const std::vector<Query>& qs, double tol
 Row runKdl(const RobotModelPtr& m, const std::vector<Query>& qs) {
   Row row{"(e) KDL ChainIkSolverPos_LMA, no stability", {}};
   StaticChecker check(m);
-  const int hand = m->findEndEffector("right");
+  const int hand = m->findEndEffector(g_hand);
   poise::bench::KdlArmChain kdl(*m, hand);
   poise::KinematicsData data(*m);
   // The chain must agree with our kinematics before its answers mean anything.
@@ -275,7 +278,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   int only = -1;  // one goal's index, to study it
   uint64_t seed = 4242;
-  std::string policy_path = poise::modelsDir() + "/poise_fast_policy.bin";  // the IK service's warm start
+  std::string policy_path, robot_path = poise::defaultRobotConfigPath();  // policy: the shipped warm start for the default robot
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--goals") && i + 1 < argc) goals = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
@@ -283,42 +286,58 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else if (!std::strcmp(argv[i], "--policy") && i + 1 < argc) policy_path = argv[++i];
+    else if (!std::strcmp(argv[i], "--robot") && i + 1 < argc) robot_path = argv[++i];
+    else if (!std::strcmp(argv[i], "--hand") && i + 1 < argc) g_hand = argv[++i];
     else {
-      std::fprintf(stderr, "usage: %s [--goals N] [--seed S] [--policy FILE] [--cpu-time] [--verbose] [--only INDEX]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--robot CFG] [--hand H] [--goals N] [--seed S] [--policy FILE|none] [--cpu-time] [--verbose] [--only INDEX]\n"
+                           "  --policy: default the shipped poise_fast_policy.bin for the default robot, none for another robot\n", argv[0]);
       return 2;
     }
   }
-  auto model_or = poise::loadRobotModel(poise::defaultRobotConfigPath());
+  auto model_or = poise::loadRobotModel(robot_path);
   if (!model_or.ok()) {
     std::fprintf(stderr, "%s\n", model_or.status().message().c_str());
     return 1;
   }
   const RobotModelPtr model = *model_or;
-  auto policy = poise::loadPolicy(policy_path, model->fingerprint);
-  if (!policy.ok()) {
-    std::fprintf(stderr, "%s\n", policy.status().message().c_str());
-    return 1;
+  if (model->findEndEffector(g_hand) < 0) {
+    std::fprintf(stderr, "--hand %s: no such end effector in %s\n", g_hand.c_str(), model->name.c_str());
+    return 2;
   }
+  if (policy_path.empty()) policy_path = robot_path == poise::defaultRobotConfigPath() ? poise::modelsDir() + "/poise_fast_policy.bin" : "none";
   std::vector<poise::Policy> policies;
-  policies.push_back(std::move(policy).value());
+  if (policy_path != "none") {
+    auto policy = poise::loadPolicy(policy_path, model->fingerprint);
+    if (!policy.ok()) {
+      std::fprintf(stderr, "%s\n", policy.status().message().c_str());
+      return 1;
+    }
+    policies.push_back(std::move(policy).value());
+  }
+  const bool have_policy = !policies.empty();
   auto with_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, std::move(policies))).value();
   auto without_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, {})).value();
   std::vector<Query> qs = makeQueries(model, goals, seed);
   if (only >= 0 && only < static_cast<int>(qs.size())) qs = {qs[only]};
-  std::printf("%zu goals (EnvConfig seed %llu, right hand), tolerance 1 mm, one thread, times: %s\n", qs.size(),
-              static_cast<unsigned long long>(seed), g_cpu_time ? "thread CPU time" : "wall clock");
+  std::printf("%s: %zu goals (EnvConfig seed %llu, %s hand), tolerance 1 mm, one thread, times: %s; policy %s\n", model->name.c_str(),
+              qs.size(), static_cast<unsigned long long>(seed), g_hand.c_str(), g_cpu_time ? "thread CPU time" : "wall clock",
+              policy_path.c_str());
 
   poise::IkOptions opt;  // defaults: 1 mm, trajectories returned (as a service would)
   std::vector<Row> rows;
-  rows.push_back(runSolver("(b) IkSolver: policy + refinement", *with_policy, model, qs, opt, verbose));
-  poise::IkOptions refine_first = opt;
-  refine_first.policy_first = false;
-  rows.push_back(runSolver("(b'') IkSolver: refinement first, policy + refinement if it misses", *with_policy, model, qs, refine_first, verbose));
+  if (have_policy) {
+    rows.push_back(runSolver("(b) IkSolver: policy + refinement", *with_policy, model, qs, opt, verbose));
+    poise::IkOptions refine_first = opt;
+    refine_first.policy_first = false;
+    rows.push_back(runSolver("(b'') IkSolver: refinement first, policy + refinement if it misses", *with_policy, model, qs, refine_first, verbose));
+  }
   rows.push_back(runSolver("(b') IkSolver: refinement only", *without_policy, model, qs, opt, verbose));
-  poise::IkOptions policy_only = opt;
-  policy_only.refine = false;
-  policy_only.policy_handover = opt.tolerance;  // alone, the policy runs until the tolerance or no progress
-  rows.push_back(runSolver("(c) policy only, no refinement", *with_policy, model, qs, policy_only, false));
+  if (have_policy) {
+    poise::IkOptions policy_only = opt;
+    policy_only.refine = false;
+    policy_only.policy_handover = opt.tolerance;  // alone, the policy runs until the tolerance or no progress
+    rows.push_back(runSolver("(c) policy only, no refinement", *with_policy, model, qs, policy_only, false));
+  }
   rows.push_back(runDlsRetry(model, qs, opt.tolerance, 50, 100));
 #ifdef POISE_HAVE_KDL
   rows.push_back(runKdl(model, qs));

@@ -41,6 +41,7 @@ struct Options {
   bool shared_channel = false;
   int timeout_ms = 10000;
   int server_threads = 0;  // 0: the server's default (the cores)
+  poise::bench::BenchRobot bot;
 };
 
 // What one client thread saw in the measured window.
@@ -71,8 +72,8 @@ std::vector<int> parseList(const std::string& s) {
 int usage(const char* argv0) {
   std::fprintf(stderr,
                "usage: %s [--server HOST:PORT] [--token T] [--clients 8,32,64] [--seconds 10] [--goals 200] [--shared-channel]"
-               " [--timeout-ms 10000] [--server-threads N]\n",
-               argv0);
+               " [--timeout-ms 10000] [--server-threads N] %s\n",
+               argv0, poise::bench::BenchRobot::kUsage);
   return 2;
 }
 
@@ -148,6 +149,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has = i + 1 < argc;
+    if (o.bot.take(a, i, argc, argv)) continue;
     if (a == "--server" && has) o.server = argv[++i];
     else if (a == "--token" && has) o.token = argv[++i];
     else if (a == "--clients" && has) o.clients = parseList(argv[++i]);
@@ -166,19 +168,20 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  auto model = poise::loadRobotModel(poise::defaultRobotConfigPath());
+  auto model = poise::loadRobotModel(o.bot.robot_path);
   if (!model.ok()) {
     std::fprintf(stderr, "%s\n", model.status().message().c_str());
     return 1;
   }
-  const std::vector<poise::bench::IkGoal> goals = poise::bench::sampleGoals(*model, 4242, o.goals);
+  const std::vector<poise::bench::IkGoal> goals = poise::bench::sampleGoals(*model, 4242, o.goals, o.bot.hand);
   if (goals.empty()) return 1;
   std::vector<v1::SolveRequest> requests;
-  for (const auto& g : goals) requests.push_back(poise::bench::requestFor(g, false));
+  for (const auto& g : goals) requests.push_back(poise::bench::requestFor(g, false, o.bot.hand));
 
   std::unique_ptr<poise::ikrpc::IkServerChild> child;
   if (o.server.empty()) {
-    std::vector<std::string> args = {"--port", "0"};
+    std::vector<std::string> args = o.bot.serverArgs();
+    args.insert(args.begin(), {"--port", "0"});
     if (o.server_threads > 0) args.insert(args.end(), {"--threads", std::to_string(o.server_threads)});
     auto c = poise::ikrpc::IkServerChild::start(std::string(POISE_BIN_DIR) + "/poise-ik-server", args, "/tmp/bench_ik_load_server.log");
     if (!c.ok()) {

@@ -60,7 +60,8 @@ Stats stats(std::vector<double> v) { return poise::bench::latencyStats(std::move
 using poise::bench::processCpuSeconds;
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3]\n", argv0);
+  std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3] %s\n", argv0,
+               poise::bench::BenchRobot::kUsage);
   return 2;
 }
 
@@ -69,9 +70,11 @@ int usage(const char* argv0) {
 int main(int argc, char** argv) {
   std::string server_addr, token;
   int goals_n = 200, threads = 8, rounds = 3;
+  poise::bench::BenchRobot bot;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has = i + 1 < argc;
+    if (bot.take(a, i, argc, argv)) continue;
     if (a == "--server" && has) server_addr = argv[++i];
     else if (a == "--token" && has) token = argv[++i];
     else if (a == "--goals" && has) goals_n = std::atoi(argv[++i]);
@@ -81,16 +84,18 @@ int main(int argc, char** argv) {
   }
   if (goals_n < 1 || threads < 1 || rounds < 1) return usage(argv[0]);
 
-  auto model = poise::loadRobotModel(poise::defaultRobotConfigPath());
+  auto model = poise::loadRobotModel(bot.robot_path);
   if (!model.ok()) {
     std::fprintf(stderr, "%s\n", model.status().message().c_str());
     return 1;
   }
-  const std::vector<Goal> goals = poise::bench::sampleGoals(*model, 4242, goals_n);
+  const std::vector<Goal> goals = poise::bench::sampleGoals(*model, 4242, goals_n, bot.hand);
 
   std::unique_ptr<poise::ikrpc::IkServerChild> child;
+  std::vector<std::string> server_args = bot.serverArgs();
+  server_args.insert(server_args.begin(), {"--port", "0"});
   if (server_addr.empty()) {
-    auto c = poise::ikrpc::IkServerChild::start(std::string(POISE_BIN_DIR) + "/poise-ik-server", {"--port", "0"},
+    auto c = poise::ikrpc::IkServerChild::start(std::string(POISE_BIN_DIR) + "/poise-ik-server", server_args,
                                                "/tmp/bench_ik_service_server.log");
     if (!c.ok()) {
       std::fprintf(stderr, "%s\n", c.status().message().c_str());
@@ -115,7 +120,7 @@ int main(int argc, char** argv) {
   // Warm-up: connections, caches, the server's thread pool.
   for (int i = 0; i < 20; ++i) {
     v1::SolveResponse r;
-    (void)client->solve(requestFor(goals[i % goals.size()], false), &r, milliseconds(10000));
+    (void)client->solve(requestFor(goals[i % goals.size()], false, bot.hand), &r, milliseconds(10000));
   }
 
   // 1 and 2: sequential latency.
@@ -127,7 +132,7 @@ int main(int argc, char** argv) {
     Run run;
     for (int round = 0; round < rounds; ++round) {
       for (const Goal& g : goals) {
-        const v1::SolveRequest req = requestFor(g, trajectory);
+        const v1::SolveRequest req = requestFor(g, trajectory, bot.hand);
         v1::SolveResponse r;
         const auto t0 = Clock::now();
         const grpc::Status st = client->solve(req, &r, milliseconds(10000));
@@ -158,13 +163,15 @@ int main(int argc, char** argv) {
     floor.errors += !st.ok();
   }
 
-  // The same queries in-process (this process's own IkSolver with the shipped policy), for the
+  // The same queries in-process (this process's own IkSolver with the server's policy), for the
   // side-by-side: what the service adds is the difference.
   Run in_process;
   {
     std::vector<poise::Policy> policies;
-    auto p = poise::loadPolicy(poise::modelsDir() + "/poise_fast_policy.bin", (*model)->fingerprint);
-    if (p.ok()) policies.push_back(std::move(p).value());
+    if (bot.policy() != "none") {
+      auto p = poise::loadPolicy(bot.policy(), (*model)->fingerprint);
+      if (p.ok()) policies.push_back(std::move(p).value());
+    }
     auto solver = poise::IkSolver::create(*model, poise::EnvConfig{}, std::move(policies));
     if (solver.ok()) {
       poise::IkOptions opt;
@@ -172,7 +179,7 @@ int main(int argc, char** argv) {
       for (int round = 0; round < rounds; ++round) {
         for (const Goal& g : goals) {
           const auto s0 = Clock::now();
-          auto sol = (*solver)->solve("right", g.q0, g.goal, opt);
+          auto sol = (*solver)->solve(bot.hand, g.q0, g.goal, opt);
           const double ms = std::chrono::duration<double, std::milli>(Clock::now() - s0).count();
           in_process.rtt_ms.push_back(ms);
           in_process.server_ms.push_back(ms);
@@ -199,7 +206,7 @@ int main(int argc, char** argv) {
       auto c = connect();
       for (int i = next++; i < total; i = next++) {
         v1::SolveResponse r;
-        const grpc::Status st = c->solve(requestFor(goals[static_cast<size_t>(i) % goals.size()], false), &r, milliseconds(30000));
+        const grpc::Status st = c->solve(requestFor(goals[static_cast<size_t>(i) % goals.size()], false, bot.hand), &r, milliseconds(30000));
         if (st.ok()) {
           ++done;
         } else if (failed++ < 3) {
@@ -217,7 +224,7 @@ int main(int argc, char** argv) {
   int batch_reached = 0;
   {
     v1::SolveBatchRequest batch;
-    for (const Goal& g : goals) *batch.add_queries() = requestFor(g, false);
+    for (const Goal& g : goals) *batch.add_queries() = requestFor(g, false, bot.hand);
     for (int round = 0; round < rounds; ++round) {
       v1::SolveBatchResponse br;
       const auto b0 = Clock::now();
@@ -233,8 +240,8 @@ int main(int argc, char** argv) {
   }
 
   const double n = static_cast<double>(goals.size());
-  std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (EnvConfig seed 4242, right hand), tolerance 1 mm, %d rounds\n",
-              server_addr.c_str(), info.robot_name().c_str(), static_cast<unsigned long long>(info.policy_version()), goals.size(),
+  std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (EnvConfig seed 4242, %s hand), tolerance 1 mm, %d rounds\n",
+              server_addr.c_str(), info.robot_name().c_str(), static_cast<unsigned long long>(info.policy_version()), goals.size(), bot.hand.c_str(),
               rounds);
   std::printf("%-44s %9s %9s %9s %9s %9s %9s %8s %8s %8s\n", "run", "mean ms", "p50 ms", "p99 ms", "max ms", "srv mean", "srv p50", "1 mm",
               "1 cm", "stable");

@@ -4,8 +4,8 @@
 // percentiles.
 //
 // Contract:
-// - sampleGoals(model, seed, n): n goals (fewer only if a reset fails), the same for the same seed.
-// - requestFor(goal, trajectory): right hand, the goal's start in action order, tolerance 1 mm.
+// - sampleGoals(model, seed, n, hand): n goals (fewer only if a reset fails), the same for the same seed.
+// - requestFor(goal, trajectory, hand): that hand (right by default), the goal's start in action order, tolerance 1 mm.
 // - latencyStats(): mean, p50, p99 and max of the samples (nearest rank); zeros when empty.
 // - processCpuSeconds(pid): user + system CPU seconds from /proc/PID/stat; < 0 when unreadable.
 // - No state; thread-safe.
@@ -29,18 +29,19 @@ struct IkGoal {
   Eigen::Vector3d goal;  // m, frame W
 };
 
-inline std::vector<IkGoal> sampleGoals(const RobotModelPtr& model, uint64_t seed, int n) {
+inline std::vector<IkGoal> sampleGoals(const RobotModelPtr& model, uint64_t seed, int n, const std::string& hand = "right") {
   EnvConfig c;
   c.seed = seed;
+  c.hand = hand;
   ReachEnv env(model, c);
   std::vector<IkGoal> goals;
   for (int i = 0; i < n && env.reset().ok(); ++i) goals.push_back({env.q(), env.goal()});
   return goals;
 }
 
-inline poise::ik::v1::SolveRequest requestFor(const IkGoal& g, bool trajectory) {
+inline poise::ik::v1::SolveRequest requestFor(const IkGoal& g, bool trajectory, const std::string& hand = "right") {
   poise::ik::v1::SolveRequest r;
-  r.set_hand("right");
+  r.set_hand(hand);
   for (int a = 0; a < g.q0.size(); ++a) r.mutable_start()->add_positions(g.q0[a]);
   r.mutable_goal()->set_x(g.goal.x());
   r.mutable_goal()->set_y(g.goal.y());
@@ -81,5 +82,29 @@ inline double processCpuSeconds(pid_t pid) {
   if (std::sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &utime, &stime) != 2) return -1.0;
   return static_cast<double>(utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
 }
+
+// The robot a benchmark runs: --robot CFG (the default robot), --policy FILE|none (the shipped
+// warm start for the default robot, none for another: a policy only serves the robot it was
+// trained on), --hand H (right). take() consumes one flag; serverArgs() is what poise-ik-server
+// needs to serve the same.
+struct BenchRobot {
+  std::string robot_path = defaultRobotConfigPath();
+  std::string policy_path;  // resolved by policy()
+  std::string hand = "right";
+  bool take(const std::string& flag, int& i, int argc, char** argv) {
+    if (i + 1 >= argc) return false;
+    if (flag == "--robot") robot_path = argv[++i];
+    else if (flag == "--policy") policy_path = argv[++i];
+    else if (flag == "--hand") hand = argv[++i];
+    else return false;
+    return true;
+  }
+  std::string policy() const {
+    if (!policy_path.empty()) return policy_path;
+    return robot_path == defaultRobotConfigPath() ? modelsDir() + "/poise_fast_policy.bin" : "none";
+  }
+  std::vector<std::string> serverArgs() const { return {"--robot", robot_path, "--policy", policy()}; }
+  static constexpr const char* kUsage = "[--robot CFG] [--policy FILE|none] [--hand H]";
+};
 
 }  // namespace poise::bench

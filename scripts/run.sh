@@ -7,7 +7,8 @@
 # (poise_fast_policy.bin), the most accurate (poise_fast_residual_policy.bin) and the paper
 # networks' (poise_paper_td3_policy.bin); then the classical yardsticks on the same trials; and
 # serves one IK query through poise-ik-server with the `poise ik` client.
-# TRAIN_MINUTES (default 3) sets the length of the training run.
+# TRAIN_MINUTES (default 3) sets the length of the training run. IK_ROBOT=CFG serves the IK query on
+# another robot (refinement only, no policy: the shipped ones are the default robot's).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -47,7 +48,9 @@ $BIN/poise eval --baseline dls-guarded --baseline-limit-gain 0.75 --baseline-ram
 
 # The IK service: a real server on a free loopback port, one query, then a clean stop.
 port_file=$(mktemp)
-$BIN/poise-ik-server --port 0 > "$port_file" 2> "$run_dir/ik-server.log" &
+ik_args=()
+[ -n "${IK_ROBOT:-}" ] && ik_args=(--robot "$IK_ROBOT" --policy none)
+$BIN/poise-ik-server --port 0 "${ik_args[@]}" > "$port_file" 2> "$run_dir/ik-server.log" &
 server=$!
 trap 'kill $server 2> /dev/null || true; rm -f "$port_file"' EXIT
 for _ in $(seq 100); do grep -q listening "$port_file" && break; sleep 0.1; done
