@@ -71,7 +71,9 @@ std::string axisName(const Eigen::Vector3d& a_W) {
 int framesCommand(int argc, char** argv) {
   Flags flags({"--robot"}, {"--q"}, {"--json"});
   if (Status st = flags.parse(argc, argv, 3); !st.ok()) return fail("robot frames", st);
-  auto model = robotFromFlags(flags);
+  RobotLoadOptions load;
+  load.allow_static_overlaps = true;  // frames help fix a config that check rejects
+  auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()), load);
   if (!model.ok()) return fail("robot frames", model.status());
   const RobotModel& m = **model;
   auto q = configurationFromFlags(m, flags.all("--q"));

@@ -572,6 +572,12 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   } else {
     s["evaluation"] = {{"available", false}, {"reason", "the learner made no evaluation (no updates, or it did not stop cleanly)"}};
   }
+  // What the run hands over: its best evaluated policy, beside the classical base it started from.
+  if (lj.contains("result") && lj["result"].is_object()) {
+    s["result"] = lj["result"];
+    std::fprintf(stderr, "[poise train] result %s: %s\n", lj["result"].value("policy_path", std::string()).c_str(),
+                 lj["result"].value("verdict", std::string()).c_str());
+  }
   const fs::path final_policy = run / "learner" / "policy.bin";
   s["policy_path"] = fs::exists(final_policy) ? final_policy.string() : "";
   const fs::path best_policy = run / "learner" / "policy_best.bin";  // actor/best_policy.h

@@ -22,7 +22,8 @@
 // --steps counts the transitions the replay took in this launch, each once across replay restarts
 // (actors may be a DDS queue ahead); per actor, the summary has published, received (in this
 // launch), lost (published - received, 0 unless something failed), resent and
-// retention_dropped transitions. On stop the replay is told to drain (SIGUSR1: admit every batch
+// retention_dropped transitions, and the run's `result` (the learner's best policy against its
+// classical base on the same trials, learner/run_base.h), also printed as the last line. On stop the replay is told to drain (SIGUSR1: admit every batch
 // whatever its rate limiter says) before the actors get SIGTERM, so their last batches arrive.
 // Step and time limits are checked once a second from the stats files, so a run overshoots
 // --steps by up to one second of acting.

@@ -58,6 +58,12 @@ int learnCommand(int argc, char** argv) {
               {"best_env_steps", summary->best_env_steps},
               {"best_tolerance", cfg.best_tolerance},
               {"best_success", summary->best_success},
+              {"result", {{"policy_path", summary->best_policy_path},
+                          {"success", summary->best_success},
+                          {"base", summary->base.base},
+                          {"base_success", summary->base.base_success},
+                          {"beats_base", summary->base.beats_base()},
+                          {"verdict", summary->base.verdict()}}},
               {"final_eval", evalReportJson(summary->final_eval)}};
   if (Status st = writeFileAtomically(cfg.out_dir + "/summary.json", out.dump(2) + "\n"); !st.ok()) return fail("learn", st);
   std::printf("%s\n", out.dump().c_str());

@@ -17,6 +17,7 @@
 #include "common/periodic.h"
 #include "proto/heartbeat.h"
 #include "learner/agent.h"
+#include "learner/run_base.h"
 
 namespace poise {
 namespace {
@@ -391,6 +392,24 @@ void LearnerProcess::learnLoop() {
     const Status ev = evaluate(final_steps);
     if (!ev.ok()) std::fprintf(stderr, "[poise-learner] final eval: %s\n", ev.message().c_str());
   }
+  if (!best_->empty()) {
+    // The run's best against the classical base it started from, on the same trials.
+    EvalOptions eo;
+    eo.trials = train_.eval_trials;
+    eo.shield = train_.eval_shield;
+    eo.seed = train_.eval_seed;
+    auto cmp = compareWithBase(model_, train_.env, eo, train_.learner, best_->tolerance(), best_->success());
+    if (!cmp.ok()) {
+      std::fprintf(stderr, "[poise-learner] base comparison: %s\n", cmp.status().message().c_str());
+    } else {
+      std::fprintf(stderr, "[poise-learner] %s\n", cmp->verdict().c_str());
+      const nlohmann::json r = {{"policy_path", best_->policyPath()}, {"env_steps", best_->envSteps()}, {"tolerance", cmp->tolerance},
+                                {"success", cmp->best_success},    {"base", cmp->base},               {"base_success", cmp->base_success},
+                                {"beats_base", cmp->beats_base()}, {"verdict", cmp->verdict()}};
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      result_json_ = r.dump();
+    }
+  }
   if (agent_->updates() > 0) {
     meta_.version = agent_->updates();
     const Status sp = savePolicy(agent_->exportPolicy(meta_), (std::filesystem::path(config_.out_dir) / "policy.bin").string());
@@ -446,6 +465,7 @@ std::string LearnerProcess::statsJson() const {
     j["policy_lag_median"] = 0.0;
   }
   if (!eval_json_.empty()) j["eval"] = nlohmann::json::parse(eval_json_);
+  if (!result_json_.empty()) j["result"] = nlohmann::json::parse(result_json_);
   return j.dump();
 }
 

@@ -47,7 +47,9 @@
 //   "policy_lag_median" (over the last 2048 batches), "env_steps" (replay's inserted count),
 //   "eval": {"env_steps", "updates", "success_0.01", "success_0.02", "success_0.05",
 //   "mean_final_error", "stable_fraction"} (the latest evaluation; absent before the first),
-//   "resumed_from", "resumed_updates" (the checkpoint's update count), "priority_updates_sent"}.
+//   "resumed_from", "resumed_updates" (the checkpoint's update count), "priority_updates_sent",
+//   "result" (at stop, once there is a best policy: {"policy_path" (policy_best.bin), "env_steps",
+//   "tolerance", "success", "base", "base_success", "beats_base", "verdict"}, learner/run_base.h)}.
 #pragma once
 
 #include <atomic>
@@ -147,6 +149,7 @@ class LearnerProcess {
   std::vector<double> lags_;  // ring of the last kLagWindow batches' policy lag
   size_t lag_next_ = 0;
   std::string eval_json_;     // latest evaluation, JSON object text
+  std::string result_json_;   // at stop: the best policy against the classical base (learner/run_base.h)
   static constexpr size_t kLagWindow = 2048;
   std::chrono::steady_clock::time_point started_at_;
   uint64_t rate_updates_ = 0;

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "actor/best_policy.h"
+#include "learner/run_base.h"
 #include "actor/dls_baseline.h"
 #include "common/atomic_file.h"
 #include "learner/agent.h"
@@ -260,6 +261,14 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
     summary.best_policy_path = best->policyPath();
     summary.best_env_steps = best->envSteps();
     summary.best_success = best->success();
+    EvalOptions eo;
+    eo.trials = cfg.eval_trials;
+    eo.shield = cfg.eval_shield;
+    eo.seed = cfg.eval_seed;
+    auto cmp = compareWithBase(*model, cfg.env, eo, cfg.learner, cfg.best_tolerance, best->success());
+    if (!cmp.ok()) return cmp.status();
+    summary.base = *cmp;
+    std::fprintf(stderr, "%s\n", cmp->verdict().c_str());
   }
   return summary;
 }

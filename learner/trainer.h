@@ -23,6 +23,7 @@
 #include "actor/exploration.h"
 #include "common/environment.h"
 #include "learner/learner_config.h"
+#include "learner/run_base.h"
 #include "replay/replay_buffer.h"
 
 namespace poise {
@@ -62,6 +63,7 @@ struct TrainSummary {
   std::string best_policy_path;    // empty when no evaluation ran
   int64_t best_env_steps = -1;
   double best_success = 0.0;       // at best_tolerance
+  BaseComparison base;             // the best against the classical base on the same trials (learner/run_base.h)
   std::string stop_reason;         // "steps", "minutes" or "requested"
 };
 

@@ -216,6 +216,11 @@ TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
   EXPECT_TRUE(fs::exists(dir / "checkpoint.bin"));
   EXPECT_TRUE(fs::exists(dir / "policy.bin"));
   EXPECT_EQ(first["best_env_steps"].get<int64_t>(), stopped_at) << first.dump();  // its one evaluation
+  // The run's result beside its classical base on the same trials, with a verdict either way.
+  EXPECT_EQ(first["result"]["policy_path"], first["best_policy"]) << first.dump();
+  EXPECT_EQ(first["result"]["beats_base"].get<bool>(),
+            first["result"]["success"].get<double>() > first["result"]["base_success"].get<double>()) << first.dump();
+  EXPECT_NE(first["result"]["verdict"].get<std::string>().find("classical base"), std::string::npos) << first.dump();
 
   args = {"learn", "--preset", "fast", "--steps", std::to_string(stopped_at + 300), "--resume", (dir / "checkpoint.bin").string()};
   args.insert(args.end(), small.begin(), small.end());

@@ -160,6 +160,14 @@ TEST_F(LauncherTest, TrainsToStepBudgetAndSummarizes) {
   // Its one evaluation is the run's best so far (actor/best_policy.h), kept beside the final policy.
   EXPECT_TRUE(fs::exists(s["best_policy_path"].get<std::string>())) << s.dump();
   EXPECT_EQ(s["evaluation"]["best_env_steps"], s["evaluation"]["env_steps"]) << s.dump();
+  // What the run hands over, beside the classical base it started from on the same trials.
+  ASSERT_TRUE(s.contains("result")) << s.dump();
+  const auto& r = s["result"];
+  EXPECT_EQ(r["policy_path"], s["best_policy_path"]) << r.dump();
+  EXPECT_GE(r["base_success"].get<double>(), 0.0);
+  EXPECT_LE(r["base_success"].get<double>(), 1.0);
+  EXPECT_EQ(r["beats_base"].get<bool>(), r["success"].get<double>() > r["base_success"].get<double>()) << r.dump();
+  EXPECT_NE(r["verdict"].get<std::string>().find("classical base"), std::string::npos) << r.dump();
   EXPECT_GT(s["replay"]["rate_limiter"]["samples_per_insert"].get<double>(), 0.0) << s.dump();
 }
 

@@ -68,6 +68,14 @@ TEST(RobotCheck, ShippedRobotsAreClean) {
   options.samples = 500;
   EXPECT_TRUE(checkRobot(*test::defaultRobot(), options).empty());
   if (test::havePoppy()) EXPECT_TRUE(checkRobot(*test::poppyRobot(), options).empty());
+  // A robot with 6 actuated joints and no waist (docs/robots.md), its config made with frames + check.
+  RobotLoadOptions load;
+  load.allow_static_overlaps = true;
+  auto op3 = loadRobotModel(std::string(POISE_MODELS_DIR) + "/robots/robotis_op3/robotis_op3.yaml", load);
+  ASSERT_TRUE(op3.ok()) << op3.status().message();
+  EXPECT_EQ((*op3)->numActuated(), 6);
+  const auto problems = checkRobot(**op3, options);
+  EXPECT_TRUE(problems.empty()) << problems.size() << " problems, the first: " << (problems.empty() ? "" : problems[0].message);
 }
 
 TEST_F(BrokenRobot, UnchangedCopyIsClean) {
