@@ -68,14 +68,17 @@ TEST(RobotCheck, ShippedRobotsAreClean) {
   options.samples = 500;
   EXPECT_TRUE(checkRobot(*test::defaultRobot(), options).empty());
   if (test::havePoppy()) EXPECT_TRUE(checkRobot(*test::poppyRobot(), options).empty());
-  // A robot with 6 actuated joints and no waist (docs/robots.md), its config made with frames + check.
+  // Outside robots (docs/robots.md), their configs made with frames + check: 6 actuated joints and
+  // no waist; 17 with a 3-DoF waist.
   RobotLoadOptions load;
   load.allow_static_overlaps = true;
-  auto op3 = loadRobotModel(std::string(POISE_MODELS_DIR) + "/robots/robotis_op3/robotis_op3.yaml", load);
-  ASSERT_TRUE(op3.ok()) << op3.status().message();
-  EXPECT_EQ((*op3)->numActuated(), 6);
-  const auto problems = checkRobot(**op3, options);
-  EXPECT_TRUE(problems.empty()) << problems.size() << " problems, the first: " << (problems.empty() ? "" : problems[0].message);
+  for (const auto& [config, actuated] : {std::pair<std::string, int>{"robotis_op3/robotis_op3.yaml", 6}, {"unitree_g1/unitree_g1.yaml", 17}}) {
+    auto robot = loadRobotModel(std::string(POISE_MODELS_DIR) + "/robots/" + config, load);
+    ASSERT_TRUE(robot.ok()) << robot.status().message();
+    EXPECT_EQ((*robot)->numActuated(), actuated) << config;
+    const auto problems = checkRobot(**robot, options);
+    EXPECT_TRUE(problems.empty()) << config << ": " << problems.size() << " problems, the first: " << (problems.empty() ? "" : problems[0].message);
+  }
 }
 
 TEST_F(BrokenRobot, UnchangedCopyIsClean) {
