@@ -6,6 +6,7 @@ add_library(poise_common STATIC
   config.cpp
   robot_model.cpp
   robot_check.cpp
+  robot_init.cpp
   kinematics.cpp
   support_polygon.cpp
   zmp.cpp

@@ -12,6 +12,7 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include "common/atomic_file.h"
+#include "common/urdf_pose.h"
 #include "common/kinematics.h"
 #include "common/self_collision.h"
 
@@ -91,15 +92,6 @@ Status readString(const YAML::Node& n, const std::string& field, std::string* ou
   if (!n || !n.IsScalar()) return invalidArgument(field + ": expected a string");
   *out = n.Scalar();
   return Status::Ok();
-}
-
-Pose toPose(const urdf::Pose& u) {
-  Pose X;
-  double qx, qy, qz, qw;
-  u.rotation.getQuaternion(qx, qy, qz, qw);
-  X.R = Eigen::Quaterniond(qw, qx, qy, qz).normalized().toRotationMatrix();
-  X.p = {u.position.x, u.position.y, u.position.z};
-  return X;
 }
 
 class Loader {

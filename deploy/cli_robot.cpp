@@ -1,13 +1,16 @@
 // `poise robot` (robot summary at a configuration), `poise robot check` (common/robot_check.h),
 // `poise robot frames` (every link's pose) and `poise episode` (one random-policy episode).
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 #include <string>
 #include <nlohmann/json.hpp>
 
 #include "common/environment.h"
 #include "common/kinematics.h"
+#include "common/atomic_file.h"
 #include "common/robot_check.h"
+#include "common/robot_init.h"
 #include "common/self_collision.h"
 #include "common/support_polygon.h"
 #include "common/zmp.h"
@@ -146,9 +149,60 @@ int checkCommand(int argc, char** argv) {
   return problems.empty() ? kExitOk : kExitBadInput;
 }
 
+// `poise robot init`: a draft config from a URDF (common/robot_init.h), then the check's report on it.
+int initCommand(int argc, char** argv) {
+  Flags flags({"--urdf", "--out", "--name"}, {}, {});
+  if (Status st = flags.parse(argc, argv, 3); !st.ok()) return fail("robot init", st);
+  if (!flags.has("--urdf")) return fail("robot init", invalidArgument("--urdf: required (the robot's URDF file)"));
+  if (!flags.has("--out")) return fail("robot init", invalidArgument("--out: required (the config file to write)"));
+  namespace fs = std::filesystem;
+  const fs::path out = flags.get("--out"), urdf = fs::absolute(flags.get("--urdf"));
+  if (fs::exists(out)) return fail("robot init", invalidArgument("--out " + out.string() + ": exists; remove it or name another file"));
+  RobotInitOptions options;
+  options.urdf_path = urdf.string();
+  std::error_code ec;
+  const fs::path rel = fs::relative(urdf, fs::absolute(out).parent_path(), ec);
+  options.urdf_in_config = ec || rel.empty() ? urdf.string() : rel.string();
+  options.name = flags.get("--name");
+  auto draft = draftRobotConfig(options);
+  if (!draft.ok()) return fail("robot init", draft.status());
+  if (Status st = writeFileAtomically(out.string(), *draft); !st.ok()) return fail("robot init", st.withContext("--out"));
+  std::printf("wrote %s; what `poise robot check` says of it:\n", out.string().c_str());
+  RobotLoadOptions load;
+  load.allow_static_overlaps = true;
+  auto model = loadRobotModel(out.string(), load);
+  if (!model.ok()) {
+    std::printf("- it does not load yet: %s\n", model.status().message().c_str());
+    return kExitOk;
+  }
+  auto problems = checkRobot(**model);
+  // The pairs that overlap everywhere go into ignore_pairs at once (what check would ask for).
+  std::string always;
+  for (const RobotProblem& p : problems)
+    if (p.check == "collision.always") {
+      const size_t a = p.message.find("'"), b = p.message.find("'", a + 1), c = p.message.find("'", b + 1), d = p.message.find("'", c + 1);
+      always += "    - [" + p.message.substr(a + 1, b - a - 1) + ", " + p.message.substr(c + 1, d - c - 1) + "]   # overlap in every sampled configuration\n";
+    }
+  if (!always.empty()) {
+    std::string text = *draft;
+    const std::string key = "  ignore_pairs:";
+    size_t at = text.find('\n', text.find(key)) + 1;
+    if (text.compare(at, 7, "    []\n") == 0) text.erase(at, 7);
+    text.insert(at, always);
+    if (Status st = writeFileAtomically(out.string(), text); !st.ok()) return fail("robot init", st.withContext("--out"));
+    auto again = loadRobotModel(out.string(), load);
+    if (!again.ok()) return fail("robot init", again.status());
+    problems = checkRobot(**again);
+  }
+  if (problems.empty()) std::printf("- clean (still read every guess in it)\n");
+  for (const RobotProblem& p : problems) std::printf("- [%s] %s: %s\n  suggestion: %s\n", p.check.c_str(), p.field.c_str(), p.message.c_str(), p.suggestion.c_str());
+  return kExitOk;
+}
+
 }  // namespace
 
 int robotCommand(int argc, char** argv) {
+  if (argc > 2 && std::string(argv[2]) == "init") return initCommand(argc, argv);
   if (argc > 2 && std::string(argv[2]) == "check") return checkCommand(argc, argv);
   if (argc > 2 && std::string(argv[2]) == "frames") return framesCommand(argc, argv);
   Flags flags({"--robot"}, {"--q"}, {"--json"});

@@ -27,6 +27,7 @@ void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: poise <command> [flags]\n"
                "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
+               "  robot init   --urdf FILE --out CFG [--name N]     a draft config from a URDF, every guess commented\n"
                "  robot check  --robot CFG [--samples N] [--json]   every misconfiguration, with the field to change\n"
                "  robot frames --robot CFG [--q NAME=RAD ...] [--json]   every link's pose in W and in its parent\n"
                "  policy migrate --policy FILE [--robot CFG] [--out FILE]   re-stamp a policy made with the text fingerprint\n"

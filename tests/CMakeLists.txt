@@ -9,6 +9,7 @@ endfunction()
 
 poise_test(test_robot_model poise_common)
 poise_test(test_robot_check poise_common)
+poise_test(test_robot_init poise_common)
 poise_test(test_kinematics poise_common)
 poise_test(test_stability poise_common)
 poise_test(test_self_collision poise_common)

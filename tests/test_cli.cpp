@@ -69,6 +69,22 @@ TEST(Cli, RobotCheckAndFrames) {
     if (l["link"] == "r_foot") EXPECT_NEAR(l["X_W"]["p"][2].get<double>(), 0.04, 1e-9) << l.dump();  // the sole is 4 cm below it
 }
 
+// `poise robot init`: a draft from the default robot's URDF, which `check` then finds clean (the
+// pairs that overlap everywhere already in its ignore_pairs); it never overwrites a file.
+TEST(Cli, RobotInitWritesACleanDraftAndKeepsExistingFiles) {
+  const std::string out = ::testing::TempDir() + "/init_" + std::to_string(::getpid()) + ".yaml";
+  std::filesystem::remove(out);
+  const ProcResult r = run("robot init --urdf " + std::string(POISE_MODELS_DIR) + "/poise_humanoid.urdf --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("- clean"), std::string::npos) << r.out;
+  const ProcResult checked = run("robot check --robot " + out + " --samples 300");
+  EXPECT_EQ(checked.code, 0) << checked.out;
+  const ProcResult again = run("robot init --urdf " + std::string(POISE_MODELS_DIR) + "/poise_humanoid.urdf --out " + out);
+  EXPECT_EQ(again.code, 2) << again.out;
+  EXPECT_NE(again.out.find("exists"), std::string::npos) << again.out;
+  std::filesystem::remove(out);
+}
+
 TEST(Cli, RobotJsonHasTheDocumentedFields) {
   const ProcResult r = run("robot --robot " + test::defaultRobotPath() + " --json");
   ASSERT_EQ(r.code, 0) << r.out;
