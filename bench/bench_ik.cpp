@@ -20,6 +20,7 @@
 #include <cstring>
 #include <ctime>
 #include <functional>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -71,6 +72,7 @@ struct Outcome {
   bool safe = false;           // stable and collision-free (see the header comment for which check)
   bool within_limits = true;
   int periods = 0;             // control periods of the returned motion ((b)/(c) only)
+  double min_margin = NAN;     // m, the smallest static stability margin along the answer ((b)/(c) only)
 };
 
 struct Row {
@@ -142,6 +144,7 @@ Row runSolver(const std::string& name, const IkSolver& solver, const RobotModelP
       o.safe = replaySafe(m, q, *sol);
       o.within_limits = check.withinLimits(sol->q_final);
       o.periods = static_cast<int>(sol->trajectory.size()) - 1;
+      o.min_margin = sol->min_stability_margin;
     }
     if (verbose && (!sol.ok() || sol->status != poise::IkStatus::kReached)) {
       std::printf("  %s miss #%zu: err %.2f mm, policy %d + refine %d steps, min margin %.1f mm, start / goal config margin %.1f / %.1f mm, %s\n",
@@ -242,12 +245,12 @@ Row runKdl(const RobotModelPtr& m, const std::vector<Query>& qs) {
 #endif
 
 void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
-  std::printf("\n| method | reached 1 mm | reached 1 cm | stable + collision-free | within limits | mean us | p50 us | p99 us | motion, periods (p50 / p99) |\n");
-  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+  std::printf("\n| method | reached 1 mm | reached 1 cm | stable + collision-free | within limits | mean us | p50 us | p99 us | motion, periods (p50 / p99) | min margin, mm |\n");
+  std::printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
   for (const Row& r : rows) {
     const bool ignore_safety = kdl_ignores_safety && r.name.rfind("(e)", 0) == 0;
     const double N = static_cast<double>(r.outcomes.size());
-    double mm = 0, cm = 0, safe = 0, lim = 0, sum = 0;
+    double mm = 0, cm = 0, safe = 0, lim = 0, sum = 0, min_margin = INFINITY;
     std::vector<double> t, periods;
     for (const Outcome& o : r.outcomes) {
       const bool counts = ignore_safety || o.safe;
@@ -258,7 +261,10 @@ void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
       sum += o.time_us;
       t.push_back(o.time_us);
       periods.push_back(o.periods);
+      if (!std::isnan(o.min_margin)) min_margin = std::min(min_margin, o.min_margin);
     }
+    char margin[32] = "-";
+    if (std::isfinite(min_margin)) std::snprintf(margin, sizeof margin, "%.1f", 1e3 * min_margin);
     auto pct = [](std::vector<double> v, double p) {
       std::sort(v.begin(), v.end());
       return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
@@ -266,8 +272,8 @@ void printTable(const std::vector<Row>& rows, bool kdl_ignores_safety) {
     const std::string motion = pct(periods, 1.0) > 0 ? std::to_string(static_cast<int>(pct(periods, 0.5))) + " / " +
                                                            std::to_string(static_cast<int>(pct(periods, 0.99)))
                                                      : "posture only";
-    std::printf("| %s | %.1f%% | %.1f%% | %.1f%% | %.1f%% | %.0f | %.0f | %.0f | %s |\n", r.name.c_str(), 100 * mm / N, 100 * cm / N,
-                100 * safe / N, 100 * lim / N, sum / N, pct(t, 0.5), pct(t, 0.99), motion.c_str());
+    std::printf("| %s | %.1f%% | %.1f%% | %.1f%% | %.1f%% | %.0f | %.0f | %.0f | %s | %s |\n", r.name.c_str(), 100 * mm / N, 100 * cm / N,
+                100 * safe / N, 100 * lim / N, sum / N, pct(t, 0.5), pct(t, 0.99), motion.c_str(), margin);
   }
 }
 
