@@ -105,7 +105,7 @@ struct PolicyMeta {
   std::string state_layout;        // "paper", "extended" or "guarded" (common/environment.h)
   std::string hand;                // end effector name, e.g. "right"
   std::string preset;              // "paper" / "fast" ...
-  std::string notes;               // free text: training steps, date, command
+  std::string notes;               // free text: the robot's name, training steps, date, command
   // "" (the network is the action) or "dls" (the network adds to the baseline's action, with the
   // baseline's speed, ramp and joint-limit avoidance gain; actor/dls_baseline.h).
   std::string residual;

@@ -174,7 +174,7 @@ void LearnerProcess::fail(const Status& s) {
 Status LearnerProcess::publishWeights() {
   const uint64_t version = agent_->updates();
   meta_.version = version;
-  meta_.notes = "distributed learner " + std::to_string(config_.id) + " updates=" + std::to_string(version);
+  meta_.notes = "robot " + model_->name + "; distributed learner " + std::to_string(config_.id) + " updates=" + std::to_string(version);
   const Policy policy = agent_->exportPolicy(meta_);
   const std::vector<uint8_t> bytes = encodePolicy(policy);
   poise_wire_PolicyWeights msg;
@@ -201,7 +201,7 @@ Status LearnerProcess::checkpoint() {
 
 Status LearnerProcess::evaluate(uint64_t env_steps) {
   meta_.version = agent_->updates();
-  meta_.notes = "distributed learner " + std::to_string(config_.id) + " env_steps=" + std::to_string(env_steps) +
+  meta_.notes = "robot " + model_->name + "; distributed learner " + std::to_string(config_.id) + " env_steps=" + std::to_string(env_steps) +
                 " updates=" + std::to_string(agent_->updates());
   const Policy policy = agent_->exportPolicy(meta_);
   EvalOptions eo;

@@ -138,7 +138,7 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
   meta.preset = cfg.preset;
   auto exportNow = [&]() {
     meta.version = agent.updates();
-    meta.notes = "env_steps=" + std::to_string(env_steps) + " updates=" + std::to_string(agent.updates());
+    meta.notes = "robot " + (*model)->name + "; env_steps=" + std::to_string(env_steps) + " updates=" + std::to_string(agent.updates());
     return agent.exportPolicy(meta);
   };
   Policy acting = exportNow();
