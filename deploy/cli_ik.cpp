@@ -4,6 +4,11 @@
 //            [--json] [--timeout-ms N]
 // Exit codes: 0 answered (REACHED or NOT_REACHED, see the output), 2 bad input (a flag, or the
 // server's INVALID_ARGUMENT naming the field), 1 any other gRPC error (the status code is printed).
+// --timeout-ms is the solve's deadline (the model-info call that names the joints, and connects,
+// gets 10 s of its own); when it cuts the solve short and the server sent its best safe answer
+// so far (proto/ik_service.proto), that answer is printed ("deadline_exceeded": true in --json)
+// and the exit code is 1.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -101,10 +106,16 @@ int ikCommand(int argc, char** argv) {
   if (!client.ok()) return fail("ik", client.status());
 
   v1::GetModelInfoResponse info;  // joint names for the output
-  if (grpc::Status st = (*client)->modelInfo(&info, timeout); !st.ok()) return grpcFail(st);
+  if (grpc::Status st = (*client)->modelInfo(&info, std::max(timeout, std::chrono::milliseconds(10000))); !st.ok()) return grpcFail(st);
   v1::SolveResponse resp;
   const auto t0 = std::chrono::steady_clock::now();
-  if (grpc::Status st = (*client)->solve(req, &resp, timeout); !st.ok()) return grpcFail(st);
+  bool cut = false;
+  if (grpc::Status st = (*client)->solve(req, &resp, timeout); !st.ok()) {
+    if (st.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED || resp.status() == v1::SOLVE_STATUS_UNSPECIFIED) return grpcFail(st);
+    cut = true;
+    std::fprintf(stderr, "poise ik: DEADLINE_EXCEEDED after %lld ms: the best safe answer so far follows\n",
+                 static_cast<long long>(timeout.count()));
+  }
   const double round_trip_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 
   auto jointName = [&](int a) { return a < info.actuated_joints_size() ? info.actuated_joints(a).name() : "q" + std::to_string(a); };
@@ -125,6 +136,7 @@ int ikCommand(int argc, char** argv) {
     out["policy_version"] = resp.policy_version();
     out["solve_time_ms"] = resp.solve_time_ms();
     out["round_trip_ms"] = round_trip_ms;
+    out["deadline_exceeded"] = cut;
     if (flags.has("--trajectory")) {
       json traj = json::array(), hand = json::array(), zmp = json::array();
       for (const auto& t : resp.trajectory()) traj.push_back(std::vector<double>(t.positions().begin(), t.positions().end()));
@@ -135,7 +147,7 @@ int ikCommand(int argc, char** argv) {
       out["zmp_path"] = zmp;
     }
     std::printf("%s\n", out.dump(2).c_str());
-    return kExitOk;
+    return cut ? kExitFailure : kExitOk;
   }
   std::printf("%s  error %.3f mm  steps %d (policy %d, refine %d)  min ZMP margin %.1f mm  min clearance %.1f mm\n",
               statusName(resp.status()), resp.final_error() * 1000.0, resp.steps(), resp.policy_steps(), resp.refine_steps(),
@@ -151,7 +163,7 @@ int ikCommand(int argc, char** argv) {
   }
   std::printf("q_final %s\n", q.c_str());
   if (!resp.message().empty()) std::printf("%s\n", resp.message().c_str());
-  return kExitOk;
+  return cut ? kExitFailure : kExitOk;
 }
 
 }  // namespace poise::cli

@@ -808,6 +808,21 @@ TEST_F(IkService, PoiseIkCli) {
   EXPECT_NE(r.out.find("--goal Y"), std::string::npos) << r.out;
   r = runCommand(cli + " --hand right --goal 0.15 0.1");
   EXPECT_EQ(r.code, 2) << r.out;
+  // A deadline that cuts the solve short: the best safe answer so far, printed, and exit 1 (the
+  // client's own timer may win a try: then there is no answer to print).
+  bool printed = false;
+  for (int t = 0; t < 20 && !printed; ++t) {
+    r = runCommand(cli + " --hand right --goal -0.3 -0.3 0.3 --json --timeout-ms 8");
+    EXPECT_EQ(r.code, 1) << r.out;
+    const size_t brace = r.out.find('{');
+    if (brace == std::string::npos) continue;
+    const auto cut = nlohmann::json::parse(r.out.substr(brace));
+    EXPECT_TRUE(cut["deadline_exceeded"].get<bool>()) << r.out;
+    EXPECT_EQ(cut["status"], "NOT_REACHED") << r.out;
+    EXPECT_NE(r.out.find("the best safe answer so far follows"), std::string::npos) << r.out;
+    printed = true;
+  }
+  EXPECT_TRUE(printed) << "no deadline-cut answer in 20 tries";
   // A gRPC error that is not bad input (no server there): exit 1 with the code.
   r = runCommand(std::string(POISE_BIN_DIR) + "/poise ik --server 127.0.0.1:1 --hand right --goal 0.15 -0.12 0.55 --timeout-ms 2000");
   EXPECT_EQ(r.code, 1) << r.out;
