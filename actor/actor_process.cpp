@@ -179,7 +179,10 @@ void ActorProcess::pollFlow(std::chrono::milliseconds wait) {
     auto f = wire::flowFromWire(m, fingerprint_);
     if (!f.ok()) {
       // Another robot's (or layout's) replay: not ours to obey, but worth saying while none of ours is heard.
-      if (m.fingerprint != fingerprint_) ++foreign_replays_[m.fingerprint];
+      if (m.fingerprint != fingerprint_) {
+        std::lock_guard<std::mutex> lock(stats_mutex_);
+        ++foreign_replays_[m.fingerprint];
+      }
       return;
     }
     heard_replay_ = true;
@@ -214,11 +217,6 @@ void ActorProcess::pollFlow(std::chrono::milliseconds wait) {
   std::lock_guard<std::mutex> lock(stats_mutex_);
   retained_batches_ = kept_.size();
   retained_transitions_ = kept_rows_;
-  for (const auto& [fp, n] : foreign_replays_) {
-    char b[24];
-    std::snprintf(b, sizeof b, "0x%016llx", static_cast<unsigned long long>(fp));
-    foreign_replays_seen_[b] = n;
-  }
 }
 
 std::string ActorProcess::waitingFor() const {
@@ -246,10 +244,9 @@ void ActorProcess::awaitAdmission() {
     why = waitingFor();
     if (why == "replay" && Clock::now() >= next_log) {
       std::string foreign;
-      for (const auto& [fp, n] : foreign_replays_) {
-        char b[24];
-        std::snprintf(b, sizeof b, "0x%016llx", static_cast<unsigned long long>(fp));
-        foreign += (foreign.empty() ? "" : ", ") + std::string(b);
+      {
+        std::lock_guard<std::mutex> lock(stats_mutex_);
+        for (const auto& [fp, n] : foreign_replays_) foreign += (foreign.empty() ? "" : ", ") + fingerprintHex(fp);
       }
       std::fprintf(stderr, "[poise-actor %u] holding for %.0f s: no replay of fingerprint 0x%016llx on domain %u%s\n", config_.id,
                    std::chrono::duration<double>(Clock::now() - t0).count(), static_cast<unsigned long long>(fingerprint_),
@@ -519,7 +516,7 @@ std::string ActorProcess::statsJson() const {
   j["resent_transitions"] = resent_transitions_;
   j["retention_dropped_transitions"] = retention_dropped_;
   j["foreign_replays"] = nlohmann::json::object();
-  for (const auto& [fp, n] : foreign_replays_seen_) j["foreign_replays"][fp] = n;
+  for (const auto& [fp, n] : foreign_replays_) j["foreign_replays"][fingerprintHex(fp)] = n;
   j["policy_version"] = policy_version_;
   j["weights_received"] = weights_received_;
   j["weights_rejected"] = nlohmann::json::object();
@@ -527,9 +524,7 @@ std::string ActorProcess::statsJson() const {
   j["sigma"] = sigma_;
   j["shield"] = config_.shield;
   j["counterfactual_transitions"] = counterfactuals_published_;
-  char fp[24];
-  std::snprintf(fp, sizeof fp, "0x%016llx", static_cast<unsigned long long>(fingerprint_));
-  j["fingerprint"] = fp;
+  j["fingerprint"] = fingerprintHex(fingerprint_);
   j["error"] = error_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
   j["origin"] = config_.origin;

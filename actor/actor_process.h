@@ -155,7 +155,6 @@ class ActorProcess {
   bool rewind_pending_ = false;
   uint64_t rewind_to_ = 0;
   std::chrono::steady_clock::time_point last_flow_at_{};
-  std::map<uint64_t, uint64_t> foreign_replays_;  // fingerprint -> FlowControl messages heard
   struct KeptBatch {
     uint64_t sequence_number;
     wire::TransitionRows rows;
@@ -182,7 +181,7 @@ class ActorProcess {
            write_timeouts_ = 0, flow_waits_ = 0, counterfactuals_published_ = 0, resent_batches_ = 0, resent_transitions_ = 0,
            retention_dropped_ = 0, retained_batches_ = 0, retained_transitions_ = 0;
   std::string waiting_for_;
-  std::map<std::string, uint64_t> foreign_replays_seen_;  // "0x..." -> messages, for stats
+  std::map<uint64_t, uint64_t> foreign_replays_;  // fingerprint -> FlowControl messages heard from other robots' replays
   double flow_wait_s_ = 0;                     // finished waits; a wait in progress counts from held_since_
   bool holding_ = false;
   std::chrono::steady_clock::time_point held_since_;

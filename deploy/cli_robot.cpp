@@ -46,8 +46,12 @@ Result<Eigen::VectorXd> configurationFromFlags(const RobotModel& model, const st
   return q;
 }
 
-Result<RobotModelPtr> robotFromFlags(const Flags& flags) {
-  return loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
+// --robot (the default robot without it). `inspecting`: load past pairs that always overlap, so
+// frames and check can show a config the loader would refuse.
+Result<RobotModelPtr> robotFromFlags(const Flags& flags, bool inspecting = false) {
+  RobotLoadOptions load;
+  load.allow_static_overlaps = inspecting;
+  return loadRobotModel(flags.get("--robot", defaultRobotConfigPath()), load);
 }
 
 json pose(const Pose& X) {
@@ -74,9 +78,7 @@ std::string axisName(const Eigen::Vector3d& a_W) {
 int framesCommand(int argc, char** argv) {
   Flags flags({"--robot"}, {"--q"}, {"--json"});
   if (Status st = flags.parse(argc, argv, 3); !st.ok()) return fail("robot frames", st);
-  RobotLoadOptions load;
-  load.allow_static_overlaps = true;  // frames help fix a config that check rejects
-  auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()), load);
+  auto model = robotFromFlags(flags, /*inspecting=*/true);
   if (!model.ok()) return fail("robot frames", model.status());
   const RobotModel& m = **model;
   auto q = configurationFromFlags(m, flags.all("--q"));
@@ -122,9 +124,7 @@ int checkCommand(int argc, char** argv) {
   if (!seed.ok()) return fail("robot check", seed.status());
   options.samples = *samples;
   options.seed = static_cast<uint64_t>(*seed);
-  RobotLoadOptions load;
-  load.allow_static_overlaps = true;  // reported below, every one of them
-  auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()), load);
+  auto model = robotFromFlags(flags, /*inspecting=*/true);  // the always-overlapping pairs are reported below
   if (!model.ok()) return fail("robot check", model.status());
   const std::vector<RobotProblem> problems = checkRobot(**model, options);
   if (flags.has("--json")) {

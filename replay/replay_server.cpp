@@ -557,9 +557,7 @@ std::string ReplayServer::statsJson() const {
   j["inserted"] = buffer_->inserted();
   j["size"] = buffer_->size();
   j["capacity"] = buffer_->capacity();
-  char fp[24];
-  std::snprintf(fp, sizeof fp, "0x%016llx", static_cast<unsigned long long>(shape_.fingerprint));
-  j["fingerprint"] = fp;
+  j["fingerprint"] = fingerprintHex(shape_.fingerprint);
   j["state_layout"] = env_.state;
   j["snapshot_path"] = config_.snapshot_path;
   std::lock_guard<std::mutex> lock(counters_mutex_);
