@@ -82,6 +82,13 @@ inline DlsBaselineConfig dlsBaseConfigFor(const std::string& controller, double 
   return c;
 }
 
+// The shipped yardstick (the README's classical base: dls-guarded, limit gain 0.75, the ramp on
+// the summed step), the base a plain actor is compared with.
+inline DlsBaselineConfig shippedYardstickConfig() {
+  const DlsBaselineConfig defaults;
+  return dlsBaseConfigFor("dls-guarded", defaults.speed, defaults.ramp_steps, 0.75, true);
+}
+
 // The ramped cap the state allows, min(speed * action_bound, last + speed * action_bound / ramp_steps)
 // with last = max_i |q_i - q_prev_i| read from the state (speed * action_bound without a ramp).
 // A residual policy may clip its summed action to it (PolicyMeta::residual_clip_to_ramp).

@@ -67,11 +67,13 @@ Result<EvalReport> evaluateController(const Controller& controller, RobotModelPt
       rec.colliding_steps += !r.collision_free;
       if (rec.first_unsafe_step < 0 && !(r.stable && r.collision_free)) rec.first_unsafe_step = n;
       rec.min_error = std::min(rec.min_error, r.distance);
+      rec.return_sum += r.reward;
       safe = safe && r.stable && r.collision_free;
     } while (!r.done && !r.truncated);
     rec.final_error = r.distance;
     rec.steps = n;
     for (int i = 0; i < e.actionSize(); ++i) rec.joints_at_limit += e.q()[i] < lower[i] + 0.01 || e.q()[i] > upper[i] - 0.01;
+    rep.mean_return += rec.return_sum / opt.trials;
     rep.per_trial.push_back(rec);
     steps += n;
     errors.push_back(r.distance);

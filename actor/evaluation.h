@@ -28,6 +28,7 @@ struct TrialRecord {
   int steps = 0, unstable_steps = 0, colliding_steps = 0;
   int first_unsafe_step = -1;  // 1-based; -1 when every step was stable and collision-free
   int joints_at_limit = 0;     // at the end, actuated joints within 0.01 rad of a limit
+  double return_sum = 0.0;     // undiscounted sum of the environment's rewards (Eq. 4) over the trial's steps
 };
 
 struct EvalReport {
@@ -39,11 +40,18 @@ struct EvalReport {
   double successful_stable_fraction = 1.0;  // over the steps of successful trials (1 by the definition of success)
   double near_goal_stable_fraction = 1.0;   // over the steps of trials ending within the largest tolerance, safe or not
   double mean_steps = 0.0;
+  // Mean undiscounted return per trial, the quantity training maximises (discounted). Trials stop
+  // at the smallest tolerance, as training episodes stop at env.reach_threshold (both 1 cm by default).
+  double mean_return = 0.0;
   double unsafe_trial_fraction = 0.0;    // trials with at least one unstable or colliding step
   bool shield = false;
   double shield_intervention_fraction = 0.0;  // steps whose action the shield scaled down or held
   std::vector<TrialRecord> per_trial;  // in trial order
 };
+
+// Trial success as success_rate counts it: every step stable and collision-free, the final error
+// under the tolerance.
+inline bool trialSucceeded(const TrialRecord& t, double tolerance) { return t.first_unsafe_step < 0 && t.final_error < tolerance; }
 
 // The environment the policy was trained for: its layout and hand from the policy's metadata, the
 // rest from `env`. Episodes stop early once the error is under the smallest tolerance.

@@ -24,13 +24,14 @@
 #endif
 
 namespace poise {
-namespace {
 
-// The base controller of a residual policy (validated by fromLayers()).
-DlsBaselineConfig residualBaseConfig(const PolicyMeta& meta) {
+DlsBaselineConfig policyBaseConfig(const PolicyMeta& meta) {
+  if (meta.residual != "dls") return shippedYardstickConfig();
   return dlsBaseConfigFor("dls-guarded", meta.residual_speed, static_cast<int>(meta.residual_ramp_steps), meta.residual_limit_gain,
                           meta.residual_ramp_on_sum);
 }
+
+namespace {
 
 constexpr uint32_t kRampOnSum = 1u, kClipToRamp = 2u, kCorrectionRamped = 4u;  // the version 4 residual flags
 constexpr char kMagic[8] = {'P', 'O', 'I', 'S', 'E', 'P', 'O', 'L'};
@@ -477,7 +478,7 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
     std::copy_n(src, meta_.action_size, action);
     return;
   }
-  const DlsBaselineConfig base = residualBaseConfig(meta_);
+  const DlsBaselineConfig base = policyBaseConfig(meta_);
   dlsBaseAction(state, meta_.action_size, meta_.action_bound, base, action);
   const double cap = dlsRampCap(state, meta_.action_size, meta_.action_bound, base);
   const double clip = meta_.residual_clip_to_ramp ? cap : meta_.action_bound;
@@ -841,8 +842,13 @@ Result<Policy> decodePolicy(const std::vector<uint8_t>& bytes, const std::string
 
   if (expected_fingerprint != 0 && meta.robot_fingerprint != expected_fingerprint) {
     const std::string notes = meta.notes.size() > 160 ? meta.notes.substr(0, 160) + "..." : meta.notes;
+    // Notes start "robot <name>; " since policies name their robot (poise policy migrate adds it).
+    std::string made_for;
+    if (meta.notes.rfind("robot ", 0) == 0 && meta.notes.find(';') != std::string::npos)
+      made_for = " '" + meta.notes.substr(6, meta.notes.find(';') - 6) + "'";
     return invalidArgument(path + ": robot_fingerprint " + hex64(meta.robot_fingerprint) + " does not match the robot " +
-                           hex64(expected_fingerprint) + ": the policy was trained for another robot or config" +
+                           hex64(expected_fingerprint) + ": the policy was trained for " +
+                           (made_for.empty() ? "another robot or config" : "robot" + made_for + " (or another config of it)") +
                            (notes.empty() ? "" : " (its notes: " + notes + ")") +
                            "; serve this robot with --policy none (refinement only) or train a policy for it; a policy "
                            "made before fingerprints were semantic: poise policy migrate");

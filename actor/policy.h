@@ -64,6 +64,7 @@
 #include <string>
 #include <vector>
 
+#include "actor/dls_baseline.h"
 #include "common/status.h"
 
 namespace poise {
@@ -119,6 +120,10 @@ struct PolicyMeta {
   // too and cannot hold the ramp's cap down by cancelling the base's step.
   bool residual_correction_ramped = false;
 };
+
+// The classical controller a policy is measured against: a residual policy's own base (its
+// metadata's speed, ramp, limit gain and ramp placement), else the shipped yardstick.
+DlsBaselineConfig policyBaseConfig(const PolicyMeta& meta);
 
 class Policy {
  public:

@@ -1,7 +1,7 @@
 // IK baselines side by side on the same random reachable goals of the default robot
 // (EnvConfig seed 4242, right hand, tolerance 1 mm), one process, one thread:
-//   (b) IkSolver in-process (shipped policy + safe refinement), the other order of its two routes
-//       (refinement first), and its refinement alone
+//   (b) IkSolver in-process with the shipped policy in both orders of its two routes (policy +
+//       refinement first; refinement first, the default), and its refinement alone
 //   (c) the shipped policy alone, no refinement
 //   (d) plain damped least squares, no balance awareness, retried from random starts until the
 //       answer is statically stable and collision-free ("the approach the paper calls slow")
@@ -12,7 +12,9 @@
 // environment (dynamic ZMP, every step and the stop); for (d)/(e), which return a posture only, it
 // is the static check (CoM projection inside the support polygon, capsules apart).
 //
-// Usage: bench_ik [--goals N] [--seed S] [--cpu-time] [--verbose] [--only INDEX]
+// Usage: bench_ik [--goals N] [--seed S] [--goal-set random|hard] [--cpu-time] [--verbose] [--only INDEX]
+//   (--goal-set hard: bench/hard_goals.h's goals near the workspace and balance limits, the torso at
+//   its ends, across the body and behind the shoulder)
 //   (--verbose prints every goal the solver misses and the slowest ones; --only studies one goal)
 #include <algorithm>
 #include <chrono>
@@ -20,12 +22,14 @@
 #include <cstring>
 #include <ctime>
 #include <functional>
+#include <map>
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include <Eigen/Cholesky>
 
+#include "bench/hard_goals.h"
 #include "common/kinematics.h"
 #include "common/self_collision.h"
 #include "ik/ik_solver.h"
@@ -43,12 +47,18 @@ using poise::RobotModelPtr;
 struct Query {
   Eigen::VectorXd q_start, q_goal;  // q_goal: the stable configuration the goal was taken from
   Eigen::Vector3d p_W_goal;
+  std::string part;                 // --goal-set hard: which part of the hard set
 };
 
 // Exactly ReachEnv::reset()'s draws (goal configuration, then start), keeping the goal configuration.
 std::string g_hand = "right";  // --hand: the end effector every baseline solves for
 
-std::vector<Query> makeQueries(const RobotModelPtr& m, int count, uint64_t seed) {
+std::vector<Query> makeQueries(const RobotModelPtr& m, int count, uint64_t seed, bool hard) {
+  if (hard) {  // bench/hard_goals.h
+    std::vector<Query> out;
+    for (auto& g : poise::bench::sampleHardGoals(m, seed, count, g_hand)) out.push_back({g.q0, g.q_goal, g.goal, g.part});
+    return out;
+  }
   poise::EnvConfig c;
   c.seed = seed;
   c.hand = g_hand;
@@ -147,10 +157,10 @@ Row runSolver(const std::string& name, const IkSolver& solver, const RobotModelP
       o.min_margin = sol->min_stability_margin;
     }
     if (verbose && (!sol.ok() || sol->status != poise::IkStatus::kReached)) {
-      std::printf("  %s miss #%zu: err %.2f mm, policy %d + refine %d steps, min margin %.1f mm, start / goal config margin %.1f / %.1f mm, %s\n",
+      std::printf("  %s miss #%zu: err %.2f mm, policy %d + refine %d steps, min margin %.1f mm, start / goal config margin %.1f / %.1f mm%s%s, %s\n",
                   name.c_str(), i, 1e3 * o.error, sol.ok() ? sol->policy_steps : -1, sol.ok() ? sol->refine_steps : -1,
                   sol.ok() ? 1e3 * sol->min_stability_margin : 0.0, 1e3 * check.margin(q.q_start), 1e3 * check.margin(q.q_goal),
-                  sol.ok() ? "" : sol.status().message().c_str());
+                  q.part.empty() ? "" : ", ", q.part.c_str(), sol.ok() ? "" : sol.status().message().c_str());
     }
     row.outcomes.push_back(o);
   }
@@ -284,6 +294,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   int only = -1;  // one goal's index, to study it
   uint64_t seed = 4242;
+  bool hard = false;  // --goal-set hard: bench/hard_goals.h instead of the environment's random goals
   std::string policy_path, robot_path = poise::defaultRobotConfigPath();  // policy: the shipped warm start for the default robot
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--goals") && i + 1 < argc) goals = std::atoi(argv[++i]);
@@ -294,8 +305,10 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--policy") && i + 1 < argc) policy_path = argv[++i];
     else if (!std::strcmp(argv[i], "--robot") && i + 1 < argc) robot_path = argv[++i];
     else if (!std::strcmp(argv[i], "--hand") && i + 1 < argc) g_hand = argv[++i];
+    else if (!std::strcmp(argv[i], "--goal-set") && i + 1 < argc && (!std::strcmp(argv[i + 1], "random") || !std::strcmp(argv[i + 1], "hard")))
+      hard = !std::strcmp(argv[++i], "hard");
     else {
-      std::fprintf(stderr, "usage: %s [--robot CFG] [--hand H] [--goals N] [--seed S] [--policy FILE|none] [--cpu-time] [--verbose] [--only INDEX]\n"
+      std::fprintf(stderr, "usage: %s [--robot CFG] [--hand H] [--goals N] [--seed S] [--goal-set random|hard] [--policy FILE|none] [--cpu-time] [--verbose] [--only INDEX]\n"
                            "  --policy: default the shipped poise_fast_policy.bin for the default robot, none for another robot\n", argv[0]);
       return 2;
     }
@@ -323,19 +336,26 @@ int main(int argc, char** argv) {
   const bool have_policy = !policies.empty();
   auto with_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, std::move(policies))).value();
   auto without_policy = std::move(IkSolver::create(model, poise::EnvConfig{}, {})).value();
-  std::vector<Query> qs = makeQueries(model, goals, seed);
+  std::vector<Query> qs = makeQueries(model, goals, seed, hard);
   if (only >= 0 && only < static_cast<int>(qs.size())) qs = {qs[only]};
-  std::printf("%s: %zu goals (EnvConfig seed %llu, %s hand), tolerance 1 mm, one thread, times: %s; policy %s\n", model->name.c_str(),
-              qs.size(), static_cast<unsigned long long>(seed), g_hand.c_str(), g_cpu_time ? "thread CPU time" : "wall clock",
-              policy_path.c_str());
+  std::printf("%s: %zu %s goals (seed %llu, %s hand), tolerance 1 mm, one thread, times: %s; policy %s\n", model->name.c_str(),
+              qs.size(), hard ? "hard (bench/hard_goals.h)" : "random (EnvConfig)", static_cast<unsigned long long>(seed), g_hand.c_str(),
+              g_cpu_time ? "thread CPU time" : "wall clock", policy_path.c_str());
+  if (hard) {
+    std::map<std::string, int> per_part;
+    for (const Query& q : qs) ++per_part[q.part];
+    for (const auto& [part, k] : per_part) std::printf("  %s: %d goals\n", part.c_str(), k);
+  }
 
   poise::IkOptions opt;  // defaults: 1 mm, trajectories returned (as a service would)
   std::vector<Row> rows;
   if (have_policy) {
-    rows.push_back(runSolver("(b) IkSolver: policy + refinement", *with_policy, model, qs, opt, verbose));
+    poise::IkOptions policy_first = opt;
+    policy_first.policy_first = true;
+    rows.push_back(runSolver("(b) IkSolver: policy + refinement first, refinement alone if it misses", *with_policy, model, qs, policy_first, verbose));
     poise::IkOptions refine_first = opt;
     refine_first.policy_first = false;
-    rows.push_back(runSolver("(b'') IkSolver: refinement first, policy + refinement if it misses", *with_policy, model, qs, refine_first, verbose));
+    rows.push_back(runSolver("(b'') IkSolver: refinement first, policy + refinement if it misses (the default)", *with_policy, model, qs, refine_first, verbose));
   }
   rows.push_back(runSolver("(b') IkSolver: refinement only", *without_policy, model, qs, opt, verbose));
   if (have_policy) {

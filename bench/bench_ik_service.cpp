@@ -60,7 +60,7 @@ Stats stats(std::vector<double> v) { return poise::bench::latencyStats(std::move
 using poise::bench::processCpuSeconds;
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3] %s\n", argv0,
+  std::fprintf(stderr, "usage: %s [--server HOST:PORT] [--token T] [--goals 200] [--threads 8] [--rounds 3] [--goal-set random|hard] %s\n", argv0,
                poise::bench::BenchRobot::kUsage);
   return 2;
 }
@@ -70,6 +70,7 @@ int usage(const char* argv0) {
 int main(int argc, char** argv) {
   std::string server_addr, token;
   int goals_n = 200, threads = 8, rounds = 3;
+  bool hard = false;  // --goal-set hard: bench/hard_goals.h
   poise::bench::BenchRobot bot;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -80,6 +81,8 @@ int main(int argc, char** argv) {
     else if (a == "--goals" && has) goals_n = std::atoi(argv[++i]);
     else if (a == "--threads" && has) threads = std::atoi(argv[++i]);
     else if (a == "--rounds" && has) rounds = std::atoi(argv[++i]);
+    else if (a == "--goal-set" && has && (std::string(argv[i + 1]) == "random" || std::string(argv[i + 1]) == "hard"))
+      hard = std::string(argv[++i]) == "hard";
     else return usage(argv[0]);
   }
   if (goals_n < 1 || threads < 1 || rounds < 1) return usage(argv[0]);
@@ -89,7 +92,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", model.status().message().c_str());
     return 1;
   }
-  const std::vector<Goal> goals = poise::bench::sampleGoals(*model, 4242, goals_n, bot.hand);
+  const std::vector<Goal> goals = hard ? poise::bench::sampleHardGoals(*model, 4242, goals_n, bot.hand)
+                                       : poise::bench::sampleGoals(*model, 4242, goals_n, bot.hand);
 
   std::unique_ptr<poise::ikrpc::IkServerChild> child;
   std::vector<std::string> server_args = bot.serverArgs();
@@ -240,9 +244,9 @@ int main(int argc, char** argv) {
   }
 
   const double n = static_cast<double>(goals.size());
-  std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (EnvConfig seed 4242, %s hand), tolerance 1 mm, %d rounds\n",
-              server_addr.c_str(), info.robot_name().c_str(), static_cast<unsigned long long>(info.policy_version()), goals.size(), bot.hand.c_str(),
-              rounds);
+  std::printf("poise-ik-server at %s: robot %s, policy v%llu; %zu goals (%s, seed 4242, %s hand), tolerance 1 mm, %d rounds\n",
+              server_addr.c_str(), info.robot_name().c_str(), static_cast<unsigned long long>(info.policy_version()), goals.size(),
+              hard ? "hard: bench/hard_goals.h" : "random: EnvConfig", bot.hand.c_str(), rounds);
   std::printf("%-44s %9s %9s %9s %9s %9s %9s %8s %8s %8s\n", "run", "mean ms", "p50 ms", "p99 ms", "max ms", "srv mean", "srv p50", "1 mm",
               "1 cm", "stable");
   auto row = [&](const char* name, const Run& r, bool with_stable) {

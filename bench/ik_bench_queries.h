@@ -5,6 +5,7 @@
 //
 // Contract:
 // - sampleGoals(model, seed, n, hand): n goals (fewer only if a reset fails), the same for the same seed.
+// - sampleHardGoals() (bench/hard_goals.h): the hard set.
 // - requestFor(goal, trajectory, hand): that hand (right by default), the goal's start in action order, tolerance 1 mm.
 // - latencyStats(): mean, p50, p99 and max of the samples (nearest rank); zeros when empty.
 // - processCpuSeconds(pid): user + system CPU seconds from /proc/PID/stat; < 0 when unreadable.
@@ -19,15 +20,12 @@
 #include <string>
 #include <vector>
 
+#include "bench/hard_goals.h"
 #include "common/environment.h"
 #include "proto/ik_service.pb.h"
 
 namespace poise::bench {
 
-struct IkGoal {
-  Eigen::VectorXd q0;    // start, action order
-  Eigen::Vector3d goal;  // m, frame W
-};
 
 inline std::vector<IkGoal> sampleGoals(const RobotModelPtr& model, uint64_t seed, int n, const std::string& hand = "right") {
   EnvConfig c;
@@ -35,7 +33,7 @@ inline std::vector<IkGoal> sampleGoals(const RobotModelPtr& model, uint64_t seed
   c.hand = hand;
   ReachEnv env(model, c);
   std::vector<IkGoal> goals;
-  for (int i = 0; i < n && env.reset().ok(); ++i) goals.push_back({env.q(), env.goal()});
+  for (int i = 0; i < n && env.reset().ok(); ++i) goals.push_back({env.q(), env.goal(), {}, ""});
   return goals;
 }
 

@@ -185,6 +185,19 @@ void checkActuated(const RobotModel& m, std::vector<RobotProblem>* out) {
       out->push_back({"limits", "joint_limits." + j.name, "'" + j.name + "' has an empty range [" + num(j.lower) + ", " + num(j.upper) + "]",
                       "give its physical range in joint_limits, or leave it out of actuated_joints"});
   }
+  // One range on every actuated joint, shoulders and elbows alike: a URDF's placeholder.
+  if (m.numActuated() < 3) return;
+  bool same = true;
+  const JointInfo& first = m.joints[m.actuated[0]];
+  for (int a = 1; same && a < m.numActuated(); ++a) {
+    const JointInfo& j = m.joints[m.actuated[a]];
+    same = j.lower == first.lower && j.upper == first.upper;
+  }
+  if (same && first.upper - first.lower > 0.5 * M_PI)
+    out->push_back({"limits.placeholder", "joint_limits",
+                    "all " + std::to_string(m.numActuated()) + " actuated joints share the range [" + num(first.lower) + ", " + num(first.upper) +
+                        "]: a placeholder, not the joints' real ranges",
+                    "give each joint its physical range: joint_limits: {" + first.name + ": [LOWER, UPPER], ...}"});
 }
 
 }  // namespace

@@ -12,7 +12,8 @@
 //   coplanar with and at the height of the first); the nominal pose statically stable (CoM over
 //   the support polygon); link inertias (positive, triangle inequality, principal moments no
 //   larger than mass x extent^2 allows); actuated joints that are mimic followers or continuous;
-//   actuated joint ranges that are empty or wider than a full turn.
+//   actuated joint ranges that are empty or wider than a full turn, or one range shared by every
+//   actuated joint (a URDF placeholder).
 // - No I/O; thread-safe (the model is immutable; the check keeps its own workspace).
 #pragma once
 
@@ -25,7 +26,7 @@
 namespace poise {
 
 struct RobotProblem {
-  std::string check;       // "collision.always", "feet.up", "feet.coplanar", "stability.nominal", "inertia", "actuated", "limits"
+  std::string check;       // "collision.always", "feet.up", "feet.coplanar", "stability.nominal", "inertia", "actuated", "limits", "limits.placeholder"
   std::string field;       // what to change: "collision.ignore_pairs", "feet.left.up", "urdf: link 'x' <inertia>", ...
   std::string message;     // what is wrong, with the measured values
   std::string suggestion;  // a value or an action

@@ -2,6 +2,8 @@
 
 #include <urdf_parser/urdf_parser.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -36,7 +38,40 @@ struct Node {
   std::vector<Primitive> collisions;
   Eigen::Vector3d com_L = Eigen::Vector3d::Zero();
   double mass = 0.0;
+  Eigen::Matrix3d I_L = Eigen::Matrix3d::Zero();  // about the CoM, axes of the link frame
 };
+
+// The solid box with a link's mass and inertia: its axes (columns, link frame) and full sizes.
+// Where a URDF has no collision primitives, the inertia is the only record of a link's extent.
+struct InertiaBox {
+  Eigen::Matrix3d axes_L = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();
+  bool valid = false;
+};
+
+InertiaBox inertiaBox(const Node& n) {
+  InertiaBox box;
+  if (n.mass <= 0.0) return box;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(n.I_L);
+  if (eig.info() != Eigen::Success) return box;
+  const Eigen::Vector3d I = eig.eigenvalues();
+  // A box of sizes a, b, c: I_a = m (b^2 + c^2) / 12, so a^2 = 6 (I_a + I_b + I_c - 2 I_a) / m.
+  for (int k = 0; k < 3; ++k) {
+    const double sq = 6.0 * (I.sum() - 2.0 * I[k]) / n.mass;
+    if (!(sq > 0.0)) return box;
+    box.size[k] = std::sqrt(sq);
+  }
+  box.axes_L = eig.eigenvectors();
+  box.valid = true;
+  return box;
+}
+
+// The box's extent along a unit direction (link frame).
+double extentAlong(const InertiaBox& b, const Eigen::Vector3d& d_L) {
+  double e = 0.0;
+  for (int k = 0; k < 3; ++k) e += std::abs(d_L.dot(b.axes_L.col(k))) * b.size[k];
+  return e;
+}
 
 Primitive primitiveOf(const urdf::Collision& c) {
   Primitive p;
@@ -109,8 +144,13 @@ Result<std::string> draftRobotConfig(const RobotInitOptions& o) {
     }
     n.X_root = parent >= 0 ? nodes[parent].X_root * n.X_parent : Pose{};
     if (ul->inertial) {
-      n.mass = ul->inertial->mass;
-      n.com_L = toPose(ul->inertial->origin).p;
+      const urdf::Inertial& in = *ul->inertial;
+      n.mass = in.mass;
+      const Pose X_L_inertial = toPose(in.origin);
+      n.com_L = X_L_inertial.p;
+      Eigen::Matrix3d I;
+      I << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
+      n.I_L = X_L_inertial.R * I * X_L_inertial.R.transpose();
     }
     for (const auto& c : ul->collision_array)
       if (c) n.collisions.push_back(primitiveOf(*c));
@@ -221,6 +261,14 @@ Result<std::string> draftRobotConfig(const RobotInitOptions& o) {
   y << "actuated_joints: [";
   for (size_t i = 0; i < actuated.size(); ++i) y << (i ? ", " : "") << nodes[actuated[i]].joint;
   y << "]\n";
+  {
+    bool same = actuated.size() >= 3;
+    for (int l : actuated)
+      same = same && nodes[l].has_limits && nodes[l].lower == nodes[actuated[0]].lower && nodes[l].upper == nodes[actuated[0]].upper;
+    if (same)
+      y << "# Every actuated joint has the URDF range [" << num(nodes[actuated[0]].lower) << ", " << num(nodes[actuated[0]].upper)
+        << "]: a placeholder? Give the real ranges:\n# joint_limits: {" << nodes[actuated[0]].joint << ": [LOWER, UPPER], ...}\n";
+  }
   // Unlisted joints sit at 0, which must lie within their limits.
   auto clamped = [&](bool want_actuated) {
     std::string out;
@@ -264,9 +312,16 @@ Result<std::string> draftRobotConfig(const RobotInitOptions& o) {
       length = f1 - f0;
       width = l1 - l0;
       from = "the foot's collision primitives";
+    } else if (const InertiaBox box = inertiaBox(n); box.valid) {
+      // The solid box of the foot's mass and inertia, its bottom face the sole.
+      const Eigen::Vector3d up_L = n.X_root.R.transpose() * Eigen::Vector3d::UnitZ();
+      center_L = n.com_L - 0.5 * extentAlong(box, up_L) * up_L;
+      length = extentAlong(box, n.X_root.R.transpose() * forward);
+      width = extentAlong(box, n.X_root.R.transpose() * left_axis);
+      from = "the solid box of the foot link's mass and inertia (no collision primitives): measure the real sole";
     } else {
       center_L = n.X_root.R.transpose() * Eigen::Vector3d(0, 0, -0.03);
-      from = "GUESSED (no collision primitives): 3 cm below the foot link's origin, 0.12 x 0.06 m";
+      from = "GUESSED (no collision primitives, no inertia): 3 cm below the foot link's origin, 0.12 x 0.06 m";
     }
     y << "  " << side << ": {link: " << n.name << ", sole_center: " << vec(center_L) << ", forward: " << vec(n.X_root.R.transpose() * x_root)
       << ", up: " << vec(n.X_root.R.transpose() * z_root) << ", length: " << num(length) << ", width: " << num(width) << "}   # sole from " << from
@@ -284,6 +339,8 @@ Result<std::string> draftRobotConfig(const RobotInitOptions& o) {
     double r;
   };
   std::vector<Cap> caps;
+  double total_mass = 0.0;
+  for (const Node& n : nodes) total_mass += n.mass;
   for (int l : body) {
     const Node& n = nodes[l];
     std::vector<Eigen::Vector3d> ends;
@@ -306,12 +363,25 @@ Result<std::string> draftRobotConfig(const RobotInitOptions& o) {
       continue;
     }
     const double len = b.norm();
-    if (len < 0.01 && prim == 0.0 && l != left_hand && l != right_hand) continue;  // a joint-only link: no body
+    // A joint-only link, or a short light one between two joints (a servo horn, a wrist's middle
+    // link): its neighbours' capsules cover it, and every capsule adds pairs to check per step.
+    const bool hand = l == left_hand || l == right_hand;
+    if (!hand && prim == 0.0 && (len < 0.01 || (len < 0.04 && n.mass < 0.03 * total_mass))) continue;
     double r = prim > 0 ? std::clamp(prim, 0.005, 0.1) : std::clamp(0.25 * len, 0.015, 0.08);
     if (l == left_hand || l == right_hand) r = prim > 0 ? r : 0.025;
     Eigen::Vector3d a = Eigen::Vector3d::Zero();
     if (len > 2 * r) a = b.normalized() * r, b -= b.normalized() * r;  // keep clear of the joints at both ends
     caps.push_back({l, a, b, r});
+  }
+  // Heavy links off the legs and arms (a head): a capsule the size of their inertia box, along its
+  // longest axis and as thick as its middle one, so the hands keep clear of them.
+  for (int l = 0; l < static_cast<int>(nodes.size()); ++l) {
+    if (body.count(l) || nodes[l].mass < 0.02 * total_mass) continue;
+    const InertiaBox box = inertiaBox(nodes[l]);
+    if (!box.valid) continue;  // eigenvalues ascending: the longest side is about the smallest moment
+    const double r = std::clamp(0.5 * box.size[1], 0.015, 0.12), half = std::max(0.0, 0.5 * box.size[0] - r);
+    const Eigen::Vector3d axis = box.axes_L.col(0);
+    caps.push_back({l, nodes[l].com_L - half * axis, nodes[l].com_L + half * axis, r});
   }
   // Pairs that touch at q = 0 and are neighbours (nearest capsule-carrying ancestor) or that no
   // joint between them moves: `check` would find them overlapping everywhere.
@@ -341,7 +411,8 @@ Result<std::string> draftRobotConfig(const RobotInitOptions& o) {
       }
       if (!moved || capsuleParent(a) == b || capsuleParent(b) == a) ignore.push_back({nodes[a].name, nodes[b].name});
     }
-  y << "collision:\n  capsules:   # from each link's origin to its child joint; radius from a collision primitive, else a quarter of the length\n";
+  y << "collision:\n  capsules:   # from each link's origin to its child joint; radius from a collision primitive, else a quarter of the length;\n"
+    << "              # heavy links off the limbs (a head) from their inertia's solid box\n";
   for (const Cap& c : caps)
     y << "    - {link: " << nodes[c.link].name << ", a: " << vec(c.a) << ", b: " << vec(c.b) << ", radius: " << num(c.r) << "}\n";
   y << "  ignore_pairs:   # pairs touching at q = 0 that are neighbours across links without capsules, or that no actuated joint moves apart\n";

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "actor/evaluation.h"
+#include "actor/paired_comparison.h"
 #include "common/atomic_file.h"
 #include "common/cli_flags.h"
 #include "deploy/eval_report_json.h"
@@ -48,7 +49,7 @@ std::map<int64_t, std::string> runCheckpoints(const std::string& dir) {
 
 int evalCommand(int argc, char** argv) {
   Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain", "--baseline-ramp-on", "--trials-csv"}, {"--table"},
-              {"--json", "--shield"});
+              {"--json", "--shield", "--versus-base"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
   if (!model.ok()) return fail("eval", model.status());
@@ -102,6 +103,8 @@ int evalCommand(int argc, char** argv) {
 
   json out;
   EvalReport rep;
+  if (flags.has("--versus-base") && flags.has("--baseline"))
+    return fail("eval", invalidArgument("--versus-base: compares a --policy with its own base, not with --baseline"));
   if (flags.has("--baseline")) {
     // The classical yardstick (actor/dls_baseline.h) on the same trials.
     const std::string controller = flags.get("--baseline");
@@ -142,6 +145,36 @@ int evalCommand(int argc, char** argv) {
     out["policy"] = flags.get("--policy");
     out["policy_version"] = policy->meta().version;
     out["preset"] = policy->meta().preset;
+    if (flags.has("--versus-base")) {
+      // Its classical base on the very same trials, compared trial by trial (actor/paired_comparison.h).
+      const DlsBaselineConfig bc = policyBaseConfig(policy->meta());
+      auto base = evaluateBaseline(DlsBaseline(bc), *model, EnvConfig{}, opt);
+      if (!base.ok()) return fail("eval", base.status().withContext("--versus-base"));
+      json paired = json::object();
+      for (size_t k = 0; k < rep.tolerances.size(); ++k) {
+        std::vector<bool> a, b;
+        for (int t = 0; t < rep.trials; ++t) {
+          a.push_back(trialSucceeded(rep.per_trial[t], rep.tolerances[k]));
+          b.push_back(trialSucceeded(base->per_trial[t], rep.tolerances[k]));
+        }
+        const PairedComparison c = comparePaired(a, b);
+        char key[16];
+        std::snprintf(key, sizeof key, "%g", rep.tolerances[k]);
+        paired[key] = {{"policy", c.rate_a}, {"base", c.rate_b}, {"diff", c.diff}, {"ci95", {c.ci_low, c.ci_high}},
+                       {"only_policy", c.only_a}, {"only_base", c.only_b}, {"both", c.both}, {"mcnemar_p", c.p_value}};
+        if (!flags.has("--json"))
+          std::printf("at %g cm: policy %.1f%%, base %.1f%%, difference %+.1f points (95%% CI %+.1f to %+.1f; policy alone on %d trials, "
+                      "base alone on %d; McNemar p = %.3g): %s\n",
+                      100 * rep.tolerances[k], 100 * c.rate_a, 100 * c.rate_b, 100 * c.diff, 100 * c.ci_low, 100 * c.ci_high, c.only_a,
+                      c.only_b, c.p_value,
+                      c.aBetter() ? "the policy is better" : c.bBetter() ? "the base is better" : "no difference resolved");
+      }
+      out["versus_base"] = {{"base", {{"speed", bc.speed}, {"ramp_steps", bc.ramp_steps}, {"limit_gain", bc.limit_gain},
+                                      {"ramp_on", bc.ramp_on_sum ? "sum" : "hand"}}}, {"paired", paired},
+                            {"base_report", evalReportJson(*base)}};
+      if (!flags.has("--json"))
+        std::printf("mean return: policy %.2f, base %.2f (the reward training maximises, same trials)\n", rep.mean_return, base->mean_return);
+    }
   }
   out["robot"] = (*model)->name;
   out["seed"] = opt.seed;
@@ -152,9 +185,9 @@ int evalCommand(int argc, char** argv) {
   if (flags.has("--json")) {
     std::printf("%s\n", out.dump().c_str());
   } else {
-    std::printf("%d trials: success %.1f%% at 1 cm, %.1f%% at 2 cm, %.1f%% at 5 cm; mean final error %.4f m; stable steps %.4f; collision-free steps %.4f\n",
+    std::printf("%d trials: success %.1f%% at 1 cm, %.1f%% at 2 cm, %.1f%% at 5 cm; mean final error %.4f m; stable steps %.4f; collision-free steps %.4f; mean return %.2f\n",
                 rep.trials, 100 * rep.success_rate[0], 100 * rep.success_rate[1], 100 * rep.success_rate[2], rep.mean_final_error,
-                rep.stable_fraction, rep.collision_free_fraction);
+                rep.stable_fraction, rep.collision_free_fraction, rep.mean_return);
   }
   return kExitOk;
 }

@@ -26,6 +26,7 @@ inline nlohmann::json evalReportJson(const EvalReport& r) {
           {"near_goal_stable_fraction", r.near_goal_stable_fraction},
           {"unsafe_trial_fraction", r.unsafe_trial_fraction},
           {"mean_steps", r.mean_steps},
+          {"mean_return", r.mean_return},
           {"shield", r.shield},
           {"shield_intervention_fraction", r.shield_intervention_fraction}};
 }

@@ -141,6 +141,7 @@ Result<IkQuery> queryFromProto(const v1::SolveRequest& r, const IkSolver& solver
   if (r.has_refine()) o.refine = r.refine();
   if (r.has_return_trajectory()) o.return_trajectory = r.return_trajectory();
   if (r.has_use_policy()) o.use_policy = r.use_policy();
+  if (r.has_policy_first()) o.policy_first = r.policy_first();
   // What the solver checks beyond the wire (reach, ...), with the same prefix.
   const Status st = solver.validate(q.hand, q.q_start, q.p_W_goal, o);
   if (!st.ok()) return Status(st.code(), p + st.message());

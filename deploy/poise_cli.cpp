@@ -34,7 +34,7 @@ void usage(std::FILE* out) {
                "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
                "  learn    [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
                "           [--resume CKPT] [--set key=value ...]    in-process training\n"
-               "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--shield] [--json] [--out FILE] [--trials-csv FILE]\n"
+               "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--shield] [--versus-base] [--json] [--out FILE] [--trials-csv FILE]\n"
                "  eval     --baseline dls|dls-balanced|dls-guarded [--baseline-speed 0.5] [--baseline-ramp 20] [--baseline-limit-gain 0]\n"
                "           [--baseline-ramp-on hand|sum] ...               the classical yardstick\n"
                "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"

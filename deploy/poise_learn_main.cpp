@@ -63,6 +63,11 @@ int learnCommand(int argc, char** argv) {
                           {"base", summary->base.base},
                           {"base_success", summary->base.base_success},
                           {"beats_base", summary->base.beats_base()},
+                          {"worse_than_base", summary->base.worse_than_base()},
+                          {"paired", {{"trials", summary->base.paired.trials}, {"diff", summary->base.paired.diff},
+                                      {"ci95", {summary->base.paired.ci_low, summary->base.paired.ci_high}},
+                                      {"only_policy", summary->base.paired.only_a}, {"only_base", summary->base.paired.only_b},
+                                      {"mcnemar_p", summary->base.paired.p_value}}},
                           {"verdict", summary->base.verdict()}}},
               {"final_eval", evalReportJson(summary->final_eval)}};
   if (Status st = writeFileAtomically(cfg.out_dir + "/summary.json", out.dump(2) + "\n"); !st.ok()) return fail("learn", st);

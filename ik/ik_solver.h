@@ -8,8 +8,8 @@
 //      z_com / g times the CoM acceleration) and ending at rest, and executed through the
 //      environment; slower scalings, then smaller path margins, then detours through other
 //      postures (restarts), if a step fails or the hand does not get there.
-//   With a policy, two routes: policy + refinement and refinement alone (the second only when the
-//   first misses; `policy_first` picks the order); the better answer is returned.
+//   With a policy, two routes: refinement alone and policy + refinement (the second only when the
+//   first misses; `policy_first` puts the policy's route first); the better answer is returned.
 //
 // Contract:
 // - Every configuration in a returned trajectory was checked by the environment's physics
@@ -56,7 +56,7 @@ struct IkOptions {
   int max_path_iterations = 150;   // path points at most
   int qp_iterations = 40;          // ADMM iterations per path point
   int restarts = 4;                // detours tried when no direct path reaches the tolerance (nominal pose, then random stable ones)
-  bool policy_first = true;        // with a policy: policy + refinement first, refinement alone if that misses (false: the other order)
+  bool policy_first = false;       // with a policy: refinement alone first, policy + refinement if that misses (true: the other order; slower on both goal sets)
   // Planning stops here (the best safe motion found so far is returned, kNotReached if short of
   // the tolerance); the time to execute that motion's check comes on top. Default: none.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();

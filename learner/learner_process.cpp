@@ -398,14 +398,20 @@ void LearnerProcess::learnLoop() {
     eo.trials = train_.eval_trials;
     eo.shield = train_.eval_shield;
     eo.seed = train_.eval_seed;
-    auto cmp = compareWithBase(model_, train_.env, eo, train_.learner, best_->tolerance(), best_->success());
+    auto best = loadPolicy(best_->policyPath(), model_->fingerprint);
+    auto cmp = best.ok() ? compareWithBase(model_, train_.env, eo, train_.learner, best_->tolerance(), *best)
+                         : Result<BaseComparison>(best.status());
     if (!cmp.ok()) {
       std::fprintf(stderr, "[poise-learner] base comparison: %s\n", cmp.status().message().c_str());
     } else {
       std::fprintf(stderr, "[poise-learner] %s\n", cmp->verdict().c_str());
       const nlohmann::json r = {{"policy_path", best_->policyPath()}, {"env_steps", best_->envSteps()}, {"tolerance", cmp->tolerance},
                                 {"success", cmp->best_success},    {"base", cmp->base},               {"base_success", cmp->base_success},
-                                {"beats_base", cmp->beats_base()}, {"verdict", cmp->verdict()}};
+                                {"beats_base", cmp->beats_base()}, {"worse_than_base", cmp->worse_than_base()},
+                                {"paired", {{"trials", cmp->paired.trials}, {"diff", cmp->paired.diff},
+                                            {"ci95", {cmp->paired.ci_low, cmp->paired.ci_high}}, {"only_policy", cmp->paired.only_a},
+                                            {"only_base", cmp->paired.only_b}, {"mcnemar_p", cmp->paired.p_value}}},
+                                {"verdict", cmp->verdict()}};
       std::lock_guard<std::mutex> lock(stats_mutex_);
       result_json_ = r.dump();
     }

@@ -265,7 +265,9 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
     eo.trials = cfg.eval_trials;
     eo.shield = cfg.eval_shield;
     eo.seed = cfg.eval_seed;
-    auto cmp = compareWithBase(*model, cfg.env, eo, cfg.learner, cfg.best_tolerance, best->success());
+    auto best_policy = loadPolicy(best->policyPath(), (*model)->fingerprint);
+    if (!best_policy.ok()) return best_policy.status().withContext("best policy");
+    auto cmp = compareWithBase(*model, cfg.env, eo, cfg.learner, cfg.best_tolerance, *best_policy);
     if (!cmp.ok()) return cmp.status();
     summary.base = *cmp;
     std::fprintf(stderr, "%s\n", cmp->verdict().c_str());

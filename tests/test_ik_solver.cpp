@@ -100,7 +100,33 @@ TEST(IkSolver, RefinementAloneReachesOneMillimetreSafely) { runRandomGoals(false
 
 TEST(IkSolver, PolicyThenRefinementReachesOneMillimetreSafely) {
   if (!std::filesystem::exists(std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin")) GTEST_SKIP() << "no shipped policy";
-  runRandomGoals(true, 0.95);
+  IkOptions opt;
+  opt.policy_first = true;
+  runRandomGoals(true, 0.95, opt);
+}
+
+// The default order is refinement first: with a policy loaded, a goal that refinement alone
+// reaches gets exactly refinement's answer (no policy steps); the policy's route runs only where
+// refinement misses, and its answer is never worse.
+TEST(IkSolver, DefaultOrderIsRefinementFirstPolicyOnlyWhereItMisses) {
+  if (!std::filesystem::exists(std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin")) GTEST_SKIP() << "no shipped policy";
+  EXPECT_FALSE(IkOptions{}.policy_first);
+  auto with = solverWith(true), without = solverWith(false);
+  EnvConfig sampler_cfg;
+  sampler_cfg.seed = 78;
+  ReachEnv sampler(test::defaultRobot(), sampler_cfg);
+  for (int t = 0; t < 30; ++t) {
+    ASSERT_TRUE(sampler.reset().ok());
+    auto alone = without->solve("right", sampler.q(), sampler.goal(), IkOptions{});
+    auto both = with->solve("right", sampler.q(), sampler.goal(), IkOptions{});
+    ASSERT_TRUE(alone.ok() && both.ok());
+    if (alone->status == IkStatus::kReached) {
+      EXPECT_EQ(both->policy_steps, 0) << t;
+      EXPECT_TRUE(both->q_final.isApprox(alone->q_final, 1e-12)) << t;
+    } else {
+      EXPECT_LE(both->final_error, alone->final_error + 1e-12) << t;
+    }
+  }
 }
 
 // Without refinement the policy's rollout is still returned safe (it brakes to rest); it is not precise.

@@ -2,7 +2,8 @@
 // misconfiguration, planted on purpose in a copy of the default robot's config or URDF, is caught
 // and named by its field: a sole whose up points down, a raised or tilted second sole, an
 // unstable nominal pose, capsules that always overlap (all of them reported, not the first), a
-// mimic or continuous joint among the actuated ones, an inertia 1000x too large.
+// mimic or continuous joint among the actuated ones, an inertia 1000x too large, one placeholder
+// range on every actuated joint.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -68,7 +69,7 @@ TEST(RobotCheck, ShippedRobotsAreClean) {
   options.samples = 500;
   EXPECT_TRUE(checkRobot(*test::defaultRobot(), options).empty());
   if (test::havePoppy()) EXPECT_TRUE(checkRobot(*test::poppyRobot(), options).empty());
-  // Outside robots (docs/robots.md), their configs made with frames + check: 6 actuated joints and
+  // Outside robots (docs/robots.md), their configs made with init + check: 6 actuated joints and
   // no waist; 17 with a 3-DoF waist.
   RobotLoadOptions load;
   load.allow_static_overlaps = true;
@@ -139,6 +140,19 @@ TEST_F(BrokenRobot, InertiaAThousandTimesTooLarge) {
   EXPECT_TRUE(has(problems, "inertia", "urdf: link 'r_forearm' <inertial><inertia>", "x what")) << dump(problems);
   for (const RobotProblem& p : problems)
     if (p.check == "inertia") EXPECT_NE(p.field.find("'r_forearm'"), std::string::npos) << "only the edited link: " << dump(problems);
+}
+
+TEST_F(BrokenRobot, OnePlaceholderRangeOnEveryActuatedJoint) {
+  // A URDF written with one range for every joint (the OP3's: +-2.8274 rad), here via overrides.
+  std::string limits = "joint_limits: {";
+  const RobotModel& m = *test::defaultRobot();
+  for (int a = 0; a < m.numActuated(); ++a) limits += (a ? ", " : "") + m.joints[m.actuated[a]].name + ": [-2.8274, 2.8274]";
+  replace(&yaml_, "joint_limits: {}", limits + "}");
+  const auto problems = check();
+  EXPECT_TRUE(has(problems, "limits.placeholder", "joint_limits", "all 13 actuated joints share the range")) << dump(problems);
+  // One joint with its own range is no placeholder pattern.
+  replace(&yaml_, "abs_y: [-2.8274, 2.8274]", "abs_y: [-0.5, 0.5]");
+  EXPECT_FALSE(has(check(), "limits.placeholder", "joint_limits"));
 }
 
 }  // namespace

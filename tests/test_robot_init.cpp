@@ -73,6 +73,38 @@ TEST(RobotInit, PoppyWithItsOwnAxes) {
   expectSameRobotParts(*draft, *test::poppyRobot(), /*same_soles=*/false);  // its URDF has no collision primitives
 }
 
+// The outside robots' URDFs have no collision primitives on the feet: the soles come from the foot
+// links' inertia boxes. The G1's shipped config is init's draft unedited (same semantic
+// fingerprint); the OP3's draft differs from its shipped config only where the config says it was
+// edited: check flags its placeholder joint ranges, and its inertia soles lie within 1.5 cm of the
+// published sole. Heavy links off the limbs (the heads) get a capsule.
+TEST(RobotInit, OutsideRobotsDraftsAgainstTheirShippedConfigs) {
+  const std::string dir = std::string(POISE_MODELS_DIR) + "/robots/";
+  RobotLoadOptions load;
+  load.allow_static_overlaps = true;
+  auto g1 = loadRobotModel(dir + "unitree_g1/unitree_g1.yaml", load);
+  ASSERT_TRUE(g1.ok()) << g1.status().message();
+  auto g1_draft = loadDraft(dir + "unitree_g1/unitree_g1.urdf", "g1");
+  ASSERT_TRUE(g1_draft);
+  EXPECT_EQ(g1_draft->fingerprint, (*g1)->fingerprint) << "the shipped G1 config is init's draft";
+
+  auto op3 = loadRobotModel(dir + "robotis_op3/robotis_op3.yaml", load);
+  ASSERT_TRUE(op3.ok()) << op3.status().message();
+  auto op3_draft = loadDraft(dir + "robotis_op3/robotis_op3.urdf", "op3");
+  ASSERT_TRUE(op3_draft);
+  expectSameRobotParts(*op3_draft, **op3, /*same_soles=*/false);
+  for (size_t f = 0; f < 2; ++f) {
+    EXPECT_LT((op3_draft->feet[f].X_L_sole.p - (*op3)->feet[f].X_L_sole.p).norm(), 0.015) << op3_draft->feet[f].X_L_sole.p.transpose();
+    EXPECT_NEAR(op3_draft->feet[f].length, (*op3)->feet[f].length, 0.01);
+    EXPECT_NEAR(op3_draft->feet[f].width, (*op3)->feet[f].width, 0.02);
+  }
+  bool placeholder = false, head = false;
+  for (const RobotProblem& p : checkRobot(*op3_draft, RobotCheckOptions{300, 1})) placeholder = placeholder || p.check == "limits.placeholder";
+  EXPECT_TRUE(placeholder);
+  for (const Capsule& c : op3_draft->capsules) head = head || op3_draft->links[c.link].name == "head_tilt_link";
+  EXPECT_TRUE(head);
+}
+
 TEST(RobotInit, WithoutTwoLegsItSaysSo) {
   const std::string path = ::testing::TempDir() + "/one_arm_" + std::to_string(::getpid()) + ".urdf";
   std::ofstream(path) << R"(<robot name="arm"><link name="base"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>

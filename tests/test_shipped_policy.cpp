@@ -107,6 +107,22 @@ TEST(ShippedPolicy, PaperNetworksPolicyReproducesItsReportsAndReachesThePaperFig
   EXPECT_LT(raw.success_rate[1], 0.90);
 }
 
+// Every shipped policy names its robot in its notes, so serving it on another robot says which
+// robot it is for and what to do instead.
+TEST(ShippedPolicy, RefusedOnAnotherRobotNamingItsOwn) {
+  auto poppy = test::poppyRobot();
+  if (!poppy) GTEST_SKIP() << "no Poppy URDF at " << test::poppyUrdfPath();
+  for (const char* name : {"poise_fast_policy.bin", "poise_fast_residual_policy.bin", "poise_paper_td3_policy.bin"}) {
+    const std::string path = std::string(POISE_MODELS_DIR) + "/" + name;
+    auto policy = loadPolicy(path);
+    ASSERT_TRUE(policy.ok()) << policy.status().message();
+    EXPECT_EQ(policy->meta().notes.rfind("robot poise_humanoid; ", 0), 0u) << name << ": " << policy->meta().notes;
+    const Status refused = loadPolicy(path, poppy->fingerprint).status();
+    EXPECT_NE(refused.message().find("trained for robot 'poise_humanoid'"), std::string::npos) << refused.message();
+    EXPECT_NE(refused.message().find("--policy none"), std::string::npos) << refused.message();
+  }
+}
+
 TEST(ShippedPolicy, CorruptCopyIsRejected) {
   const std::string dir = POISE_MODELS_DIR;
   std::ifstream in(dir + "/poise_fast_policy.bin", std::ios::binary);
@@ -135,13 +151,15 @@ int runPoise(const std::string& args, std::string* out) {
 
 // A policy made when fingerprints hashed the files' text carries the robot's legacy fingerprint:
 // it no longer loads, its error says why and what to do, and `poise policy migrate` re-stamps it
-// (only for the very files it was made for), after which it loads and acts as before.
+// (only for the very files it was made for) and names the robot in its notes, after which it loads
+// and acts as before.
 TEST(ShippedPolicy, LegacyFingerprintIsMigratedOnlyForItsOwnRobot) {
   auto model = test::defaultRobot();
   auto shipped = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin", model->fingerprint);
   ASSERT_TRUE(shipped.ok()) << shipped.status().message();
   PolicyMeta meta = shipped->meta();
   meta.robot_fingerprint = model->legacy_fingerprint;
+  meta.notes = "env_steps=125120";  // as policies were written before they named their robot
   auto legacy = Policy::fromLayers(meta, shipped->layers());
   ASSERT_TRUE(legacy.ok());
   const std::string path = ::testing::TempDir() + "/legacy_" + std::to_string(::getpid()) + ".bin";
@@ -157,6 +175,7 @@ TEST(ShippedPolicy, LegacyFingerprintIsMigratedOnlyForItsOwnRobot) {
   ASSERT_EQ(runPoise("policy migrate --policy " + path, &out), 0) << out;
   auto migrated = loadPolicy(path, model->fingerprint);
   ASSERT_TRUE(migrated.ok()) << migrated.status().message();
+  EXPECT_EQ(migrated->meta().notes, "robot poise_humanoid; env_steps=125120");
   const Eigen::VectorXd state = Eigen::VectorXd::LinSpaced(shipped->stateSize(), -0.5, 0.5);
   EXPECT_EQ(migrated->act(state), shipped->act(state));
   std::remove(path.c_str());
