@@ -244,7 +244,8 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
       // Paper Eq. (6): follow dQ/da through the actor, i.e. minimise -Q(s, mu(s)).
       const torch::Tensor correction = actor_->forward(s);
       const torch::Tensor pi = withBase(correction, base);
-      torch::Tensor actor_loss = -critic1_->forward(s, pi).mean();
+      const torch::Tensor q_pi = critic1_->forward(s, pi);
+      torch::Tensor actor_loss = config_.actor_q_normalize ? -q_pi.mean() / q_pi.detach().abs().mean().clamp_min(1e-6) : -q_pi.mean();
       // On the correction: a residual actor is kept near its base, a plain one off the box's corners.
       if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (correction / bound_).pow(2).mean();
       actor_opt_->zero_grad();

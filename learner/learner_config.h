@@ -40,6 +40,11 @@ struct LearnerConfig {
   std::string residual_clip = "bound";    // base + correction clipped to the action bound ("bound") or the base's ramped cap ("ramp")
   std::string residual_correction = "fixed";  // the correction's bound: residual_scale of the action bound ("fixed") or of the base's ramped cap ("ramped")
   double residual_scale = 1.0;      // the correction's bound, as a fraction of the action bound
+  // Divide the actor's -Q term by the batch's mean |Q| (held constant), as TD3+BC does, so that
+  // action_l2 keeps the same weight against it whatever the return's scale: without it a Q of
+  // ~100 outweighs action_l2 20 by orders of magnitude and the correction follows the critic's
+  // action gradient wherever it points (docs/research/25_learning_against_its_base.md).
+  bool actor_q_normalize = false;
   int actor_burn_in = 0;            // critic-only updates before the actor's first: the untrained critic's
                                     // gradient would first pull a residual actor off its (good) base
   uint64_t seed = 1;
@@ -69,6 +74,7 @@ struct LearnerConfig {
     b.bind(p + "residual_clip", &residual_clip);
     b.bind(p + "residual_correction", &residual_correction);
     b.bind(p + "actor_burn_in", &actor_burn_in);
+    b.bind(p + "actor_q_normalize", &actor_q_normalize);
     b.bind(p + "residual_scale", &residual_scale);
     b.bind(p + "seed", &seed);
   }

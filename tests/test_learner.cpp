@@ -226,6 +226,31 @@ TEST(Agent, ActorWaitsForItsBurnIn) {
   EXPECT_FALSE(torch::equal(agent.actor()->head->weight, actor_before));
 }
 
+// learner.actor_q_normalize: the actor's -Q term is divided by the batch's mean |Q|, so without
+// an action penalty its loss is -mean(Q) / mean(|Q|), in [-1, 1] whatever the return's scale
+// (here the Q of rewards in [-100, 0] is well below -1); unnormalised it is -mean(Q) itself.
+TEST(Agent, NormalisedActorLossIsScaleFree) {
+  auto actor_loss = [](bool normalise) {
+    LearnerConfig c = paperConfig();
+    c.batch_norm = false;
+    c.actor_burn_in = 100;
+    c.actor_q_normalize = normalise;
+    c.action_l2 = 0.0;
+    Agent agent(20, 13, 0.05, c);
+    Rng rng(9);
+    SampleBatch b = randomBatch(64, 20, 13, 0.05, rng);
+    for (float& r : b.reward) r *= 50.0f;  // returns of tens, as the environment's are
+    UpdateMetrics m;
+    for (int k = 0; k <= 100; ++k) m = agent.update(b);
+    EXPECT_TRUE(m.actor_updated);
+    return m.actor_loss;
+  };
+  const double normalised = actor_loss(true), plain = actor_loss(false);
+  EXPECT_LE(std::abs(normalised), 1.0 + 1e-6) << normalised;
+  EXPECT_GT(normalised, 0.9) << "every Q of this batch is negative";
+  EXPECT_GT(plain, 10.0) << plain;
+}
+
 TEST(Agent, CriticLossFallsOnAFixedBatch) {
   LearnerConfig c = paperConfig();
   c.critic_lr = 1e-3;
