@@ -3,9 +3,9 @@
 # summary, trains through the distributed service for a few minutes (poise-replay, poise-learner
 # and two poise-actor processes over DDS on loopback, `poise train`), evaluates the three shipped
 # policies on the 300 held-out trials (paper Table I measure), raw and through the safety shield,
-# each reproducing its committed models/*.eval.json: the IK service's warm start
-# (poise_fast_policy.bin), the most accurate (poise_fast_residual_policy.bin) and the paper
-# networks' (poise_paper_td3_policy.bin); then the classical yardsticks on the same trials; and
+# each reproducing its committed models/*.eval.json: the IK service's second route
+# (poise_fast_policy.bin), the residual on the classical base (poise_fast_residual_policy.bin) and
+# the paper networks' (poise_paper_td3_policy.bin); then the classical yardsticks on the same trials; and
 # serves one IK query through poise-ik-server with the `poise ik` client.
 # TRAIN_MINUTES (default 3) sets the length of the training run. IK_ROBOT=CFG serves the IK query on
 # another robot (refinement only, no policy: the shipped ones are the default robot's).
