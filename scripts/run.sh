@@ -33,7 +33,7 @@ if e.get('available'):
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7
 echo "through the safety shield:"
 $BIN/poise eval --policy models/poise_fast_policy.bin --trials 300 --seed 7 --shield
-echo "the most accurate policy (residual on the guarded yardstick, models/poise_fast_residual_policy.bin), raw and through the shield:"
+echo "the residual policy on the guarded yardstick (models/poise_fast_residual_policy.bin; level with its base trial by trial), raw and through the shield:"
 $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7
 $BIN/poise eval --policy models/poise_fast_residual_policy.bin --trials 300 --seed 7 --shield
 echo "the paper's networks with TD3's critic and hindsight (models/poise_paper_td3_policy.bin), raw and through the shield:"
