@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "actor/dls_baseline.h"
+#include "actor/paired_comparison.h"
 #include "actor/policy.h"
 #include "common/environment.h"
 
@@ -52,6 +53,14 @@ struct EvalReport {
 // Trial success as success_rate counts it: every step stable and collision-free, the final error
 // under the tolerance.
 inline bool trialSucceeded(const TrialRecord& t, double tolerance) { return t.first_unsafe_step < 0 && t.final_error < tolerance; }
+
+// Two evaluations of the same trials (same options), compared trial by trial at a tolerance.
+inline PairedComparison compareReports(const EvalReport& a, const EvalReport& b, double tolerance) {
+  std::vector<bool> sa, sb;
+  for (const TrialRecord& t : a.per_trial) sa.push_back(trialSucceeded(t, tolerance));
+  for (const TrialRecord& t : b.per_trial) sb.push_back(trialSucceeded(t, tolerance));
+  return comparePaired(sa, sb);
+}
 
 // The environment the policy was trained for: its layout and hand from the policy's metadata, the
 // rest from `env`. Episodes stop early once the error is under the smallest tolerance.

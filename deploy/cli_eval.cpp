@@ -8,7 +8,6 @@
 #include <nlohmann/json.hpp>
 
 #include "actor/evaluation.h"
-#include "actor/paired_comparison.h"
 #include "common/atomic_file.h"
 #include "common/cli_flags.h"
 #include "deploy/eval_report_json.h"
@@ -152,12 +151,7 @@ int evalCommand(int argc, char** argv) {
       if (!base.ok()) return fail("eval", base.status().withContext("--versus-base"));
       json paired = json::object();
       for (size_t k = 0; k < rep.tolerances.size(); ++k) {
-        std::vector<bool> a, b;
-        for (int t = 0; t < rep.trials; ++t) {
-          a.push_back(trialSucceeded(rep.per_trial[t], rep.tolerances[k]));
-          b.push_back(trialSucceeded(base->per_trial[t], rep.tolerances[k]));
-        }
-        const PairedComparison c = comparePaired(a, b);
+        const PairedComparison c = compareReports(rep, *base, rep.tolerances[k]);
         char key[16];
         std::snprintf(key, sizeof key, "%g", rep.tolerances[k]);
         paired[key] = {{"policy", c.rate_a}, {"base", c.rate_b}, {"diff", c.diff}, {"ci95", {c.ci_low, c.ci_high}},

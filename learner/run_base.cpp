@@ -42,12 +42,7 @@ Result<BaseComparison> compareWithBase(RobotModelPtr model, const EnvConfig& env
   c.tolerance = tolerance;
   c.base_success = report->success_rate[k];
   c.best_success = mine->success_rate[k];
-  std::vector<bool> a, b;
-  for (int t = 0; t < mine->trials; ++t) {
-    a.push_back(trialSucceeded(mine->per_trial[t], tolerance));
-    b.push_back(trialSucceeded(report->per_trial[t], tolerance));
-  }
-  c.paired = comparePaired(a, b);
+  c.paired = compareReports(*mine, *report, tolerance);
   return c;
 }
 
