@@ -20,6 +20,7 @@ int evalCommand(int argc, char** argv);
 int trainCommand(int argc, char** argv);
 int ikCommand(int argc, char** argv);
 int policyCommand(int argc, char** argv);
+int viewCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
@@ -45,7 +46,9 @@ void usage(std::FILE* out) {
                "  stats    [--domain D] [--seconds 3] [--out FILE] [--dds-interface IF] [--dds-peers A,B]\n"
                "                                                     one JSON summary of every process on the domain (any host)\n"
                "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
-               "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n");
+               "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n"
+               "  view     --server HOST:PORT [--robot CFG] [--listen 127.0.0.1:8090]\n"
+               "                                                     the robot and its IK answers in a browser\n");
 }
 // Replaces this process with `program` from this executable's folder, passing the flags after the
 // subcommand. Returns only on failure.
@@ -86,6 +89,7 @@ int main(int argc, char** argv) {
   if (cmd == "train") return poise::cli::trainCommand(argc, argv);
   if (cmd == "ik") return poise::cli::ikCommand(argc, argv);
   if (cmd == "policy") return poise::cli::policyCommand(argc, argv);
+  if (cmd == "view") return poise::cli::viewCommand(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
   usage(stderr);
   return poise::cli::kExitBadInput;

@@ -61,3 +61,13 @@ add_test(NAME multihost COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_multihost.
 set_tests_properties(multihost PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 # deploy/docker-compose.yml is valid for Debian's docker-compose 1.29 (scripts/setup.sh installs it).
 add_test(NAME compose_config COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_compose.sh)
+# The web view: its JSON converter, and the page itself in Debian's Chromium (playwright-core from
+# deploy/view/node_modules, installed by scripts/setup.sh) on every shipped robot; exit 77 = skipped
+# where Chromium cannot start. Screenshots land in build/test-artifacts/view/.
+poise_test(test_view_json poise_view)
+find_program(NODE_EXECUTABLE node REQUIRED)
+add_test(NAME view_browser COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/view/view_browser_test.mjs
+         --bin ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --out ${CMAKE_BINARY_DIR}/test-artifacts/view
+         --robot ${POISE_MODELS_DIR}/poise_humanoid.yaml --robot ${POISE_MODELS_DIR}/poppy_humanoid.yaml
+         --robot ${POISE_MODELS_DIR}/robots/robotis_op3/robotis_op3.yaml --robot ${POISE_MODELS_DIR}/robots/unitree_g1/unitree_g1.yaml)
+set_tests_properties(view_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
