@@ -6,7 +6,10 @@
 
 namespace poise {
 
-Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
+namespace {
+
+// The environment the policy was trained for: its layout and hand, checked against the robot.
+Result<EnvConfig> policyEnv(const Policy& policy, const RobotModelPtr& model, EnvConfig env) {
   const PolicyMeta& meta = policy.meta();
   if (meta.robot_fingerprint != 0 && meta.robot_fingerprint != model->fingerprint)
     return invalidArgument("policy: robot_fingerprint does not match the robot '" + model->name + "' (trained on another robot or config)");
@@ -17,9 +20,58 @@ Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, Env
   if (state_size != meta.state_size || model->numActuated() != meta.action_size)
     return invalidArgument("policy: state_size/action_size " + std::to_string(meta.state_size) + "/" + std::to_string(meta.action_size) +
                            " do not match the environment's " + std::to_string(state_size) + "/" + std::to_string(model->numActuated()));
+  return env;
+}
+
+}  // namespace
+
+Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {
+  auto checked = policyEnv(policy, model, std::move(env));
+  if (!checked.ok()) return checked.status();
+  env = *checked;
   Policy::Workspace ws;
   return evaluateController([&](const ReachEnv& e, Eigen::VectorXd& action) { policy.act(e.state(), action, ws); }, std::move(model), env,
                             opt);
+}
+
+Result<EpisodeRecord> rolloutPolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const Eigen::VectorXd& q_start,
+                                    const Eigen::Vector3d& p_W_goal, double tolerance, bool shield) {
+  auto checked = policyEnv(policy, model, std::move(env));
+  if (!checked.ok()) return checked.status();
+  if (!(tolerance > 0.0)) return invalidArgument("tolerance: must be > 0");
+  if (!p_W_goal.allFinite()) return invalidArgument("goal: not a finite point");
+  checked->reach_threshold = tolerance;
+  auto created = ReachEnv::create(model, *checked);
+  if (!created.ok()) return created.status();
+  ReachEnv& e = *created;
+  POISE_RETURN_IF_ERROR(e.resetTo(q_start, p_W_goal));
+  EpisodeRecord rec;
+  auto record = [&](bool safe) {
+    rec.q.push_back(e.q());
+    rec.hand_W.push_back(e.handPosition());
+    rec.zmp_W.push_back(e.zmp());
+    rec.margin.push_back(e.margin());
+    rec.safe.push_back(safe);
+  };
+  record(true);
+  Policy::Workspace ws;
+  SafetyShield safety;
+  Eigen::VectorXd action(e.actionSize());
+  StepResult r;
+  r.distance = (e.handPosition() - e.goal()).norm();
+  bool all_safe = true;
+  do {
+    policy.act(e.state(), action, ws);
+    if (shield) safety.filter(e, action);
+    r = e.step(action);
+    const bool safe = r.stable && r.collision_free;
+    if (!safe && rec.first_unsafe_step < 0) rec.first_unsafe_step = static_cast<int>(rec.q.size());
+    all_safe = all_safe && safe;
+    record(safe);
+  } while (!r.done && !r.truncated);
+  rec.final_error = r.distance;
+  rec.reached = all_safe && r.distance < tolerance;
+  return rec;
 }
 
 Result<EvalReport> evaluateBaseline(const DlsBaseline& baseline, RobotModelPtr model, EnvConfig env, const EvalOptions& opt) {

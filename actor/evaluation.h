@@ -66,6 +66,22 @@ inline PairedComparison compareReports(const EvalReport& a, const EvalReport& b,
 // rest from `env`. Episodes stop early once the error is under the smallest tolerance.
 Result<EvalReport> evaluatePolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
 
+// One episode of a policy from q_start (actuated, at rest) towards p_W_goal, stepped as a trial is
+// (through the shield when `shield`), until the error is under `tolerance` or env.max_steps; every
+// configuration recorded, for drawing it (`poise eval --goal`, `poise report`).
+struct EpisodeRecord {
+  std::vector<Eigen::VectorXd> q;         // actuated, action order; the start first, then one per step
+  std::vector<Eigen::Vector3d> hand_W;    // hand position per entry
+  std::vector<Eigen::Vector2d> zmp_W;     // dynamic ZMP per entry (the start's is static: the CoM)
+  std::vector<double> margin;             // signed ZMP distance to the support polygon edge (m)
+  std::vector<bool> safe;                 // stable and collision-free (the start: true)
+  int first_unsafe_step = -1;             // as in TrialRecord
+  double final_error = 0.0;               // m
+  bool reached = false;                   // final error under the tolerance and every step safe
+};
+Result<EpisodeRecord> rolloutPolicy(const Policy& policy, RobotModelPtr model, EnvConfig env, const Eigen::VectorXd& q_start,
+                                    const Eigen::Vector3d& p_W_goal, double tolerance, bool shield);
+
 // The same trials for the classical baseline (actor/dls_baseline.h), in the guarded layout.
 Result<EvalReport> evaluateBaseline(const DlsBaseline& baseline, RobotModelPtr model, EnvConfig env, const EvalOptions& options);
 

@@ -116,4 +116,25 @@ int fail(const std::string& cmd, const Status& st) {
   return st.code() == StatusCode::kInternal ? kExitFailure : kExitBadInput;
 }
 
+Result<TripleFlag> takeTripleFlag(int argc, char** argv, int first, const std::string& flag, std::vector<char*>* rest) {
+  TripleFlag out;
+  rest->assign(argv, argv + std::min(first, argc));
+  for (int i = first; i < argc; ++i) {
+    if (flag != argv[i]) {
+      rest->push_back(argv[i]);
+      continue;
+    }
+    if (out.given) return invalidArgument(flag + ": given twice");
+    if (i + 3 >= argc) return invalidArgument(flag + ": expected three values X Y Z (m, frame W)");
+    for (int k = 0; k < 3; ++k) {
+      auto v = parseFinite(flag + " " + "XYZ"[k], argv[i + 1 + k]);
+      if (!v.ok()) return v.status();
+      out.v[k] = *v;
+    }
+    out.given = true;
+    i += 3;
+  }
+  return out;
+}
+
 }  // namespace poise::cli

@@ -55,6 +55,16 @@ Result<ProcessFlags> parseProcessFlags(int argc, char** argv, std::vector<std::s
 // True when argv[first..] asks for help (--help or -h).
 bool wantsHelp(int argc, char** argv, int first = 1);
 
+// `flag X Y Z` (three finite numbers, e.g. a goal in W), pulled out of argv[first..] before the
+// generic parser sees it, since the values may be negative. `rest` receives argv[0..first) and
+// every other argument, for Flags::parse. Errors name the flag ("--goal: given twice",
+// "--goal Y: 'a' is not a number").
+struct TripleFlag {
+  bool given = false;
+  double v[3] = {0.0, 0.0, 0.0};
+};
+Result<TripleFlag> takeTripleFlag(int argc, char** argv, int first, const std::string& flag, std::vector<char*>* rest);
+
 // Parses a finite double; the error names `field`.
 Result<double> parseFinite(const std::string& field, const std::string& text);
 

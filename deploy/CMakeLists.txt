@@ -37,5 +37,6 @@ pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 add_library(poise_view STATIC view_json.cpp view_server.cpp)
 target_link_libraries(poise_view PUBLIC poise_ik_grpc nlohmann_json::nlohmann_json PRIVATE PkgConfig::CPP_HTTPLIB)
 target_sources(poise PRIVATE cli_view.cpp)
-target_compile_definitions(poise PRIVATE POISE_VIEW_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/deploy/view")
+target_compile_definitions(poise PRIVATE POISE_VIEW_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/deploy/view"
+                                          POISE_SOURCE_DIR_DEFAULT="${CMAKE_SOURCE_DIR}")
 target_link_libraries(poise PRIVATE poise_view)

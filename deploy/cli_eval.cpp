@@ -11,6 +11,7 @@
 #include "common/atomic_file.h"
 #include "common/cli_flags.h"
 #include "deploy/eval_report_json.h"
+#include "deploy/view_json.h"
 
 namespace poise::cli {
 namespace {
@@ -47,11 +48,44 @@ std::map<int64_t, std::string> runCheckpoints(const std::string& dir) {
 }  // namespace
 
 int evalCommand(int argc, char** argv) {
-  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain", "--baseline-ramp-on", "--trials-csv"}, {"--table"},
+  std::vector<char*> rest;
+  auto goal = takeTripleFlag(argc, argv, 2, "--goal", &rest);
+  if (!goal.ok()) return fail("eval", goal.status());
+  Flags flags({"--policy", "--robot", "--trials", "--seed", "--out", "--baseline", "--baseline-speed", "--baseline-ramp", "--baseline-limit-gain", "--baseline-ramp-on", "--trials-csv", "--tolerance"}, {"--table"},
               {"--json", "--shield", "--versus-base"});
-  if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("eval", st);
+  if (Status st = flags.parse(static_cast<int>(rest.size()), rest.data(), 2); !st.ok()) return fail("eval", st);
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
   if (!model.ok()) return fail("eval", model.status());
+  if (goal->given) {
+    // One episode from the nominal pose towards the goal, every step recorded in the web view's
+    // answer form (deploy/view_json.h), for drawing it next to the IK service's answer.
+    if (!flags.has("--policy")) return fail("eval", invalidArgument("--goal: needs --policy FILE (the policy whose episode is recorded)"));
+    auto tolerance = flags.getDouble("--tolerance", 0.01);
+    if (!tolerance.ok()) return fail("eval", tolerance.status());
+    if (!(*tolerance >= 1e-5 && *tolerance <= 0.1)) return fail("eval", invalidArgument("--tolerance: must be in [1e-5, 0.1] m"));
+    auto policy = loadPolicy(flags.get("--policy"), (*model)->fingerprint);
+    if (!policy.ok()) return fail("eval", policy.status());
+    const Eigen::Vector3d p_W_goal(goal->v[0], goal->v[1], goal->v[2]);
+    auto episode = rolloutPolicy(*policy, *model, EnvConfig{}, (*model)->actuatedConfiguration((*model)->q_nominal), p_W_goal, *tolerance,
+                                 flags.has("--shield"));
+    if (!episode.ok()) return fail("eval", episode.status());
+    auto out = view::episodeJson(**model, *episode);
+    if (!out.ok()) return fail("eval", out.status());
+    (*out)["goal"] = {p_W_goal.x(), p_W_goal.y(), p_W_goal.z()};
+    (*out)["hand"] = policy->meta().hand;
+    (*out)["route"] = flags.has("--shield") ? "policy, shielded" : "policy, raw";
+    (*out)["policy"] = flags.get("--policy");
+    (*out)["tolerance"] = *tolerance;
+    if (flags.has("--out")) {
+      if (Status st = writeFileAtomically(flags.get("--out"), out->dump(1) + "\n"); !st.ok()) return fail("eval", st);
+    } else {
+      std::printf("%s\n", out->dump().c_str());
+    }
+    std::fprintf(stderr, "%s after %zu steps, error %.2f mm, min ZMP margin %.1f mm%s\n", (*out)["status"].get<std::string>().c_str(),
+                 episode->q.size() - 1, 1000 * episode->final_error, 1000 * (*out)["min_stability_margin"].get<double>(),
+                 episode->first_unsafe_step < 0 ? "" : (", first unsafe step " + std::to_string(episode->first_unsafe_step)).c_str());
+    return kExitOk;
+  }
   auto trials = flags.getInt("--trials", 100);
   auto seed = flags.getInt("--seed", 20240);
   if (!trials.ok()) return fail("eval", trials.status());

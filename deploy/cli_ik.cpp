@@ -41,41 +41,22 @@ const char* statusName(v1::SolveStatus s) {
 }  // namespace
 
 int ikCommand(int argc, char** argv) {
-  // --goal takes three values: pull them out before the generic parser sees them (they may be
-  // negative numbers).
-  std::vector<char*> rest = {argv[0], argv[1]};
-  std::vector<std::string> goal_text;
-  for (int i = 2; i < argc; ++i) {
-    if (std::string(argv[i]) == "--goal") {
-      if (!goal_text.empty()) return fail("ik", invalidArgument("--goal: given twice"));
-      for (int k = 1; k <= 3; ++k) {
-        if (i + k >= argc) return fail("ik", invalidArgument("--goal: expected three values X Y Z (m, frame W)"));
-        goal_text.push_back(argv[i + k]);
-      }
-      i += 3;
-    } else {
-      rest.push_back(argv[i]);
-    }
-  }
+  std::vector<char*> rest;
+  auto goal = takeTripleFlag(argc, argv, 2, "--goal", &rest);
+  if (!goal.ok()) return fail("ik", goal.status());
   Flags flags({"--server", "--hand", "--tolerance", "--token", "--tls-ca", "--tls-server-name", "--timeout-ms"}, {"--start"},
               {"--json", "--trajectory", "--no-refine"});
   if (Status st = flags.parse(static_cast<int>(rest.size()), rest.data(), 2); !st.ok()) return fail("ik", st);
   if (!flags.positional().empty()) return fail("ik", invalidArgument("unexpected argument '" + flags.positional()[0] + "'"));
   if (!flags.has("--server")) return fail("ik", invalidArgument("--server: missing HOST:PORT"));
   if (!flags.has("--hand")) return fail("ik", invalidArgument("--hand: missing (e.g. right)"));
-  if (goal_text.empty()) return fail("ik", invalidArgument("--goal: missing X Y Z (m, frame W)"));
+  if (!goal->given) return fail("ik", invalidArgument("--goal: missing X Y Z (m, frame W)"));
 
   v1::SolveRequest req;
   req.set_hand(flags.get("--hand"));
-  double g[3];
-  for (int k = 0; k < 3; ++k) {
-    auto v = parseFinite(std::string("--goal ") + "XYZ"[k], goal_text[k]);
-    if (!v.ok()) return fail("ik", v.status());
-    g[k] = *v;
-  }
-  req.mutable_goal()->set_x(g[0]);
-  req.mutable_goal()->set_y(g[1]);
-  req.mutable_goal()->set_z(g[2]);
+  req.mutable_goal()->set_x(goal->v[0]);
+  req.mutable_goal()->set_y(goal->v[1]);
+  req.mutable_goal()->set_z(goal->v[2]);
   for (const std::string& s : flags.all("--start")) {
     const size_t eq = s.find('=');
     if (eq == std::string::npos || eq == 0) return fail("ik", invalidArgument("--start: expected NAME=RAD, got '" + s + "'"));

@@ -13,6 +13,10 @@
 
 #include "common/cli_flags.h"
 
+#ifndef POISE_SOURCE_DIR_DEFAULT
+#define POISE_SOURCE_DIR_DEFAULT "."
+#endif
+
 namespace poise::cli {
 int robotCommand(int argc, char** argv);
 int episodeCommand(int argc, char** argv);
@@ -39,6 +43,8 @@ void usage(std::FILE* out) {
                "  eval     --baseline dls|dls-balanced|dls-guarded [--baseline-speed 0.5] [--baseline-ramp 20] [--baseline-limit-gain 0]\n"
                "           [--baseline-ramp-on hand|sum] ...               the classical yardstick\n"
                "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
+               "  eval     --policy FILE --goal X Y Z [--shield] [--tolerance 0.01] [--out FILE]\n"
+               "                                                     one episode from the nominal pose, every step as JSON\n"
                "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
                "           [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"
                "           [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML]\n"
@@ -48,7 +54,8 @@ void usage(std::FILE* out) {
                "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
                "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n"
                "  view     --server HOST:PORT [--robot CFG] [--listen 127.0.0.1:8090]\n"
-               "                                                     the robot and its IK answers in a browser\n");
+               "                                                     the robot and its IK answers in a browser\n"
+               "  report   [--out docs]                              the paper's Table I, Fig. 3 and Figs. 4-6: OUT/paper.md\n");
 }
 // Replaces this process with `program` from this executable's folder, passing the flags after the
 // subcommand. Returns only on failure.
@@ -68,6 +75,25 @@ int execSibling(const char* command, const char* program, int argc, char** argv)
   std::fprintf(stderr, "poise %s: error: cannot start %s: %s\n", command, path.c_str(), std::strerror(errno));
   return poise::cli::kExitFailure;
 }
+// `poise report`: the paper's report (tools/report.py, Debian's python3-matplotlib), with this
+// executable's folder as its --bin. Returns only on failure.
+int execReport(int argc, char** argv) {
+  char self[PATH_MAX];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0) {
+    std::fprintf(stderr, "poise report: error: cannot find this executable (/proc/self/exe): %s\n", std::strerror(errno));
+    return poise::cli::kExitFailure;
+  }
+  std::string bin(self, static_cast<size_t>(n));
+  bin = bin.substr(0, bin.rfind('/'));
+  std::string python = "/usr/bin/python3", script = std::string(POISE_SOURCE_DIR_DEFAULT) + "/tools/report.py", bin_flag = "--bin";
+  std::vector<char*> args = {python.data(), script.data(), bin_flag.data(), bin.data()};
+  for (int i = 2; i < argc; ++i) args.push_back(argv[i]);
+  args.push_back(nullptr);
+  ::execv(python.c_str(), args.data());
+  std::fprintf(stderr, "poise report: error: cannot start %s %s: %s\n", python.c_str(), script.c_str(), std::strerror(errno));
+  return poise::cli::kExitFailure;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -76,8 +102,8 @@ int main(int argc, char** argv) {
     return argc < 2 ? poise::cli::kExitBadInput : 0;
   }
   const std::string cmd = argv[1];
-  // `poise CMD --help`: the usage, exit 0 (learn and stats answer it themselves).
-  if (cmd != "learn" && cmd != "stats" && poise::cli::wantsHelp(argc, argv, 2)) {
+  // `poise CMD --help`: the usage, exit 0 (learn, stats and report answer it themselves).
+  if (cmd != "learn" && cmd != "stats" && cmd != "report" && poise::cli::wantsHelp(argc, argv, 2)) {
     usage(stdout);
     return 0;
   }
@@ -90,6 +116,7 @@ int main(int argc, char** argv) {
   if (cmd == "ik") return poise::cli::ikCommand(argc, argv);
   if (cmd == "policy") return poise::cli::policyCommand(argc, argv);
   if (cmd == "view") return poise::cli::viewCommand(argc, argv);
+  if (cmd == "report") return execReport(argc, argv);
   std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
   usage(stderr);
   return poise::cli::kExitBadInput;

@@ -1,5 +1,6 @@
 #include "deploy/view_json.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -142,6 +143,31 @@ Result<v1::SolveRequest> solveRequestFromJson(const json& body) {
   return req;
 }
 
+namespace {
+
+// The per-step records of a trajectory: joints by name, the hand and ZMP as given, the margin
+// and clearance recomputed from the model.
+json stepsJson(const RobotModel& model, const std::vector<Eigen::VectorXd>& q_act, const std::vector<Eigen::Vector3d>& hand_W,
+               const std::vector<Eigen::Vector2d>& zmp_W) {
+  KinematicsData data(model);
+  forwardKinematics(model, data, model.q_nominal);
+  const SupportPolygon polygon = SupportPolygon::fromFeet(model, data);
+  json steps = json::array();
+  for (size_t s = 0; s < q_act.size(); ++s) {
+    const Eigen::VectorXd q_full = model.fullConfiguration(q_act[s]);
+    forwardKinematics(model, data, q_full);
+    steps.push_back({{"q", jointValues(model, q_full)},
+                     {"hand_W", vec(hand_W[s])},
+                     {"zmp_W", {zmp_W[s].x(), zmp_W[s].y()}},
+                     {"com_W", vec(data.com_W)},
+                     {"margin", polygon.signedDistance(zmp_W[s])},
+                     {"clearance", minCollisionDistance(model, data, model.collision_pairs).distance}});
+  }
+  return steps;
+}
+
+}  // namespace
+
 Result<json> answerJson(const RobotModel& model, const v1::SolveResponse& answer) {
   const int n = answer.trajectory_size();
   if (answer.hand_path_size() != n || answer.zmp_path_size() != n)
@@ -150,28 +176,19 @@ Result<json> answerJson(const RobotModel& model, const v1::SolveResponse& answer
   if (answer.q_final_size() != model.numActuated())
     return invalidArgument("answer: q_final has " + std::to_string(answer.q_final_size()) + " values, robot '" + model.name +
                            "' has " + std::to_string(model.numActuated()) + " actuated joints (does the server serve this robot?)");
-  KinematicsData data(model);
-  forwardKinematics(model, data, model.q_nominal);
-  const SupportPolygon polygon = SupportPolygon::fromFeet(model, data);
-  json steps = json::array();
-  Eigen::VectorXd q_act(model.numActuated());
+  std::vector<Eigen::VectorXd> q_act;
+  std::vector<Eigen::Vector3d> hand_W;
+  std::vector<Eigen::Vector2d> zmp_W;
   for (int s = 0; s < n; ++s) {
     const auto& entry = answer.trajectory(s);
     if (entry.positions_size() != model.numActuated())
       return invalidArgument("answer: trajectory[" + std::to_string(s) + "] has " + std::to_string(entry.positions_size()) +
                              " values, expected " + std::to_string(model.numActuated()));
-    for (int a = 0; a < model.numActuated(); ++a) q_act[a] = entry.positions(a);
-    const Eigen::VectorXd q_full = model.fullConfiguration(q_act);
-    forwardKinematics(model, data, q_full);
-    const Eigen::Vector2d zmp_W(answer.zmp_path(s).x(), answer.zmp_path(s).y());
-    const auto& h = answer.hand_path(s);
-    steps.push_back({{"q", jointValues(model, q_full)},
-                     {"hand_W", {h.x(), h.y(), h.z()}},
-                     {"zmp_W", {zmp_W.x(), zmp_W.y()}},
-                     {"com_W", vec(data.com_W)},
-                     {"margin", polygon.signedDistance(zmp_W)},
-                     {"clearance", minCollisionDistance(model, data, model.collision_pairs).distance}});
+    q_act.emplace_back(Eigen::Map<const Eigen::VectorXd>(entry.positions().data(), model.numActuated()));
+    hand_W.emplace_back(answer.hand_path(s).x(), answer.hand_path(s).y(), answer.hand_path(s).z());
+    zmp_W.emplace_back(answer.zmp_path(s).x(), answer.zmp_path(s).y());
   }
+  const json steps = stepsJson(model, q_act, hand_W, zmp_W);
   json out;
   switch (answer.status()) {
     case v1::REACHED: out["status"] = "REACHED"; break;
@@ -190,6 +207,39 @@ Result<json> answerJson(const RobotModel& model, const v1::SolveResponse& answer
   out["refine_steps"] = answer.refine_steps();
   out["policy_version"] = answer.policy_version();
   out["solve_time_ms"] = answer.solve_time_ms();
+  out["steps"] = steps;
+  return out;
+}
+
+Result<json> episodeJson(const RobotModel& model, const EpisodeRecord& episode) {
+  const size_t n = episode.q.size();
+  if (n == 0 || episode.hand_W.size() != n || episode.zmp_W.size() != n || episode.safe.size() != n)
+    return invalidArgument("episode: " + std::to_string(n) + " configurations but " + std::to_string(episode.hand_W.size()) +
+                           " hand positions, " + std::to_string(episode.zmp_W.size()) + " ZMPs and " + std::to_string(episode.safe.size()) +
+                           " safety flags");
+  for (const Eigen::VectorXd& q : episode.q)
+    if (q.size() != model.numActuated())
+      return invalidArgument("episode: a configuration has " + std::to_string(q.size()) + " values, robot '" + model.name + "' has " +
+                             std::to_string(model.numActuated()) + " actuated joints");
+  json steps = stepsJson(model, episode.q, episode.hand_W, episode.zmp_W);
+  double min_margin = 1e9, min_clearance = 1e9;
+  for (size_t s = 0; s < n; ++s) {
+    steps[s]["safe"] = static_cast<bool>(episode.safe[s]);
+    min_margin = std::min(min_margin, steps[s]["margin"].get<double>());
+    min_clearance = std::min(min_clearance, steps[s]["clearance"].get<double>());
+  }
+  json out;
+  out["status"] = episode.reached ? "REACHED" : "NOT_REACHED";
+  out["message"] = episode.first_unsafe_step < 0 ? "" : "first unsafe step: " + std::to_string(episode.first_unsafe_step);
+  out["final_error"] = episode.final_error;
+  out["hand_final"] = vec(episode.hand_W.back());
+  json q_final = json::array();
+  for (int a = 0; a < episode.q.back().size(); ++a) q_final.push_back(episode.q.back()[a]);
+  out["q_final"] = q_final;
+  out["min_stability_margin"] = min_margin;
+  out["min_collision_distance"] = min_clearance;
+  out["policy_steps"] = static_cast<int>(n) - 1;
+  out["refine_steps"] = 0;
   out["steps"] = steps;
   return out;
 }

@@ -15,11 +15,15 @@
 //   distance to the support polygon edge (margin, m, > 0 inside) and the smallest capsule distance,
 //   both recomputed here from the model. Fails (invalidArgument) when the answer's sizes do not
 //   match the model, e.g. a server that serves another robot.
+// - episodeJson(): a policy's episode (actor/evaluation.h rolloutPolicy) in the same form as
+//   answerJson, so the page and the report draw both alike (status REACHED when the episode
+//   reached its tolerance with every step safe; "safe" per step).
 // - Pure functions; thread-compatible (each call builds its own workspace).
 #pragma once
 
 #include <nlohmann/json.hpp>
 
+#include "actor/evaluation.h"
 #include "common/robot_model.h"
 #include "common/status.h"
 #include "proto/ik_service.pb.h"
@@ -31,5 +35,7 @@ nlohmann::json modelJson(const RobotModel& model, const poise::ik::v1::GetModelI
 Result<poise::ik::v1::SolveRequest> solveRequestFromJson(const nlohmann::json& body);
 
 Result<nlohmann::json> answerJson(const RobotModel& model, const poise::ik::v1::SolveResponse& answer);
+
+Result<nlohmann::json> episodeJson(const RobotModel& model, const EpisodeRecord& episode);
 
 }  // namespace poise::view

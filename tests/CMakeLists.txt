@@ -71,3 +71,7 @@ add_test(NAME view_browser COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR
          --robot ${POISE_MODELS_DIR}/poise_humanoid.yaml --robot ${POISE_MODELS_DIR}/poppy_humanoid.yaml
          --robot ${POISE_MODELS_DIR}/robots/robotis_op3/robotis_op3.yaml --robot ${POISE_MODELS_DIR}/robots/unitree_g1/unitree_g1.yaml)
 set_tests_properties(view_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+# `poise report` regenerates docs/paper.md identically from the committed runs (it starts an IK
+# server, `poise view` and Chromium for the screenshot; exit 77 = skipped where Chromium cannot start).
+add_test(NAME report COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_report.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
+set_tests_properties(report PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)

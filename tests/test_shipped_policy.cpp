@@ -9,10 +9,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 
 #include "actor/evaluation.h"
+#include "common/kinematics.h"
+#include "common/support_polygon.h"
 #include "tests/test_support.h"
 
 namespace poise {
@@ -109,6 +112,39 @@ TEST(ShippedPolicy, PaperNetworksPolicyReproducesItsReportsAndReachesThePaperFig
 
 // Every shipped policy names its robot in its notes, so serving it on another robot says which
 // robot it is for and what to do instead.
+// One recorded episode (`poise eval --goal`, the report's tasks): it starts at the start, moves at
+// most the action bound per joint and step, records the hand where FK puts it and the ZMP's signed
+// distance to the polygon, and calls it reached only when it is.
+TEST(ShippedPolicy, RecordedEpisodeIsTheEpisode) {
+  auto model = test::defaultRobot();
+  auto policy = loadPolicy(std::string(POISE_MODELS_DIR) + "/poise_paper_td3_policy.bin", model->fingerprint);
+  ASSERT_TRUE(policy.ok()) << policy.status().message();
+  const Eigen::VectorXd q_start = model->actuatedConfiguration(model->q_nominal);
+  for (bool shield : {false, true}) {
+    auto ep = rolloutPolicy(*policy, model, EnvConfig{}, q_start, Eigen::Vector3d(0.22, -0.10, 0.25), 0.01, shield);
+    ASSERT_TRUE(ep.ok()) << ep.status().message();
+    ASSERT_GE(ep->q.size(), 2u);
+    EXPECT_TRUE(ep->q.front().isApprox(q_start));
+    KinematicsData data(*model);
+    forwardKinematics(*model, data, model->q_nominal);
+    const SupportPolygon polygon = SupportPolygon::fromFeet(*model, data);
+    bool all_safe = true;
+    for (size_t s = 0; s < ep->q.size(); ++s) {
+      if (s > 0) EXPECT_LE((ep->q[s] - ep->q[s - 1]).cwiseAbs().maxCoeff(), EnvConfig{}.action_bound + 1e-12);
+      forwardKinematics(*model, data, model->fullConfiguration(ep->q[s]));
+      EXPECT_LT((endEffectorPosition(*model, data, 0) - ep->hand_W[s]).norm(), 1e-12);
+      EXPECT_NEAR(ep->margin[s], polygon.signedDistance(ep->zmp_W[s]), 1e-12);
+      all_safe = all_safe && ep->safe[s];
+    }
+    EXPECT_DOUBLE_EQ(ep->final_error, (ep->hand_W.back() - Eigen::Vector3d(0.22, -0.10, 0.25)).norm());
+    EXPECT_EQ(ep->reached, all_safe && ep->final_error < 0.01);
+    EXPECT_EQ(all_safe, ep->first_unsafe_step < 0);
+    if (shield) EXPECT_TRUE(all_safe) << "the shield lets no unsafe step through on this goal";
+  }
+  // A goal that is not a finite point is refused, not rolled out.
+  EXPECT_FALSE(rolloutPolicy(*policy, model, EnvConfig{}, q_start, Eigen::Vector3d(0.2, NAN, 0.3), 0.01, false).ok());
+}
+
 TEST(ShippedPolicy, RefusedOnAnotherRobotNamingItsOwn) {
   auto poppy = test::poppyRobot();
   if (!poppy) GTEST_SKIP() << "no Poppy URDF at " << test::poppyUrdfPath();
