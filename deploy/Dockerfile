@@ -8,7 +8,8 @@ FROM debian:12
 ENV DEBIAN_FRONTEND=noninteractive
 WORKDIR /poise
 COPY scripts/setup.sh scripts/setup.sh
-RUN bash scripts/setup.sh && rm -rf /var/lib/apt/lists/*
+# The services need no browser: the web view's test tools are left out.
+RUN POISE_SETUP_WEB=0 bash scripts/setup.sh && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN rm -rf build && bash scripts/build.sh && rm -rf build/CMakeFiles
 ENV PATH=/poise/build/bin:$PATH

@@ -65,7 +65,11 @@ add_test(NAME compose_config COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_compo
 # deploy/view/node_modules, installed by scripts/setup.sh) on every shipped robot; exit 77 = skipped
 # where Chromium cannot start. Screenshots land in build/test-artifacts/view/.
 poise_test(test_view_json poise_view)
-find_program(NODE_EXECUTABLE node REQUIRED)
+find_program(NODE_EXECUTABLE node)
+if(NOT NODE_EXECUTABLE)
+  # Fails, naming the fix, rather than vanishing from the suite.
+  set(NODE_EXECUTABLE sh -c "echo 'view_browser: node not found: run scripts/setup.sh' >&2; exit 1" node)
+endif()
 add_test(NAME view_browser COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/view/view_browser_test.mjs
          --bin ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --out ${CMAKE_BINARY_DIR}/test-artifacts/view
          --robot ${POISE_MODELS_DIR}/poise_humanoid.yaml --robot ${POISE_MODELS_DIR}/poppy_humanoid.yaml
