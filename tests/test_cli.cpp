@@ -122,12 +122,29 @@ TEST(Cli, BadInputGivesOneLineAndExitTwo) {
                                          {"robot --q abs_y", "NAME=RAD"},
                                          {"robot --bogus", "--bogus"},
                                          {"eval --baseline dls-guarded --baseline-ramp-on both", "--baseline-ramp-on"},
-                                         {"eval --table /tmp --trials-csv /tmp/t.csv", "--trials-csv: not with --table"}}) {
+                                         {"eval --table /tmp --trials-csv /tmp/t.csv", "--trials-csv: not with --table"},
+                                         {"eval --goal 0.1 0.0 0.5", "--goal: needs --policy"},
+                                         {"eval --policy " + std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin --goal 0.1 a 0.5", "--goal Y"},
+                                         {"eval --policy " + std::string(POISE_MODELS_DIR) + "/poise_fast_policy.bin --goal 0.1 0 0.5 --tolerance 5", "--tolerance"},
+                                         {"view --listen 127.0.0.1:0", "--server"},
+                                         {"view --server 127.0.0.1:1 --listen nowhere", "--listen"}}) {
     const ProcResult r = run(c.args);
     EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
     EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
   }
+}
+
+// `poise view` refuses to draw a robot the IK server does not serve, naming both.
+TEST(Cli, ViewRefusesAnotherRobotsServer) {
+  const std::string bin = POISE_BIN_DIR, op3 = std::string(POISE_MODELS_DIR) + "/robots/robotis_op3/robotis_op3.yaml";
+  const ProcResult r = runShell("(out=$(mktemp); " + bin + "/poise-ik-server --port 0 --robot " + op3 + " --policy none > $out 2> /dev/null & pid=$!; " +
+                                "for i in $(seq 100); do grep -q listening $out && break; sleep 0.1; done; " +
+                                "addr=$(awk '/listening on/ {print $3}' $out); " + bin + "/poise view --server $addr --listen 127.0.0.1:0; " +
+                                "code=$?; kill $pid; wait $pid 2> /dev/null; rm -f $out; exit $code)");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--robot"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("robotis_op3"), std::string::npos) << r.out;
 }
 
 // `poise eval --trials-csv`: one row per trial that agrees with the report: its success count at
@@ -293,7 +310,7 @@ TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
 
 // Every subcommand and every program answers --help with its usage and exit 0.
 TEST(Cli, EveryCommandAnswersHelp) {
-  for (const char* cmd : {"robot", "episode", "learn", "eval", "train", "ik", "stats"}) {
+  for (const char* cmd : {"robot", "episode", "learn", "eval", "train", "ik", "stats", "view", "report"}) {
     const ProcResult r = run(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd << ": " << r.out;
     EXPECT_NE(r.out.find("usage"), std::string::npos) << cmd << ": " << r.out;
