@@ -5,12 +5,34 @@
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <nlohmann/json.hpp>
+#include <string>
 
 #include "common/cli_flags.h"
 #include "deploy/launcher.h"
 #include "proto/dds_network.h"
 
 namespace poise::cli {
+namespace {
+
+// How many Poise processes publish heartbeats on `domain` (poise-stats listens 1.5 s: every
+// process beats once a second), with the run's own network flags. -1 when the probe failed.
+int processesOnDomain(const std::string& bin_dir, uint32_t domain, const Flags& flags) {
+  std::string cmd = "'" + bin_dir + "/poise-stats' --domain " + std::to_string(domain) + " --seconds 1.5";
+  for (const char* f : {"--dds-interface", "--dds-peers", dds::kNetworkConfigFlag})
+    if (flags.has(f)) cmd += std::string(" ") + f + " '" + flags.get(f) + "'";
+  FILE* p = ::popen((cmd + " 2> /dev/null").c_str(), "r");
+  if (!p) return -1;
+  std::string out;
+  char buf[4096];
+  while (size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  if (::pclose(p) != 0) return -1;
+  const nlohmann::json j = nlohmann::json::parse(out, nullptr, false);
+  if (j.is_discarded() || !j.contains("totals")) return -1;
+  return j["totals"].value("processes", -1);
+}
+
+}  // namespace
 
 int trainCommand(int argc, char** argv) {
   Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every",
@@ -69,6 +91,17 @@ int trainCommand(int argc, char** argv) {
   auto bin = executableDir();
   if (!bin.ok()) return fail("train", bin.status());
   cfg.bin_dir = *bin;
+  if (!flags.has("--domain")) {
+    // Two runs on one host must not share a domain (their replays would take each other's
+    // transitions): the pid picks a first candidate, a busy one is passed over.
+    for (int attempt = 0;; ++attempt) {
+      const int busy = processesOnDomain(cfg.bin_dir, cfg.domain, flags);
+      if (busy <= 0) break;  // free, or no probe possible (then the pid's domain, as before)
+      if (attempt == 7) return fail("train", Status(StatusCode::kUnavailable, "--domain: 8 domains tried, each has Poise processes on it; give a free one"));
+      std::fprintf(stderr, "[poise train] domain %u has %d Poise processes on it; trying another\n", cfg.domain, busy);
+      cfg.domain = (cfg.domain + 37) % 233;
+    }
+  }
   std::fprintf(stderr, "[poise train] run %s, domain %u, %d actors x %d envs, preset %s\n", out.c_str(), cfg.domain, cfg.actors, cfg.envs,
                cfg.preset.c_str());
   auto summary = runTraining(cfg);
