@@ -90,6 +90,7 @@ Result<std::unique_ptr<ViewServer>> ViewServer::start(RobotModelPtr model, std::
   httplib::Server& http = *self->http_;
   http.set_read_timeout(5, 0);
   http.set_write_timeout(5, 0);
+  http.set_payload_max_length(64 * 1024);  // a query is ~100 bytes: a larger body is refused (413), never buffered
   http.set_file_extension_and_mimetype_mapping("js", "text/javascript");
   if (!http.set_mount_point("/vendor", options.vendor_root)) return notFound("--vendor: " + options.vendor_root + ": not a folder");
   if (!http.set_mount_point("/", options.web_root)) return notFound("--web: " + options.web_root + ": not a folder");

@@ -15,7 +15,8 @@
 //   else fails naming --robot or --server; no page is served for a robot the server does not solve.
 // - Every gRPC call carries a deadline (options.rpc_timeout). Bad requests get HTTP 400 and
 //   {"error": "..."} naming the field; the server's INVALID_ARGUMENT is passed on as 400 with its
-//   message; other gRPC failures are 502 with the status code's name. The process keeps serving.
+//   message; other gRPC failures are 502 with the status code's name; a body over 64 KiB is 413.
+//   The process keeps serving.
 // - Paths outside the web, vendor and URDF folders are never served ("..": 400).
 // - Thread-safe: httplib runs handlers on its pool; the model is immutable and the client shared.
 #pragma once

@@ -78,6 +78,8 @@ async function testRobot(browser, robotConfig) {
     check(bad.status === 400 && /goal\[1\]/.test(badBody.error), `bad goal answered 400 naming goal[1] ("${badBody.error}")`);
     const unknown = await fetch(`${url}api/solve`, { method: 'POST', body: JSON.stringify({ hand: 'nose', goal: [0.1, 0.0, 0.5] }) });
     check(unknown.status === 400, `unknown hand answered 400 ("${(await unknown.json()).error}")`);
+    const huge = await fetch(`${url}api/solve`, { method: 'POST', body: 'x'.repeat(200000) });
+    check(huge.status === 413, `a 200 kB body refused with 413 (got ${huge.status})`);
 
     const page = await browser.newPage({ viewport: { width: 1200, height: 760 } });
     const consoleErrors = [];
