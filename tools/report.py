@@ -57,6 +57,14 @@ PRESETS = [
      "raw": "docs/results/residual_guarded_sum_clip/table1.json",
      "shielded": "docs/results/residual_guarded_sum_clip/table1_shielded.json",
      "seeds": [], "doc": "research/21_residual_long_shipped.md"},
+    {"name": "paper_td3 + qnorm", "what": "`paper_td3` with the actor's -Q normalised (`learner.actor_q_normalize`), one seed to 500k",
+     "raw": "docs/results/paper_td3/qnorm_seed1_500k/table1.json",
+     "shielded": "docs/results/paper_td3/qnorm_seed1_500k/table1_shielded.json",
+     "seeds": [], "doc": "research/27_holding_gains_long_runs.md"},
+    {"name": "fast + qnorm", "what": "`fast` with the actor's -Q normalised, seed 2, 311k env steps",
+     "raw": "docs/results/learning_vs_base/fast_qnorm_s2_50min/table1.json",
+     "shielded": "docs/results/learning_vs_base/fast_qnorm_s2_50min/table1_shielded.json",
+     "seeds": [], "doc": "research/27_holding_gains_long_runs.md"},
 ]
 
 # Fig. 3: runs with per-episode logs (episodes.csv).
@@ -116,7 +124,7 @@ def table1(out_dir):
         # Long runs: every 100k, the first and last checkpoints and the peaks (the figure has them all).
         all_steps = sorted(raw)
         peaks = {max(d, key=lambda st: d[st]["0.02"]["mean"]) for d in (raw, shielded) if d}
-        shown = [st for st in all_steps if len(all_steps) <= 16 or st % 100000 == 0 or st in peaks or st in (all_steps[0], all_steps[-1])]
+        shown = [st for st in all_steps if len(all_steps) <= 24 or st % 100000 == 0 or st in peaks or st in (all_steps[0], all_steps[-1])]
         if len(shown) < len(all_steps):
             lines[0] += f" {len(shown)} of its {len(all_steps)} checkpoints: every 100k, the first, the last and the peaks."
         for steps in shown:
@@ -131,7 +139,7 @@ def table1(out_dir):
     fig, (ax_ep, ax_st) = plt.subplots(1, 2, figsize=(13, 4.4))
     ax_ep.fill_between(PAPER_TABLE1["episodes"], PAPER_TABLE1["min"], PAPER_TABLE1["max"], color="0.8", label="paper, min-max")
     ax_ep.plot(PAPER_TABLE1["episodes"], PAPER_TABLE1["mean"], "k-o", ms=4, label="paper, mean")
-    colors = {"paper": "#7f7f7f", "paper_td3": "#d62728", "fast": "#1f77b4"}
+    colors = {"paper": "#7f7f7f", "paper_td3": "#d62728", "fast": "#1f77b4", "paper_td3 + qnorm": "#9467bd", "fast + qnorm": "#17becf"}
     for s in series:
         name, c = s["preset"]["name"], colors[s["preset"]["name"]]
         steps = sorted(s["raw"])
@@ -384,10 +392,16 @@ def write_doc(doc_path, fig_dir, table_md, series, table_png, fig3_pngs, model, 
         f"- `paper_td3` reaches {td3_sh[1]:.1f}% mean through the shield at {td3_sh[0]:,} env steps, the paper's 90%, but",
         f"  raw it peaks at {td3_raw[1]:.1f}% ({td3_raw[0]:,}) and falls to {td3_last_mean:.1f}% by {td3_last:,}: the collapse",
         "  research 25 analyses. The paper reports its 90% for the policy itself.",
+        f"- `paper_td3` with the actor's -Q normalised peaks at {peak(by_name['paper_td3 + qnorm'], 'raw')[1]:.1f}% raw "
+        f"({peak(by_name['paper_td3 + qnorm'], 'raw')[0]:,}) and falls to {100 * by_name['paper_td3 + qnorm']['raw'][max(by_name['paper_td3 + qnorm']['raw'])]['0.02']['mean']:.1f}%",
+        f"  by {max(by_name['paper_td3 + qnorm']['raw']):,}: its critic diverges (research 27).",
         f"- `fast`, a small correction on the classical base, starts at {100 * fast['raw'][fast_first]['0.02']['mean']:.1f}% raw at",
         f"  {fast_first:,} env steps, where the critic-only burn-in leaves the policy its base; later checkpoints with all",
         f"  {full} seeds are at {min(fast_later):.1f}-{max(fast_later):.1f}% raw. Trial by trial it is level with its base, not",
         "  better (research 25).",
+        f"- `fast` with the normalised actor loss stays at {min(100 * r['0.02']['mean'] for r in by_name['fast + qnorm']['raw'].values()):.1f}-"
+        f"{max(100 * r['0.02']['mean'] for r in by_name['fast + qnorm']['raw'].values()):.1f}% raw at every checkpoint to "
+        f"{max(by_name['fast + qnorm']['raw']):,} (one seed; research 27).",
         "",
         "## Fig. 3: training curves",
         "",
