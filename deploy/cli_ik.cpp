@@ -78,11 +78,7 @@ int ikCommand(int argc, char** argv) {
   if (*timeout_ms < 1) return fail("ik", invalidArgument("--timeout-ms: must be >= 1"));
   const std::chrono::milliseconds timeout(*timeout_ms);
 
-  ikrpc::IkClientOptions opt;
-  opt.target = flags.get("--server");
-  opt.tls_ca_file = flags.get("--tls-ca");
-  opt.tls_server_name = flags.get("--tls-server-name");
-  opt.token = flags.get("--token");
+  const ikrpc::IkClientOptions opt = ikrpc::clientOptionsFromFlags(flags);
   auto client = ikrpc::IkClient::connect(opt);
   if (!client.ok()) return fail("ik", client.status());
 

@@ -42,11 +42,7 @@ int viewCommand(int argc, char** argv) {
 
   auto model = loadRobotModel(flags.get("--robot", defaultRobotConfigPath()));
   if (!model.ok()) return fail("view", model.status().withContext("--robot"));
-  ikrpc::IkClientOptions client_options;
-  client_options.target = flags.get("--server");
-  client_options.tls_ca_file = flags.get("--tls-ca");
-  client_options.tls_server_name = flags.get("--tls-server-name");
-  client_options.token = flags.get("--token");
+  const ikrpc::IkClientOptions client_options = ikrpc::clientOptionsFromFlags(flags);
   auto client = ikrpc::IkClient::connect(client_options);
   if (!client.ok()) return fail("view", client.status());
 

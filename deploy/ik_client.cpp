@@ -95,4 +95,13 @@ const char* grpcCodeName(grpc::StatusCode code) {
   }
 }
 
+IkClientOptions clientOptionsFromFlags(const cli::Flags& flags) {
+  IkClientOptions o;
+  o.target = flags.get("--server");
+  o.tls_ca_file = flags.get("--tls-ca");
+  o.tls_server_name = flags.get("--tls-server-name");
+  o.token = flags.get("--token");
+  return o;
+}
+
 }  // namespace poise::ikrpc

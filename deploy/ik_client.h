@@ -20,6 +20,7 @@
 #include <memory>
 #include <string>
 
+#include "common/cli_flags.h"
 #include "common/status.h"
 #include "proto/ik_service.grpc.pb.h"
 
@@ -35,6 +36,9 @@ struct IkClientOptions {
   std::string tls_server_name;  // overrides the name checked against the certificate (empty: host)
   std::string token;            // bearer token; empty: none sent
 };
+
+// The client flags every command shares: --server, --tls-ca, --tls-server-name, --token.
+IkClientOptions clientOptionsFromFlags(const cli::Flags& flags);
 
 class IkClient {
  public:

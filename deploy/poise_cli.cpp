@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "common/cli_flags.h"
+#include "deploy/launcher.h"
 
 #ifndef POISE_SOURCE_DIR_DEFAULT
 #define POISE_SOURCE_DIR_DEFAULT "."
@@ -78,14 +79,12 @@ int execSibling(const char* command, const char* program, int argc, char** argv)
 // `poise report`: the paper's report (tools/report.py, Debian's python3-matplotlib), with this
 // executable's folder as its --bin. Returns only on failure.
 int execReport(int argc, char** argv) {
-  char self[PATH_MAX];
-  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
-  if (n <= 0) {
-    std::fprintf(stderr, "poise report: error: cannot find this executable (/proc/self/exe): %s\n", std::strerror(errno));
+  auto dir = poise::executableDir();
+  if (!dir.ok()) {
+    std::fprintf(stderr, "poise report: error: %s\n", dir.status().message().c_str());
     return poise::cli::kExitFailure;
   }
-  std::string bin(self, static_cast<size_t>(n));
-  bin = bin.substr(0, bin.rfind('/'));
+  std::string bin = *dir;
   std::string python = "/usr/bin/python3", script = std::string(POISE_SOURCE_DIR_DEFAULT) + "/tools/report.py", bin_flag = "--bin";
   std::vector<char*> args = {python.data(), script.data(), bin_flag.data(), bin.data()};
   for (int i = 2; i < argc; ++i) args.push_back(argv[i]);
