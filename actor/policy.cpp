@@ -259,6 +259,8 @@ const char* layerKindName(LayerKind kind) {
     case LayerKind::kCReLU: return "kCReLU";
     case LayerKind::kTanh: return "kTanh";
     case LayerKind::kScale: return "kScale";
+    case LayerKind::kLayerNorm: return "kLayerNorm";
+    case LayerKind::kClamp: return "kClamp";
   }
   return "unknown";
 }
@@ -305,6 +307,22 @@ Layer Layer::scaleBy(Eigen::VectorXd scale) {
   Layer l;
   l.kind = LayerKind::kScale;
   l.scale = std::move(scale);
+  return l;
+}
+
+Layer Layer::layerNorm(Eigen::VectorXd gamma, Eigen::VectorXd beta, double eps) {
+  Layer l;
+  l.kind = LayerKind::kLayerNorm;
+  l.gamma = std::move(gamma);
+  l.beta = std::move(beta);
+  l.eps = eps;
+  return l;
+}
+
+Layer Layer::clampTo(double clip) {
+  Layer l;
+  l.kind = LayerKind::kClamp;
+  l.clip = clip;
   return l;
 }
 
@@ -406,6 +424,14 @@ Result<Policy> Policy::fromLayers(PolicyMeta meta, std::vector<Layer> layers) {
       case LayerKind::kScale:
         POISE_RETURN_IF_ERROR(vecCheck(l.scale, "scale"));
         break;
+      case LayerKind::kLayerNorm:
+        POISE_RETURN_IF_ERROR(vecCheck(l.gamma, "gamma"));
+        POISE_RETURN_IF_ERROR(vecCheck(l.beta, "beta"));
+        if (!std::isfinite(l.eps) || l.eps <= 0.0) return invalidArgument(name + ": eps must be finite and positive, got " + std::to_string(l.eps));
+        break;
+      case LayerKind::kClamp:
+        if (!std::isfinite(l.clip) || l.clip <= 0.0) return invalidArgument(name + ": clip must be finite and positive, got " + std::to_string(l.clip));
+        break;
       default:
         return invalidArgument(name + ": unknown layer kind " + std::to_string(static_cast<uint32_t>(l.kind)));
     }
@@ -469,6 +495,19 @@ void Policy::forward(const double* state, double* action, double* a, double* b, 
       case LayerKind::kScale: {
         Eigen::Map<const Eigen::ArrayXd> x(src, s.in);
         Eigen::Map<Eigen::ArrayXd>(dst, s.out) = x * l.scale.array();
+        break;
+      }
+      case LayerKind::kLayerNorm: {
+        // Biased variance over the features, as torch::nn::LayerNorm computes it.
+        Eigen::Map<const Eigen::ArrayXd> x(src, s.in);
+        const double mean = x.mean();
+        const double invstd = 1.0 / std::sqrt((x - mean).square().mean() + l.eps);
+        Eigen::Map<Eigen::ArrayXd>(dst, s.out) = (x - mean) * invstd * l.gamma.array() + l.beta.array();
+        break;
+      }
+      case LayerKind::kClamp: {
+        Eigen::Map<const Eigen::ArrayXd> x(src, s.in);
+        Eigen::Map<Eigen::ArrayXd>(dst, s.out) = x.max(-l.clip).min(l.clip);
         break;
       }
     }
@@ -665,6 +704,18 @@ std::vector<uint8_t> encode(const Policy& p) {
         w.u32(1);
         w.vec(l.scale);
         break;
+      case LayerKind::kLayerNorm:
+        w.u32(static_cast<uint32_t>(l.gamma.size()));
+        w.u32(1);
+        w.vec(l.gamma);
+        w.vec(l.beta);
+        w.f64(l.eps);
+        break;
+      case LayerKind::kClamp:  // one scalar: 0 rows, 1 column
+        w.u32(0);
+        w.u32(1);
+        w.f64(l.clip);
+        break;
       default:  // parameter-free
         w.u32(0);
         w.u32(0);
@@ -744,6 +795,16 @@ Status decodeBody(Reader& r, uint32_t format, PolicyMeta* meta, std::vector<Laye
       case LayerKind::kScale:
         if (cols != 1) return shapeError("width x 1");
         if (!r.readVec(&l.scale, rows, name + " scale")) return truncated();
+        break;
+      case LayerKind::kLayerNorm:
+        if (cols != 1) return shapeError("width x 1");
+        if (!r.readVec(&l.gamma, rows, name + " gamma") || !r.readVec(&l.beta, rows, name + " beta") ||
+            !r.readF64(&l.eps, name + " eps"))
+          return truncated();
+        break;
+      case LayerKind::kClamp:
+        if (rows != 0 || cols != 1) return shapeError("0x1 (the clip)");
+        if (!r.readF64(&l.clip, name + " clip")) return truncated();
         break;
       case LayerKind::kReLU:
       case LayerKind::kCReLU:

@@ -72,7 +72,7 @@ namespace poise {
 inline constexpr uint32_t kPolicyFormatVersion = 4;  // the newest version read and written
 
 // The numbers are the on-disk kind tags: never renumber, only append.
-enum class LayerKind : uint32_t { kLinear = 1, kBatchNorm = 2, kReLU = 3, kCReLU = 4, kTanh = 5, kScale = 6 };
+enum class LayerKind : uint32_t { kLinear = 1, kBatchNorm = 2, kReLU = 3, kCReLU = 4, kTanh = 5, kScale = 6, kLayerNorm = 7, kClamp = 8 };
 
 // "kLinear", ... for messages; "unknown" for values outside the enum.
 const char* layerKindName(LayerKind kind);
@@ -88,6 +88,10 @@ struct Layer {
   // kCReLU: y = [relu(x), relu(-x)] (doubles the width). kScale: y = x .* scale (per output; e.g.
   // the action bound).
   Eigen::VectorXd scale;
+  // kLayerNorm (PyTorch LayerNorm over the features): y = (x - mean(x)) / sqrt(var(x) + eps) *
+  // gamma + beta, with gamma, beta and eps above. kClamp: y = clamp(x, -clip, clip) (e.g. a
+  // normalised state clipped to +-5 sigma).
+  double clip = 0.0;
 
   static Layer linear(Eigen::MatrixXd weight, Eigen::VectorXd bias);
   static Layer batchNorm(Eigen::VectorXd mean, Eigen::VectorXd var, Eigen::VectorXd gamma, Eigen::VectorXd beta,
@@ -96,6 +100,8 @@ struct Layer {
   static Layer crelu();
   static Layer tanh();
   static Layer scaleBy(Eigen::VectorXd scale);
+  static Layer layerNorm(Eigen::VectorXd gamma, Eigen::VectorXd beta, double eps = 1e-5);
+  static Layer clampTo(double clip);
 };
 
 struct PolicyMeta {

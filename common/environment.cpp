@@ -51,6 +51,35 @@ double ReachEnv::rewardOf(const EnvConfig& c, bool safe, double distance, double
   return c.unsafe_penalty == "add" ? shaped - c.kappa : -c.kappa;
 }
 
+ReachEnv::ValueRange ReachEnv::valueRange(const RobotModel& model, const EnvConfig& c, int hand, double gamma) {
+  // Chain length from the hand's tip up to its topmost actuated joint: every hand position lies
+  // within that radius of that joint, so two of them within twice it.
+  const EndEffector& ee = model.end_effectors.at(static_cast<size_t>(hand));
+  double length = ee.p_L_tip.norm(), reach = 0.0;
+  std::vector<bool> actuated(model.joints.size(), false);
+  for (int qi : model.actuated) actuated[static_cast<size_t>(qi)] = true;
+  for (int link = ee.link; link >= 0 && model.links[static_cast<size_t>(link)].parent >= 0;
+       link = model.links[static_cast<size_t>(link)].parent) {
+    const Link& l = model.links[static_cast<size_t>(link)];
+    if (l.q_index >= 0 && actuated[static_cast<size_t>(l.q_index)]) reach = length;
+    length += l.X_parent_joint.p.norm();
+  }
+  const double distance_max = 2.0 * reach;
+  double motion_max = 0.0;
+  if (c.motion == "step") {
+    motion_max = std::sqrt(static_cast<double>(model.numActuated())) * c.action_bound;
+  } else {
+    motion_max = (model.actuatedUpper() - model.actuatedLower()).norm();
+  }
+  const double shaped_min = rewardOf(c, true, distance_max, motion_max);
+  ValueRange v;
+  v.step_min = std::min(shaped_min, rewardOf(c, false, distance_max, motion_max));
+  v.step_max = c.lambda;
+  v.q_min = v.step_min / (1.0 - gamma);
+  v.q_max = v.step_max;
+  return v;
+}
+
 int ReachEnv::stateSizeFor(const std::string& layout, int n) {
   if (layout == "paper") return n + 7;
   if (layout == "guarded") return 13 * n + 18;

@@ -157,6 +157,16 @@ class ReachEnv {
   static constexpr double kCollisionZone = 0.03;    // m: guarded layout, capsule distance under which the damper acts
   static constexpr double kCollisionTarget = 0.01;  // m: guarded layout, the distance the damper keeps
   static constexpr double kCollisionDamper = 0.3;   // guarded layout: fraction of the gap above the target closed per step
+  // The feasible range of one step's reward and of a discounted return, from the config and the
+  // robot alone. step_min: the farthest the hand can be from any goal (twice the length of the
+  // hand's chain from its topmost actuated joint) and the largest motion term (the actuated
+  // joints' ranges for motion "start", the action box for "step"), plus kappa. step_max: the
+  // reach bonus (every shaped term is <= 0). Only a reach is terminal, so a return lies in
+  // [step_min / (1 - gamma), step_max]: a TD target outside it is the critic extrapolating.
+  struct ValueRange {
+    double step_min = 0.0, step_max = 0.0, q_min = 0.0, q_max = 0.0;
+  };
+  static ValueRange valueRange(const RobotModel& model, const EnvConfig& config, int hand, double gamma);
   // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start|| or ||q - q_prev|| (env.motion).
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
 

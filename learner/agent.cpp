@@ -32,6 +32,11 @@ Status LearnerConfig::validate() const {
   if (activation != "crelu" && activation != "relu") return invalidArgument("learner.activation: expected crelu or relu, got '" + activation + "'");
   if (!(tau > 0 && tau <= 1)) return invalidArgument("learner.tau: must be in (0, 1]");
   if (!(gamma >= 0 && gamma < 1)) return invalidArgument("learner.gamma: must be in [0, 1)");
+  if (layer_norm != "none" && layer_norm != "critic" && layer_norm != "actor" && layer_norm != "both")
+    return invalidArgument("learner.layer_norm: expected none, critic, actor or both, got '" + layer_norm + "'");
+  if (!(state_clip >= 0 && std::isfinite(state_clip))) return invalidArgument("learner.state_clip: must be >= 0 (0 = off)");
+  if (state_clip > 0 && !normalize_states) return invalidArgument("learner.state_clip: clips the normalised state; set learner.normalize_states=true");
+  if (!(preact_l2 >= 0 && std::isfinite(preact_l2))) return invalidArgument("learner.preact_l2: must be >= 0 (0 = off)");
   if (batch_size < 2) return invalidArgument("learner.batch_size: must be >= 2 (batch normalization needs a batch)");
   if (policy_delay < 1) return invalidArgument("learner.policy_delay: must be >= 1");
   if (!(actor_lr > 0 && critic_lr > 0)) return invalidArgument("learner.actor_lr/critic_lr: must be > 0");
@@ -65,19 +70,22 @@ Result<std::vector<int>> parseWidths(const std::string& text) {
   return widths;
 }
 
-MlpTrunkImpl::MlpTrunkImpl(int in, const std::vector<int>& widths, bool bn, bool cr, int extra_at, int extra)
-    : batch_norm(bn), crelu(cr), extra_input_at(extra_at) {
+MlpTrunkImpl::MlpTrunkImpl(int in, const std::vector<int>& widths, TrunkNorm norm, bool cr, int extra_at, int extra)
+    : crelu(cr), extra_input_at(extra_at) {
   int width = in;
   for (size_t i = 0; i < widths.size(); ++i) {
     if (static_cast<int>(i) == extra_at) width += extra;
     linears->push_back(torch::nn::Linear(width, widths[i]));
     // Batch norm on the layers before the action joins (all of them for the actor).
-    if (batch_norm && (extra_at < 0 || static_cast<int>(i) < extra_at)) norms->push_back(torch::nn::BatchNorm1d(widths[i]));
+    if (norm == TrunkNorm::kBatch && (extra_at < 0 || static_cast<int>(i) < extra_at)) norms->push_back(torch::nn::BatchNorm1d(widths[i]));
+    if (norm == TrunkNorm::kLayer) layer_norms->push_back(torch::nn::LayerNorm(torch::nn::LayerNormOptions({widths[i]})));
     width = crelu ? 2 * widths[i] : widths[i];
   }
   out_width_ = width;
   register_module("linears", linears);
   register_module("norms", norms);
+  // Registered only when used, so checkpoints of batch-norm networks keep their keys.
+  if (norm == TrunkNorm::kLayer) register_module("layer_norms", layer_norms);
 }
 
 torch::Tensor MlpTrunkImpl::forward(torch::Tensor x, torch::Tensor extra) {
@@ -85,13 +93,18 @@ torch::Tensor MlpTrunkImpl::forward(torch::Tensor x, torch::Tensor extra) {
     if (static_cast<int>(i) == extra_input_at) x = torch::cat({x, extra}, 1);
     x = linears[i]->as<torch::nn::Linear>()->forward(x);
     if (i < norms->size()) x = norms[i]->as<torch::nn::BatchNorm1d>()->forward(x);
+    if (i < layer_norms->size()) x = layer_norms[i]->as<torch::nn::LayerNorm>()->forward(x);
     x = activate(x, crelu);
   }
   return x;
 }
 
+static TrunkNorm trunkNorm(bool layer_norm, bool batch_norm) {
+  return layer_norm ? TrunkNorm::kLayer : batch_norm ? TrunkNorm::kBatch : TrunkNorm::kNone;
+}
+
 ActorImpl::ActorImpl(int state, int action, double b, const LearnerConfig& c) : bound(b) {
-  trunk = register_module("trunk", MlpTrunk(state, *parseWidths(c.hidden), c.batch_norm, c.activation == "crelu"));
+  trunk = register_module("trunk", MlpTrunk(state, *parseWidths(c.hidden), trunkNorm(c.actorLayerNorm(), c.batch_norm), c.activation == "crelu"));
   head = register_module("head", torch::nn::Linear(trunk->outputWidth(), action));
   // Small final weights so the initial policy acts near zero (DDPG's +-3e-3 initialisation).
   torch::NoGradGuard ng;
@@ -99,10 +112,11 @@ ActorImpl::ActorImpl(int state, int action, double b, const LearnerConfig& c) : 
   head->bias.uniform_(-3e-3, 3e-3);
 }
 
-torch::Tensor ActorImpl::forward(torch::Tensor s) { return torch::tanh(head->forward(trunk->forward(s))) * bound; }
+torch::Tensor ActorImpl::preActivation(torch::Tensor s) { return head->forward(trunk->forward(s)); }
+torch::Tensor ActorImpl::forward(torch::Tensor s) { return torch::tanh(preActivation(s)) * bound; }
 
 CriticImpl::CriticImpl(int state, int action, double bound, const LearnerConfig& c) : inv_bound(1.0 / bound) {
-  trunk = register_module("trunk", MlpTrunk(state, *parseWidths(c.hidden), c.batch_norm, c.activation == "crelu", 1, action));
+  trunk = register_module("trunk", MlpTrunk(state, *parseWidths(c.hidden), trunkNorm(c.criticLayerNorm(), c.batch_norm), c.activation == "crelu", 1, action));
   head = register_module("head", torch::nn::Linear(trunk->outputWidth(), 1));
   torch::NoGradGuard ng;
   head->weight.uniform_(-3e-3, 3e-3);
@@ -158,6 +172,12 @@ Agent::Agent(int state_size, int action_size, double action_bound, LearnerConfig
       critic_params, torch::optim::AdamOptions(config_.critic_lr).weight_decay(config_.critic_weight_decay));
 }
 
+void Agent::setValueRange(double q_min, double q_max) {
+  POISE_DEMAND(q_min < q_max);
+  q_min_ = q_min;
+  q_max_ = q_max;
+}
+
 constexpr double kStateVarFloor = 1e-4;  // constant entries (e.g. a fixed goal) must not blow up
 
 void Agent::observeStates(const torch::Tensor& s) {
@@ -174,7 +194,8 @@ void Agent::observeStates(const torch::Tensor& s) {
 torch::Tensor Agent::normalize(const torch::Tensor& s) const {
   if (!config_.normalize_states || state_count_ < 2) return s;
   const torch::Tensor var = state_m2_ / state_count_;
-  return ((s - state_mean_.to(torch::kFloat32)) / (var + kStateVarFloor).sqrt().to(torch::kFloat32));
+  const torch::Tensor z = (s - state_mean_.to(torch::kFloat32)) / (var + kStateVarFloor).sqrt().to(torch::kFloat32);
+  return config_.state_clip > 0 ? z.clamp(-config_.state_clip, config_.state_clip) : z;
 }
 
 Agent::BaseActions Agent::baseActions(const float* states, int64_t rows) const {
@@ -212,6 +233,7 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
   const BaseActions base = residual() ? baseActions(b.state.data(), B) : BaseActions{};
   const BaseActions base2 = residual() ? baseActions(b.next_state.data(), B) : BaseActions{};
   torch::Tensor y;
+  int64_t out_of_range = 0;
   {
     torch::NoGradGuard ng;
     torch::Tensor a2 = withBase(actor_target_->forward(s2), base2);
@@ -222,6 +244,8 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
     torch::Tensor q_next = critic1_target_->forward(s2, a2);
     if (config_.twin_critics) q_next = torch::min(q_next, critic2_target_->forward(s2, a2));
     y = r + config_.gamma * (1.0 - done) * q_next;  // paper Eq. (5) target
+    out_of_range = ((y < q_min_) | (y > q_max_)).sum().item<int64_t>();
+    if (config_.target_clip) y = y.clamp(q_min_, q_max_);
   }
   const torch::Tensor q1 = critic1_->forward(s, a);
   const torch::Tensor td1 = y - q1;
@@ -238,16 +262,25 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
   UpdateMetrics m;
   m.critic_loss = critic_loss.item<double>();
   m.mean_q = q1.mean().item<double>();
+  m.targets_out_of_range = static_cast<int>(out_of_range);
+  {
+    const torch::Tensor q = q1.detach().contiguous();
+    m.q_values.assign(q.data_ptr<float>(), q.data_ptr<float>() + B);
+  }
   ++updates_;
   if (updates_ % config_.policy_delay == 0) {
     if (updates_ > static_cast<uint64_t>(config_.actor_burn_in)) {
       // Paper Eq. (6): follow dQ/da through the actor, i.e. minimise -Q(s, mu(s)).
-      const torch::Tensor correction = actor_->forward(s);
+      const torch::Tensor pre = actor_->preActivation(s);
+      const torch::Tensor correction = torch::tanh(pre) * actor_->bound;
       const torch::Tensor pi = withBase(correction, base);
       const torch::Tensor q_pi = critic1_->forward(s, pi);
       torch::Tensor actor_loss = config_.actor_q_normalize ? -q_pi.mean() / q_pi.detach().abs().mean().clamp_min(1e-6) : -q_pi.mean();
       // On the correction: a residual actor is kept near its base, a plain one off the box's corners.
       if (config_.action_l2 > 0) actor_loss = actor_loss + config_.action_l2 * (correction / bound_).pow(2).mean();
+      // On the pre-activation: its gradient does not vanish where tanh saturates, so it pulls a
+      // bang-bang actor back from the bound that action_l2 barely moves.
+      if (config_.preact_l2 > 0) actor_loss = actor_loss + config_.preact_l2 * pre.pow(2).mean();
       actor_opt_->zero_grad();
       // The critic is only the path to dQ/da here: skipping its weight gradients saves about a
       // tenth of an update's multiply-adds, and they were discarded anyway (the critic's own
@@ -256,6 +289,8 @@ UpdateMetrics Agent::update(const SampleBatch& b) {
       actor_opt_->step();
       m.actor_loss = actor_loss.item<double>();
       m.actor_updated = true;
+      m.actions_near_bound = static_cast<int>((pi.detach().abs() >= 0.95 * bound_).sum().item<int64_t>());
+      m.actions_counted = static_cast<int>(pi.numel());
     }
     softUpdate(*actor_target_, *actor_, config_.tau);  // paper Eq. (7)
     softUpdate(*critic1_target_, *critic1_, config_.tau);
@@ -303,6 +338,7 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
     n.beta = Eigen::VectorXd::Zero(state_size_);
     n.eps = kStateVarFloor;
     layers.push_back(n);
+    if (config_.state_clip > 0) layers.push_back(Layer::clampTo(config_.state_clip));
   }
   const MlpTrunkImpl& trunk = *actor_->trunk;
   for (size_t i = 0; i < trunk.linears->size(); ++i) {
@@ -322,6 +358,10 @@ Policy Agent::exportPolicy(PolicyMeta meta) const {
       N.beta = toEigen(bn->bias).col(0);
       N.eps = bn->options.eps();
       layers.push_back(N);
+    }
+    if (i < trunk.layer_norms->size()) {
+      const auto* ln = trunk.layer_norms->ptr(i)->as<torch::nn::LayerNorm>();
+      layers.push_back(Layer::layerNorm(toEigen(ln->weight).col(0), toEigen(ln->bias).col(0), ln->options.eps()));
     }
     Layer act;
     act.kind = trunk.crelu ? LayerKind::kCReLU : LayerKind::kReLU;

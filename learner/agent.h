@@ -13,6 +13,7 @@
 
 #include <torch/torch.h>
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -24,14 +25,16 @@
 
 namespace poise {
 
-// A hidden block: Linear -> [BatchNorm] -> ReLU or CReLU (CReLU doubles the width).
+// A hidden block: Linear -> [BatchNorm | LayerNorm] -> ReLU or CReLU (CReLU doubles the width).
+// Batch norm acts on the layers before `extra` joins; layer norm on every layer.
+enum class TrunkNorm { kNone, kBatch, kLayer };
 struct MlpTrunkImpl : torch::nn::Module {
-  MlpTrunkImpl(int in, const std::vector<int>& widths, bool batch_norm, bool crelu, int extra_input_at = -1, int extra = 0);
+  MlpTrunkImpl(int in, const std::vector<int>& widths, TrunkNorm norm, bool crelu, int extra_input_at = -1, int extra = 0);
   // `extra` (the action, for the critic) is concatenated before hidden layer `extra_input_at`.
   torch::Tensor forward(torch::Tensor x, torch::Tensor extra = {});
   int outputWidth() const { return out_width_; }
-  torch::nn::ModuleList linears, norms;
-  bool batch_norm, crelu;
+  torch::nn::ModuleList linears, norms, layer_norms;
+  bool crelu;
   int extra_input_at;
   int out_width_ = 0;
 };
@@ -40,6 +43,7 @@ TORCH_MODULE(MlpTrunk);
 struct ActorImpl : torch::nn::Module {
   ActorImpl(int state, int action, double bound, const LearnerConfig& c);
   torch::Tensor forward(torch::Tensor s);  // tanh-bounded, scaled to +-bound
+  torch::Tensor preActivation(torch::Tensor s);  // the head's output before tanh
   MlpTrunk trunk{nullptr};
   torch::nn::Linear head{nullptr};
   double bound;
@@ -62,6 +66,11 @@ struct UpdateMetrics {
   double critic_loss = 0.0, actor_loss = 0.0, mean_q = 0.0;
   bool actor_updated = false;
   std::vector<float> td_errors;  // |y - Q1| per row
+  std::vector<float> q_values;   // Q1(s, a) per row
+  int targets_out_of_range = 0;  // rows whose TD target (before any clip) lies outside the value range
+  // Actor updates only: entries of the actor's (executed) actions on the batch within 5% of the
+  // action bound, out of actions_counted.
+  int actions_near_bound = 0, actions_counted = 0;
 };
 
 // target <- tau * source + (1 - tau) * target, for parameters and buffers (paper Eq. 7).
@@ -70,6 +79,9 @@ void softUpdate(torch::nn::Module& target, const torch::nn::Module& source, doub
 class Agent {
  public:
   Agent(int state_size, int action_size, double action_bound, LearnerConfig config);
+  // The feasible return range (ReachEnv::valueRange): counted in UpdateMetrics, and the TD target
+  // clipped to it with learner.target_clip. Until set the range is unbounded.
+  void setValueRange(double q_min, double q_max);
   UpdateMetrics update(const SampleBatch& batch);
   Policy exportPolicy(PolicyMeta meta) const;
   // Eval-mode action for a batch of states (rows), for tests and diagnostics.
@@ -94,6 +106,7 @@ class Agent {
   Critic critic1_{nullptr}, critic2_{nullptr}, critic1_target_{nullptr}, critic2_target_{nullptr};
   std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
   uint64_t updates_ = 0;
+  double q_min_ = -std::numeric_limits<double>::infinity(), q_max_ = std::numeric_limits<double>::infinity();
   // Running state statistics (float64, Chan's parallel update) when normalize_states is on.
   torch::Tensor state_mean_, state_m2_;
   double state_count_ = 0.0;

@@ -13,6 +13,12 @@ struct LearnerConfig {
   std::string hidden = "400,300";   // widths of the two hidden layers (paper: 400, 300)
   std::string activation = "crelu"; // "crelu" (paper) or "relu"
   bool batch_norm = true;           // paper: batch normalization after each hidden linear layer
+  // Layer normalisation after every hidden linear layer of the critic ("critic"), the actor
+  // ("actor"), both or neither ("none"). A batch-normalised critic trains on batch statistics
+  // while its target runs on polyak-copied running ones, the setup the off-policy literature
+  // reports as unstable (CrossNorm; RLPD and PQN put layer norm in the critic instead). Exclusive
+  // with batch_norm on the same network.
+  std::string layer_norm = "none";
   double actor_lr = 1e-4;
   double critic_lr = 1e-3;
   double gamma = 0.99;
@@ -27,7 +33,16 @@ struct LearnerConfig {
                                     // did not stop the critic's overestimation (docs/research/17_paper_preset_diagnosis.md, finding 13)
   double action_l2 = 0.0;           // actor loss += action_l2 * mean((a / bound)^2): keeps the actor off the
                                     // corners of the action box where a ReLU critic extrapolates upwards (HER's fix)
+  double preact_l2 = 0.0;           // actor loss += preact_l2 * mean(pre-tanh output^2): against saturated,
+                                    // bang-bang actions (their tanh gradient vanishes, so action_l2 cannot)
   bool normalize_states = false;    // running mean/std normalisation of the state (exported as the first layer)
+  double state_clip = 0.0;          // > 0: the normalised state clipped to +-state_clip (HER: 5), so a rarely
+                                    // non-zero entry cannot arrive as 10 sigma; needs normalize_states
+  // Clip the TD target to the feasible return range of the environment's reward (the range given
+  // by Agent::setValueRange, computed from the env config: common/environment.h valueRange), as
+  // the hindsight reference implementation clips to [-1/(1-gamma), 0]: a critic that extrapolates
+  // outside it cannot feed its own error back through the target.
+  bool target_clip = false;
   // "none", or "dls": residual RL, the actor outputs a correction added to the classical step of
   // actor/dls_baseline.h (computed from the guarded layout's state), action_l2 then applies to
   // the correction. The critic still scores the whole, executed action, so hindsight relabeling
@@ -53,6 +68,9 @@ struct LearnerConfig {
     b.bind(p + "hidden", &hidden);
     b.bind(p + "activation", &activation);
     b.bind(p + "batch_norm", &batch_norm);
+    b.bind(p + "layer_norm", &layer_norm);
+    b.bind(p + "state_clip", &state_clip);
+    b.bind(p + "target_clip", &target_clip);
     b.bind(p + "actor_lr", &actor_lr);
     b.bind(p + "critic_lr", &critic_lr);
     b.bind(p + "gamma", &gamma);
@@ -65,6 +83,7 @@ struct LearnerConfig {
     b.bind(p + "critic_grad_clip", &critic_grad_clip);
     b.bind(p + "critic_weight_decay", &critic_weight_decay);
     b.bind(p + "action_l2", &action_l2);
+    b.bind(p + "preact_l2", &preact_l2);
     b.bind(p + "normalize_states", &normalize_states);
     b.bind(p + "residual", &residual);
     b.bind(p + "residual_speed", &residual_speed);
@@ -79,6 +98,8 @@ struct LearnerConfig {
     b.bind(p + "seed", &seed);
   }
   Status validate() const;
+  bool criticLayerNorm() const { return layer_norm == "critic" || layer_norm == "both"; }
+  bool actorLayerNorm() const { return layer_norm == "actor" || layer_norm == "both"; }
 };
 
 }  // namespace poise

@@ -63,6 +63,9 @@ Result<std::unique_ptr<LearnerProcess>> LearnerProcess::create(TrainConfig train
   if (loadedBlas() == "reference")
     std::fprintf(stderr, "[poise-learner] warning: LibTorch runs on the reference BLAS (13-19x slower); install libopenblas0-openmp\n");
   p->agent_ = std::make_unique<Agent>(S, A, env->actionBound(), train.learner);
+  const ReachEnv::ValueRange range = ReachEnv::valueRange(**model, train.env, env->hand(), train.learner.gamma);
+  p->agent_->setValueRange(range.q_min, range.q_max);
+  p->diagnostics_ = CriticDiagnostics(train.learner.seed);
   if (!config.resume.empty()) {
     auto extra = p->agent_->loadCheckpoint(config.resume);
     if (!extra.ok()) {
@@ -121,7 +124,8 @@ Status LearnerProcess::start() {
   if (config_.resume.empty() || !std::filesystem::exists(evals)) {
     std::ofstream csv(evals, std::ios::trunc);
     csv << "env_steps,episodes,updates,success_0.01,success_0.02,success_0.05,mean_final_error,stable_fraction,"
-           "successful_stable_fraction,minutes\n";
+           "successful_stable_fraction,minutes,"
+        << CriticSummary::csvHeader() << '\n';
     if (!csv) return invalidArgument("--out: cannot write " + evals);
   }
   auto best = BestPolicyRecord::open(config_.out_dir, train_.best_tolerance, !config_.resume.empty());
@@ -211,11 +215,17 @@ Status LearnerProcess::evaluate(uint64_t env_steps) {
   auto rep = evaluatePolicy(policy, model_, train_.env, eo);
   if (!rep.ok()) return rep.status();
   const double minutes = std::chrono::duration<double>(Clock::now() - started_at_).count() / 60.0;
+  CriticSummary critic;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    critic = diagnostics_.summary();
+    diagnostics_.reset();
+  }
   {
     std::ofstream csv((std::filesystem::path(config_.out_dir) / "evals.csv").string(), std::ios::app);
     csv << env_steps << ",-1," << agent_->updates() << ',' << rep->success_rate[0] << ',' << rep->success_rate[1] << ','
         << rep->success_rate[2] << ',' << rep->mean_final_error << ',' << rep->stable_fraction << ','
-        << rep->successful_stable_fraction << ',' << minutes << std::endl;
+        << rep->successful_stable_fraction << ',' << minutes << ',' << critic.csvRow() << std::endl;
     if (!csv) return Status(StatusCode::kInternal, "evals.csv: write failed");
   }
   std::fprintf(stderr, "[poise-learner] eval at %llu env steps, %llu updates: success 1cm %.2f 2cm %.2f 5cm %.2f, mean error %.4f m\n",
@@ -363,6 +373,8 @@ void LearnerProcess::learnLoop() {
       critic_loss_ = metrics.critic_loss;
       if (metrics.actor_updated) actor_loss_ = metrics.actor_loss;
       mean_q_ = metrics.mean_q;
+      diagnostics_.add(metrics.critic_loss, metrics.q_values, metrics.targets_out_of_range, metrics.actions_near_bound,
+                       metrics.actions_counted);
     }
     if (++since_publish >= static_cast<uint64_t>(config_.publish_every)) {
       since_publish = 0;
@@ -457,6 +469,18 @@ std::string LearnerProcess::statsJson() const {
   j["critic_loss"] = critic_loss_;
   j["actor_loss"] = actor_loss_;
   j["mean_q"] = mean_q_;
+  {
+    const CriticSummary c = diagnostics_.summary();
+    // NaN (nothing counted yet) is not JSON: null.
+    auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    j["critic"] = {{"updates", c.updates},
+                   {"q_mean", num(c.q_mean)},
+                   {"q_p01", num(c.q_p01)},
+                   {"q_p99", num(c.q_p99)},
+                   {"critic_loss_median", num(c.critic_loss_median)},
+                   {"targets_out_of_range", num(c.targets_out_of_range)},
+                   {"actions_near_bound", num(c.actions_near_bound)}};
+  }
   j["error"] = error_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
   j["env_steps"] = env_steps_.load();

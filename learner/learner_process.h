@@ -67,6 +67,7 @@
 #include "actor/best_policy.h"
 #include "common/robot_model.h"
 #include "common/status.h"
+#include "learner/critic_diagnostics.h"
 #include "learner/trainer.h"
 #include "proto/dds_transport.h"
 #include "proto/wire_convert.h"
@@ -143,6 +144,7 @@ class LearnerProcess {
   uint64_t updates_ = 0, weights_version_ = 0, weights_published_ = 0, requests_sent_ = 0, replies_ok_ = 0,
            replies_empty_ = 0, request_timeouts_ = 0, checkpoints_written_ = 0, heartbeat_seq_ = 0, priority_updates_sent_ = 0;
   double policy_lag_ = 0, critic_loss_ = 0, actor_loss_ = 0, mean_q_ = 0;
+  CriticDiagnostics diagnostics_;  // since the last evaluation (evals.csv; "critic" in the stats)
   std::map<std::string, uint64_t> rejected_;
   std::string checkpoint_path_, error_, resumed_from_;
   uint64_t resumed_updates_ = 0;

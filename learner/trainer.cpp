@@ -12,6 +12,7 @@
 #include "actor/dls_baseline.h"
 #include "common/atomic_file.h"
 #include "learner/agent.h"
+#include "learner/critic_diagnostics.h"
 
 namespace poise {
 namespace {
@@ -106,6 +107,9 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
     };
   ReplayBuffer replay({S, A, 3}, cfg.replay, relabel);
   Agent agent(S, A, env.actionBound(), cfg.learner);
+  const ReachEnv::ValueRange range = ReachEnv::valueRange(**model, cfg.env, env.hand(), cfg.learner.gamma);
+  agent.setValueRange(range.q_min, range.q_max);
+  CriticDiagnostics diagnostics(cfg.learner.seed);
   GaussianExploration noise(cfg.noise, cfg.env.seed * 7919 + 1);
 
   int64_t env_steps = 0, episodes = 0;
@@ -120,15 +124,16 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
   }
   char limit[48] = "";
   if (cfg.max_minutes > 0) std::snprintf(limit, sizeof limit, " or %g minutes", cfg.max_minutes);
-  std::fprintf(stderr, "training preset %s (seed %llu) into %s: up to %lld env steps%s, from %lld; BLAS %s\n", cfg.preset.c_str(),
-               static_cast<unsigned long long>(cfg.env.seed), cfg.out_dir.c_str(), static_cast<long long>(cfg.total_steps), limit,
-               static_cast<long long>(env_steps), blas.c_str());
+  std::fprintf(stderr, "training preset %s (seed %llu) into %s: up to %lld env steps%s, from %lld; BLAS %s; returns in [%.1f, %.1f]\n",
+               cfg.preset.c_str(), static_cast<unsigned long long>(cfg.env.seed), cfg.out_dir.c_str(), static_cast<long long>(cfg.total_steps),
+               limit, static_cast<long long>(env_steps), blas.c_str(), range.q_min, range.q_max);
 
   std::ofstream episodes_csv(cfg.out_dir + "/episodes.csv", resuming ? std::ios::app : std::ios::trunc);
   std::ofstream evals_csv(cfg.out_dir + "/evals.csv", resuming ? std::ios::app : std::ios::trunc);
   if (!resuming) {
     episodes_csv << "episode,env_steps,updates,return,mean_q,final_error,reached,unsafe_steps,sigma,policy_lag,minutes\n";
-    evals_csv << "env_steps,episodes,updates,success_0.01,success_0.02,success_0.05,mean_final_error,stable_fraction,successful_stable_fraction,minutes\n";
+    evals_csv << "env_steps,episodes,updates,success_0.01,success_0.02,success_0.05,mean_final_error,stable_fraction,successful_stable_fraction,minutes,"
+              << CriticSummary::csvHeader() << '\n';
   }
 
   PolicyMeta meta;
@@ -163,12 +168,17 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
     auto rep = evaluatePolicy(p, *model, cfg.env, eo);
     if (!rep.ok()) return rep.status();
     last_eval = *rep;
+    const CriticSummary critic = diagnostics.summary();
+    diagnostics.reset();
     evals_csv << env_steps << ',' << episodes << ',' << agent.updates() << ',' << rep->success_rate[0] << ',' << rep->success_rate[1] << ','
               << rep->success_rate[2] << ',' << rep->mean_final_error << ',' << rep->stable_fraction << ',' << rep->successful_stable_fraction << ','
-              << minutesSince(t0) << std::endl;
-    std::fprintf(stderr, "[eval] steps %lld  success 1cm %.2f  2cm %.2f  5cm %.2f  mean err %.4f m  stable %.4f  (%.1f min)\n",
+              << minutesSince(t0) << ',' << critic.csvRow() << std::endl;
+    if (!evals_csv) return Status(StatusCode::kInternal, cfg.out_dir + "/evals.csv: write failed");
+    std::fprintf(stderr, "[eval] steps %lld  success 1cm %.2f  2cm %.2f  5cm %.2f  mean err %.4f m  stable %.4f  Q %.1f [%.1f, %.1f]  loss %.3g  "
+                 "targets out %.4f  actions at bound %.3f  (%.1f min)\n",
                  static_cast<long long>(env_steps), rep->success_rate[0], rep->success_rate[1], rep->success_rate[2], rep->mean_final_error,
-                 rep->stable_fraction, minutesSince(t0));
+                 rep->stable_fraction, critic.q_mean, critic.q_p01, critic.q_p99, critic.critic_loss_median, critic.targets_out_of_range,
+                 critic.actions_near_bound, minutesSince(t0));
     auto kept = best->offer(p, *rep, env_steps, agent.updates());
     if (!kept.ok()) return kept.status();
     return savePolicy(p, cfg.out_dir + "/policy_" + std::to_string(env_steps) + ".bin");
@@ -226,6 +236,7 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
         for (int u = 0; u < cfg.updates_per_step; ++u) {
           if (!replay.sample(cfg.learner.batch_size, &batch, cfg.learner.batch_size)) break;
           const UpdateMetrics m = agent.update(batch);
+          diagnostics.add(m.critic_loss, m.q_values, m.targets_out_of_range, m.actions_near_bound, m.actions_counted);
           if (cfg.replay.sampler == "prioritized") replay.updatePriorities(batch.key, m.td_errors);
           q_sum += m.mean_q;
           ++q_count;

@@ -5,7 +5,8 @@
 // distributed actors do (so policy lag is real here too). Writes into out_dir:
 //   config.txt            every config value used
 //   episodes.csv          episode, env_steps, updates, return, mean_q, final_error, reached, unsafe_steps, sigma, policy_lag, minutes
-//   evals.csv             env_steps, episodes, updates, success_0.01, success_0.02, success_0.05, mean_final_error, stable_fraction, minutes
+//   evals.csv             env_steps, episodes, updates, success_0.01, success_0.02, success_0.05, mean_final_error, stable_fraction,
+//                         successful_stable_fraction, minutes, then the critic diagnostics of the interval (learner/critic_diagnostics.h)
 //   policy_<steps>.bin    the exported actor at each evaluation (for the Table I mode of `poise eval`)
 //   policy.bin            the final exported actor
 //   policy_best.bin       the best evaluated actor so far, with best.json (actor/best_policy.h:

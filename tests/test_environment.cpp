@@ -304,6 +304,45 @@ TEST(Environment, RewardFollowsEquationFour) {
   }
 }
 
+// The feasible range holds every reward that full-speed random episodes earn (both motion terms,
+// both unsafe-penalty forms, both hands), and the return range is the step range over 1 - gamma.
+TEST(Environment, ValueRangeHoldsEveryReward) {
+  for (const std::string motion : {"start", "step"}) {
+    for (const std::string penalty : {"replace", "add"}) {
+      EnvConfig cfg = config(8);
+      cfg.motion = motion;
+      cfg.unsafe_penalty = penalty;
+      for (const std::string hand : {"right", "left"}) {
+        cfg.hand = hand;
+        ReachEnv env(test::defaultRobot(), cfg);
+        const ReachEnv::ValueRange v = ReachEnv::valueRange(env.model(), env.config(), env.hand(), 0.99);
+        EXPECT_NEAR(v.q_min, v.step_min / 0.01, 1e-9);
+        EXPECT_EQ(v.q_max, cfg.lambda);
+        EXPECT_LE(v.step_min, -cfg.kappa);
+        Rng rng(3);
+        double worst = 0.0;
+        for (int episode = 0; episode < 6; ++episode) {
+          ASSERT_TRUE(env.reset().ok());
+          StepResult r;
+          do {
+            Eigen::VectorXd act(13);
+            for (int a = 0; a < 13; ++a) act[a] = rng.uniform() < 0.5 ? -cfg.action_bound : cfg.action_bound;
+            r = env.step(act);
+            EXPECT_GE(r.reward, v.step_min) << motion << " " << penalty << " " << hand;
+            EXPECT_LE(r.reward, v.step_max);
+            worst = std::min(worst, r.reward);
+          } while (!r.done && !r.truncated);
+        }
+        EXPECT_LT(worst, 0.0);
+        // "replace" pays exactly -kappa for an unsafe step, the bound itself when the shaped
+        // terms cannot be worse; "add" stacks kappa on shaped terms that random motion never
+        // makes the worst possible.
+        if (penalty == "add") EXPECT_GT(worst, v.step_min) << motion << " " << hand;
+      }
+    }
+  }
+}
+
 TEST(Environment, ReachingTheGoalEndsTheEpisodeWithTheBonus) {
   ReachEnv env(test::defaultRobot(), config(7));
   ASSERT_TRUE(env.reset().ok());

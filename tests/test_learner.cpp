@@ -1,12 +1,15 @@
 // Learner properties: network shapes and bounds; soft-update arithmetic (paper Eq. 7); the Eigen
 // export equals LibTorch's forward pass; checkpoints round-trip and reject corruption; a seeded
 // short training run on a tiny reach task reduces the hand error.
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "actor/evaluation.h"
 #include "common/config.h"
 #include "learner/agent.h"
+#include "learner/critic_diagnostics.h"
 #include "learner/trainer.h"
 #include "tests/test_support.h"
 
@@ -129,6 +132,126 @@ TEST(Networks, EigenExportEqualsLibTorchResidualActor) {
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
   c.residual_correction = "ramped";  // and the correction scaled to that cap
   expectExportMatchesTorch(c, ReachEnv::stateSizeFor("guarded", 13));
+}
+
+// Layer norm in the actor exports as kLayerNorm, the state clip as kClamp after the normaliser:
+// the Eigen policy still equals LibTorch's forward pass (states scaled so the clip bites).
+TEST(Networks, EigenExportEqualsLibTorchLayerNormAndStateClip) {
+  LearnerConfig c = paperConfig();
+  c.batch_norm = false;
+  c.layer_norm = "both";
+  expectExportMatchesTorch(c);
+  c.normalize_states = true;
+  c.state_clip = 0.5;
+  expectExportMatchesTorch(c);
+  c.layer_norm = "critic";  // the actor then has no normalisation layer at all
+  c.batch_norm = true;      // but batch norm where layer norm is not
+  expectExportMatchesTorch(c);
+}
+
+TEST(Agent, NormalisationConfigErrorsNameTheField) {
+  LearnerConfig c = paperConfig();
+  c.layer_norm = "everywhere";
+  EXPECT_NE(c.validate().message().find("learner.layer_norm"), std::string::npos);
+  c = paperConfig();
+  c.state_clip = 5.0;  // without normalize_states there is nothing to clip
+  EXPECT_NE(c.validate().message().find("learner.state_clip"), std::string::npos);
+  c.normalize_states = true;
+  EXPECT_TRUE(c.validate().ok());
+  c.state_clip = -1.0;
+  EXPECT_NE(c.validate().message().find("learner.state_clip"), std::string::npos);
+}
+
+// A critic fed rewards of -5 per step with gamma 0.99 heads for -500; given a feasible range of
+// [-10, 0] and target_clip its targets stay inside it, so its Q does too. Without the clip the
+// same updates count targets out of range and Q leaves it. (A fast target, tau 0.05, and small
+// networks so the value iteration gets far in a second.)
+TEST(Agent, TargetClipKeepsQInTheFeasibleRange) {
+  auto run = [](bool clip) {
+    LearnerConfig c = paperConfig();
+    c.batch_norm = false;
+    c.target_clip = clip;
+    c.hidden = "64,64";
+    c.tau = 0.05;
+    c.critic_lr = 3e-3;
+    Agent agent(20, 13, 0.05, c);
+    agent.setValueRange(-10.0, 0.0);
+    Rng rng(11);
+    SampleBatch b = randomBatch(64, 20, 13, 0.05, rng);
+    for (float& r : b.reward) r = -5.0f;
+    b.next_state = b.state;  // a fixed point: Q(s) = -5 + 0.99 Q(s)
+    UpdateMetrics m;
+    int out = 0;
+    for (int k = 0; k < 800; ++k) {
+      m = agent.update(b);
+      out += m.targets_out_of_range;
+    }
+    return std::make_pair(m, out);
+  };
+  const auto [clipped, clipped_out] = run(true);
+  const auto [plain, plain_out] = run(false);
+  EXPECT_GT(clipped.mean_q, -11.0) << "clipped targets bound Q";
+  EXPECT_LT(plain.mean_q, -20.0) << "the unclipped critic follows -5 / (1 - 0.99)";
+  EXPECT_GT(plain_out, 0);
+  EXPECT_GT(clipped_out, 0) << "out-of-range targets are counted before the clip";
+  EXPECT_EQ(clipped.q_values.size(), 64u);
+}
+
+// Percentiles of a known distribution, shares of counted rows, a bounded reservoir, and reset.
+TEST(CriticDiagnostics, SummarisesAnIntervalWithBoundedMemory) {
+  CriticDiagnostics d(5, 4096);
+  EXPECT_TRUE(std::isnan(d.summary().q_mean));
+  EXPECT_TRUE(std::isnan(d.summary().actions_near_bound));
+  // 1000 updates of 64 Q values spread uniformly over [-100, 0]; loss = update index.
+  for (int u = 0; u < 1000; ++u) {
+    std::vector<float> q(64);
+    for (int i = 0; i < 64; ++i) q[i] = -100.0f * static_cast<float>((u * 64 + i) % 1000) / 999.0f;
+    d.add(static_cast<double>(u), q, u % 2 == 0 ? 8 : 0, u % 4 == 0 ? 13 : 0, u % 2 == 0 ? 13 * 64 : 0);
+  }
+  const CriticSummary s = d.summary();
+  EXPECT_EQ(s.updates, 1000);
+  EXPECT_NEAR(s.q_mean, -50.0, 0.1);
+  EXPECT_NEAR(s.q_p01, -99.0, 1.5);  // from a 4096-value reservoir of 64,000
+  EXPECT_NEAR(s.q_p99, -1.0, 1.5);
+  EXPECT_NEAR(s.critic_loss_median, 499.5, 1.0);  // every loss kept: fewer than the reservoir
+  EXPECT_NEAR(s.targets_out_of_range, 8.0 * 500 / 64000, 1e-12);
+  EXPECT_NEAR(s.actions_near_bound, 13.0 * 250 / (13.0 * 64 * 500), 1e-12);
+  const std::string row = s.csvRow();
+  EXPECT_EQ(std::count(row.begin(), row.end(), ','), 5);
+  const std::string header = CriticSummary::csvHeader();
+  EXPECT_EQ(std::count(header.begin(), header.end(), ','), 5);
+  d.reset();
+  EXPECT_EQ(d.summary().updates, 0);
+  EXPECT_TRUE(std::isnan(d.summary().q_p99));
+}
+
+// The pre-activation penalty pulls the actor off the bound: same seed and batches, the penalised
+// actor's actions are smaller and fewer of them sit within 5% of the bound.
+TEST(Agent, PreActivationPenaltyPullsActionsOffTheBound) {
+  auto run = [](double preact_l2) {
+    LearnerConfig c = paperConfig();
+    c.batch_norm = false;
+    c.hidden = "64,64";
+    c.actor_lr = 3e-3;
+    c.preact_l2 = preact_l2;
+    Agent agent(20, 13, 0.05, c);
+    Rng rng(12);
+    int near = 0, counted = 0;
+    for (int k = 0; k < 300; ++k) {
+      const UpdateMetrics m = agent.update(randomBatch(64, 20, 13, 0.05, rng));
+      if (k >= 200) near += m.actions_near_bound, counted += m.actions_counted;
+    }
+    torch::manual_seed(2);
+    const torch::Tensor s = torch::rand({256, 20}) * 2 - 1;
+    return std::make_pair(agent.act(s).abs().mean().item<double>(), static_cast<double>(near) / counted);
+  };
+  const auto [plain_mean, plain_near] = run(0.0);
+  const auto [penalised_mean, penalised_near] = run(1.0);
+  EXPECT_LT(penalised_mean, 0.7 * plain_mean);
+  EXPECT_LE(penalised_near, plain_near);
+  LearnerConfig c = paperConfig();
+  c.preact_l2 = -1;
+  EXPECT_NE(c.validate().message().find("learner.preact_l2"), std::string::npos);
 }
 
 TEST(Agent, ResidualConfigErrorsNameTheField) {

@@ -111,6 +111,15 @@ Eigen::VectorXd referenceForward(const Policy& p, Eigen::VectorXd x) {
       }
       case LayerKind::kTanh: x = x.array().tanh().matrix(); break;
       case LayerKind::kScale: x = x.cwiseProduct(l.scale); break;
+      case LayerKind::kLayerNorm: {
+        const double mean = x.mean();
+        double var = 0.0;
+        for (Eigen::Index i = 0; i < x.size(); ++i) var += (x[i] - mean) * (x[i] - mean);
+        var /= static_cast<double>(x.size());
+        x = ((x.array() - mean) / std::sqrt(var + l.eps) * l.gamma.array() + l.beta.array()).matrix();
+        break;
+      }
+      case LayerKind::kClamp: x = x.cwiseMax(-l.clip).cwiseMin(l.clip); break;
     }
   }
   return x;
@@ -239,6 +248,59 @@ TEST(Policy, BatchNormMatchesItsFormula) {
       EXPECT_NEAR(y[i], expected, 1e-14 * (1 + std::abs(expected))) << "entry " << i;
     }
   }
+}
+
+// A normalised, clipped state into a layer-normalised trunk (learner.state_clip, learner.layer_norm):
+// the kernels equal the naive forward, the clip bites on the scaled inputs, the file round-trips
+// bit for bit, and bad parameters are rejected naming the layer and field.
+TEST(Policy, LayerNormAndClampMatchTheirFormulasAndRoundTrip) {
+  Rng rng(21);
+  const int s = 20, a = 13;
+  std::vector<Layer> l;
+  l.push_back(randomBatchNorm(rng, s));
+  l.push_back(Layer::clampTo(1.5));
+  l.push_back(randomLinear(rng, s, 32));
+  l.push_back(Layer::layerNorm(randomVector(rng, 32, 0.5, 1.5), randomVector(rng, 32, -0.2, 0.2)));
+  l.push_back(Layer::crelu());
+  l.push_back(randomLinear(rng, 64, a));
+  l.push_back(Layer::tanh());
+  auto p = Policy::fromLayers(metaFor(s, a), l);
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = randomVector(rng, s, -6, 6);
+    const Eigen::VectorXd got = p->act(x), want = referenceForward(*p, x);
+    for (int i = 0; i < a; ++i) EXPECT_NEAR(got[i], want[i], 1e-12) << "entry " << i;
+  }
+  // The clip changes the answer: without it the same network answers otherwise.
+  std::vector<Layer> unclipped = l;
+  unclipped.erase(unclipped.begin() + 1);
+  auto q = Policy::fromLayers(metaFor(s, a), unclipped);
+  ASSERT_TRUE(q.ok());
+  const Eigen::VectorXd big = Eigen::VectorXd::Constant(s, 50.0);
+  EXPECT_GT((p->act(big) - q->act(big)).norm(), 1e-3);
+
+  const std::string path = tempPath("ln");
+  ASSERT_TRUE(savePolicy(*p, path).ok());
+  auto back = loadPolicy(path);
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  ASSERT_EQ(back->layers().size(), l.size());
+  EXPECT_EQ(back->layers()[1].clip, 1.5);
+  EXPECT_EQ(back->layers()[3].gamma, l[3].gamma);
+  EXPECT_EQ(back->layers()[3].eps, l[3].eps);
+  const Eigen::MatrixXd states = randomMatrix(rng, 10, s, 5.0);
+  EXPECT_EQ(p->actBatch(states), back->actBatch(states));
+  std::filesystem::remove(path);
+
+  std::vector<Layer> bad = l;
+  bad[1].clip = 0.0;
+  auto r = Policy::fromLayers(metaFor(s, a), bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("layer 1 (kClamp): clip"), std::string::npos) << r.status().message();
+  bad = l;
+  bad[3].beta = Eigen::VectorXd::Zero(31);
+  r = Policy::fromLayers(metaFor(s, a), bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("layer 3 (kLayerNorm): beta"), std::string::npos) << r.status().message();
 }
 
 TEST(Policy, KernelsMatchANaiveDenseForward) {
