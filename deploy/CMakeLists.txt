@@ -22,8 +22,8 @@ add_library(poise_ik_convert STATIC ik_convert.cpp)
 target_link_libraries(poise_ik_convert PUBLIC poise_ik poise_ik_proto)
 
 # poise_ik_server: the service, hot reload (file watch, DDS weights topic), health, reflection.
-add_library(poise_ik_server STATIC ik_server.cpp)
-target_link_libraries(poise_ik_server PUBLIC poise_ik_convert poise_policy_wire gRPC::grpc++_reflection)
+add_library(poise_ik_server STATIC ik_server.cpp reflection_service.cpp)
+target_link_libraries(poise_ik_server PUBLIC poise_ik_convert poise_policy_wire poise_reflection_proto)
 add_executable(poise-ik-server ik_server_main.cpp)
 target_link_libraries(poise-ik-server PRIVATE poise_ik_server)
 

@@ -70,15 +70,15 @@ services:
 
   # The IK service on loopback, serving the shipped residual policy (the fast preset's robot,
   # `guarded` layout and sizes, so the learner's weights pass the server's fingerprint check) and
-  # taking the learner's weights from the DDS topic once their version (the learner's update
-  # count) is newer than the served policy's.
+  # following this stack's learner, a new run: --follow-any takes its first weights although
+  # their version (the learner's update count) is below the shipped policy's, then newer ones.
   ik-server:
     <<: *poise
     restart: unless-stopped
     command:
       - sh
       - -c
-      - exec poise-ik-server --listen 127.0.0.1:50051 --policy models/poise_fast_residual_policy.bin --follow-training --domain "$$POISE_DOMAIN"
+      - exec poise-ik-server --listen 127.0.0.1:50051 --policy models/poise_fast_residual_policy.bin --follow-training --follow-any --domain "$$POISE_DOMAIN"
 
 volumes:
   run: {}

@@ -1,6 +1,5 @@
 #include "deploy/ik_server.h"
 
-#include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <poll.h>
@@ -23,6 +22,7 @@
 #include "common/atomic_file.h"
 #include "deploy/ik_client.h"
 #include "deploy/raw_unary_service.h"
+#include "deploy/reflection_service.h"
 #include "proto/dds_transport.h"
 #include "proto/ik_service.grpc.pb.h"
 #include "proto/wire_convert.h"
@@ -104,6 +104,10 @@ Status IkServerConfig::validate() const {
   if (max_batch < 1 || max_batch > 100000) return invalidArgument("--max-batch: must be in [1, 100000]");
   if (domain_id > 232) return invalidArgument("--domain: must be in [0, 232]");
   if (policy_watch && policy_path == "none") return invalidArgument("--policy-watch: needs a policy file (--policy)");
+  if (follow_any && !follow_training) return invalidArgument("--follow-any: needs --follow-training");
+  if (max_reflection_streams < 1 || max_reflection_streams > 10000) return invalidArgument("--max-reflection-streams: must be in [1, 10000]");
+  if (reflection_idle.count() < 1 || reflection_idle > std::chrono::hours(24))
+    return invalidArgument("--reflection-idle-ms: must be in [1, 86400000]");
   if (!listensOnLoopbackOnly(listen) && (tls_cert_file.empty() || token.empty()) && !insecure)
     return invalidArgument("--listen " + listen + ": an address other than loopback needs TLS (--tls-cert, --tls-key) and a token (--token or " +
                            "--token-file), or --insecure to serve " + (tls_cert_file.empty() ? "plaintext" : "without a token") + " anyway");
@@ -135,7 +139,8 @@ class IkServer::Impl {
   // request are INVALID_ARGUMENT naming the type; the token is checked before they are parsed.
   class Service final : public RawUnaryService {
    public:
-    explicit Service(Impl* impl) : RawUnaryService([impl](grpc::ServerContext* ctx) { return impl->authorize(ctx); }), impl_(impl) {
+    explicit Service(Impl* impl)
+        : RawUnaryService([impl](grpc::ServerContext* ctx) { return impl->authorize(ctx->client_metadata()); }), impl_(impl) {
       const std::string base = "/" + std::string(v1::IkService::service_full_name()) + "/";
       addUnary<v1::SolveRequest, v1::SolveResponse>(base + "Solve", [this](grpc::ServerContext* ctx, const v1::SolveRequest& req,
                                                                            v1::SolveResponse* resp) { return Solve(ctx, req, resp); });
@@ -266,10 +271,9 @@ class IkServer::Impl {
     Impl* impl_;
   };
 
-  grpc::Status authorize(grpc::ServerContext* ctx) const {
+  grpc::Status authorize(const std::multimap<grpc::string_ref, grpc::string_ref>& md) const {
     const std::string& token = owner_->config_.token;
     if (token.empty()) return grpc::Status::OK;
-    const auto& md = ctx->client_metadata();
     const auto it = md.find("authorization");
     if (it == md.end())
       return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing authorization metadata (expected 'Bearer <token>')");
@@ -291,14 +295,48 @@ class IkServer::Impl {
     return served_;
   }
 
-  // Builds a solver with `policy` replacing the one for its hand and publishes it.
-  Status install(Policy policy, const std::string& source, uint64_t checksum, bool require_newer) {
+  // When a new policy may replace the served one of its hand.
+  enum class Take {
+    kAlways,            // a file the user named (--policy, --policy-watch)
+    kNewer,             // a higher version (offerPolicy; --follow-any after its first weights)
+    kNewerSameLineage,  // also the served policy's lineage (--follow-training)
+  };
+
+  // How `offered` differs from `served` in lineage, empty when it does not. The wire fingerprint
+  // has already matched the robot, state layout and sizes; preset and residual mode say which kind
+  // of training made the weights, so that a run of another kind cannot replace the served policy.
+  static std::string lineageDifference(const PolicyMeta& served, const PolicyMeta& offered) {
+    std::string d;
+    auto compare = [&](const std::string& what, const std::string& a, const std::string& b) {
+      if (a != b) d += (d.empty() ? "" : ", ") + what + " '" + b + "' (served '" + a + "')";
+    };
+    compare("preset", served.preset, offered.preset);
+    compare("residual", served.residual, offered.residual);
+    return d;
+  }
+
+  // Builds a solver with `policy` replacing the one for its hand and publishes it. A policy that
+  // `take` does not allow is kFailedPrecondition, *kind saying why ("not newer", "another lineage").
+  Status install(Policy policy, const std::string& source, uint64_t checksum, Take take, std::string* kind = nullptr) {
     std::lock_guard<std::mutex> lock(reload_mutex_);
     const std::string hand = policy.meta().hand;
     auto it = policies_.find(hand);
-    if (require_newer && it != policies_.end() && it->second.meta().version >= policy.meta().version)
-      return Status(StatusCode::kFailedPrecondition, source + ": version " + std::to_string(policy.meta().version) +
-                                                         " is not newer than the served " + std::to_string(it->second.meta().version));
+    if (take != Take::kAlways && it != policies_.end()) {
+      const PolicyMeta& served = it->second.meta();
+      const std::string served_text = "the served policy of hand '" + hand + "' (version " + std::to_string(served.version) + ")";
+      const std::string difference = take == Take::kNewerSameLineage ? lineageDifference(served, policy.meta()) : "";
+      if (!difference.empty()) {
+        if (kind) *kind = "another lineage";
+        return Status(StatusCode::kFailedPrecondition, "another lineage than " + served_text + ": " + difference +
+                                                           " (--follow-any takes any lineage)");
+      }
+      if (served.version >= policy.meta().version) {
+        if (kind) *kind = "not newer";
+        return Status(StatusCode::kFailedPrecondition,
+                      "not newer than " + served_text +
+                          (take == Take::kNewerSameLineage ? "; a new learner counts its updates from 0 (--follow-any takes a new run's weights)" : ""));
+      }
+    }
     std::map<std::string, Policy> next = policies_;
     next.insert_or_assign(hand, policy);
     std::vector<Policy> list;
@@ -330,7 +368,7 @@ class IkServer::Impl {
     auto p = decodePolicy(bytes, path, model_->fingerprint);
     if (!p.ok()) return p.status();
     const uint64_t version = p->meta().version;
-    POISE_RETURN_IF_ERROR(install(std::move(p).value(), path, sum, /*require_newer=*/false));
+    POISE_RETURN_IF_ERROR(install(std::move(p).value(), path, sum, Take::kAlways));
     ++reloads_;
     logLine("policy reloaded from " + path + ": version " + std::to_string(version) + ", checksum " + hex(sum));
     return Status::Ok();
@@ -367,30 +405,57 @@ class IkServer::Impl {
     ::close(in);
   }
 
+  // Which of this robot's state layouts a foreign fingerprint stands for: the usual cause of a
+  // rejection is a policy file of another layout than the learner's (extended vs guarded).
+  std::string layoutHint(uint64_t fingerprint, const std::string& served_layout) const {
+    const int n = model_->numActuated();
+    for (const std::string layout : {"paper", "extended", "guarded"}) {
+      if (wire::wireFingerprint(model_->fingerprint, layout, ReachEnv::stateSizeFor(layout, n), n) != fingerprint) continue;
+      return "; the weights are for the '" + layout + "' state layout, the served policy's is '" + served_layout +
+             "': serve a policy of the learner's layout (" +
+             (layout == "guarded" ? "for a `fast` run models/poise_fast_residual_policy.bin, or the run's own policy.bin)"
+                                  : "the run's own policy.bin)");
+    }
+    return "";
+  }
+
   void ddsLoop() {
     const int n = model_->numActuated();
-    std::map<std::string, uint64_t> rejected;
+    const std::string source = "dds weights topic (domain " + std::to_string(owner_->config_.domain_id) + ")";
+    std::map<std::string, uint64_t> rejected, not_taken;
     const std::function<void(const poise_wire_PolicyWeights&)> on_weights = [&](const poise_wire_PolicyWeights& msg) {
       const std::shared_ptr<const ServedSolver> cur = current();
       const std::string layout = cur->policy.present ? cur->policy.meta.state_layout : env_.state;
       const int state_size = ReachEnv::stateSizeFor(layout, n);
       const uint64_t fp = wire::wireFingerprint(model_->fingerprint, layout, state_size, n);
       auto p = wire::policyFromWire(msg, fp, model_->fingerprint, state_size, n);
-      Status st = p.ok() ? Status::Ok() : p.status();
-      uint64_t version = 0;
-      if (p.ok()) {
-        version = p->meta().version;
-        const std::vector<uint8_t> bytes = encodePolicy(*p);
-        // The learner's first weights replace a policy from a file whatever their version (a new
-        // run counts its updates from 0, below any shipped policy's); after that, newer only.
-        const std::string source = "dds weights topic (domain " + std::to_string(owner_->config_.domain_id) + ")";
-        const bool from_topic = cur->policy.present && cur->policy.source == source;
-        st = install(std::move(p).value(), source, checksumOf(bytes), /*require_newer=*/from_topic);
-        if (st.code() == StatusCode::kFailedPrecondition) return;  // stale or repeated: not an error
+      if (!p.ok()) {
+        const std::string reason = wire::rejectionReason(p.status());
+        const uint64_t k = ++rejected[reason];
+        if (k <= 5 || k % 100 == 0)
+          logLine("rejected weights (" + std::to_string(k) + " so far for " + reason + "): " + p.status().message() +
+                  (reason == "PolicyWeights.fingerprint" ? layoutHint(msg.fingerprint, layout) : ""));
+        return;
       }
+      const uint64_t version = p->meta().version;
+      const uint64_t sum = checksumOf(encodePolicy(*p));
+      if (cur->policy.present && cur->policy.meta.version == version && cur->policy.checksum == sum) return;  // the same weights again
+      // --follow-training: newer weights of the served lineage only, so a new learner's untrained
+      // first weights (version 0) never replace a trained policy. --follow-any: the first weights
+      // from the topic whatever their version and lineage (a new run), then newer ones.
+      const bool from_topic = cur->policy.present && cur->policy.source == source;
+      const Take take = owner_->config_.follow_any ? (from_topic ? Take::kNewer : Take::kAlways) : Take::kNewerSameLineage;
+      std::string kind;
+      const Status st = install(std::move(p).value(), source, sum, take, &kind);
       if (st.ok()) {
         ++reloads_;
         logLine("policy weights version " + std::to_string(version) + " taken from the DDS weights topic");
+        return;
+      }
+      if (st.code() == StatusCode::kFailedPrecondition) {
+        const uint64_t k = ++not_taken[kind];
+        if (k <= 5 || k % 100 == 0)
+          logLine("weights version " + std::to_string(version) + " not taken (" + kind + ", " + std::to_string(k) + " so far): " + st.message());
         return;
       }
       const uint64_t k = ++rejected[wire::rejectionReason(st)];
@@ -417,6 +482,7 @@ class IkServer::Impl {
   std::atomic<uint64_t> reloads_{0};
 
   std::unique_ptr<Service> service_;
+  std::unique_ptr<ReflectionService> reflection_;  // declared before server_: it outlives the server
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   int threads_ = 1;  // serving threads, also the workers of one batch
@@ -455,7 +521,7 @@ Result<std::unique_ptr<IkServer>> IkServer::create(IkServerConfig config) {
     if (!p.ok())
       return p.status().withContext("--policy (robot '" + im.model_->name + "', " + im.model_->config_path + ", fingerprint " +
                                     fingerprintHex(im.model_->fingerprint) + ")");
-    POISE_RETURN_IF_ERROR(im.install(std::move(p).value(), im.policy_path_, checksumOf(bytes), false).withContext("--policy"));
+    POISE_RETURN_IF_ERROR(im.install(std::move(p).value(), im.policy_path_, checksumOf(bytes), Impl::Take::kAlways).withContext("--policy"));
   }
   return s;
 }
@@ -482,14 +548,27 @@ Status IkServer::start() {
   } else {
     creds = grpc::InsecureServerCredentials();
   }
+  // Health: gRPC's default service, a callback service (a Watch holds no serving thread).
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   const int threads = config_.threads > 0 ? config_.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   im.threads_ = threads;
   im.service_ = std::make_unique<Impl::Service>(&im);
+  // Reflection on the callback API with a cap and an idle limit (deploy/reflection_service.h):
+  // grpc++_reflection's sync streams each held a serving thread, and idle ones starved Solve.
+  ReflectionLimits limits;
+  limits.max_streams = config_.max_reflection_streams;
+  limits.idle = config_.reflection_idle;
+  im.reflection_ = std::make_unique<ReflectionService>(
+      std::vector<std::string>{v1::IkService::service_full_name(), "grpc.health.v1.Health", "grpc.reflection.v1alpha.ServerReflection"}, limits,
+      [&im](const grpc::CallbackServerContext& ctx) { return im.authorize(ctx.client_metadata()); }, logLine);
   grpc::ServerBuilder b;
   b.AddListeningPort(config_.listen, creds, &im.port_);
+  // The port is this server's alone: with SO_REUSEPORT (gRPC's default) a second server on it
+  // started too and the kernel spread the connections between both, so a client got answers from
+  // either, alternately (another policy, another version).
+  b.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   b.RegisterService(im.service_.get());
+  b.RegisterService(im.reflection_.get());
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, threads);
   b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
   // Idle pollers kept per queue: with gRPC's default (2) a thread is created and destroyed around
@@ -501,13 +580,15 @@ Status IkServer::start() {
   // The sync server runs each call on a thread of its own; the quota bounds them. When it is
   // reached, new calls get RESOURCE_EXHAUSTED ("Server Threadpool Exhausted") instead of queueing:
   // 4 * threads + 8 rejected calls with 8 concurrent clients on 2 cores. Idle pollers count too.
+  // Only the unary IkService calls run here: the streams (reflection, health watches) are
+  // callback services, so they cannot take these threads.
   grpc::ResourceQuota quota("poise-ik-server");
   quota.SetMaxThreads(64 + threads * (kMaxPollers + 8));
   b.SetResourceQuota(quota);
   im.server_ = b.BuildAndStart();
   if (!im.server_ || im.port_ == 0) {
     im.server_.reset();
-    return Status(StatusCode::kUnavailable, "--listen: cannot bind " + config_.listen);
+    return Status(StatusCode::kUnavailable, "--listen: cannot bind " + config_.listen + " (another process on that port, or not an address of this host)");
   }
   if (auto* health = im.server_->GetHealthCheckService()) {
     health->SetServingStatus(true);
@@ -534,6 +615,7 @@ void IkServer::shutdown(std::chrono::milliseconds grace) {
   if (!im.started_ || im.stopped_) return;
   im.stopped_ = true;
   im.stopping_ = true;
+  if (im.reflection_) im.reflection_->shutdown();  // idle streams would hold the shutdown to its grace
   if (im.server_) {
     if (auto* health = im.server_->GetHealthCheckService()) health->Shutdown();
     im.server_->Shutdown(std::chrono::system_clock::now() + grace);
@@ -562,7 +644,7 @@ Status IkServer::reloadPolicyFile() {
 
 Status IkServer::offerPolicy(Policy policy, const std::string& source) {
   const uint64_t sum = checksumOf(encodePolicy(policy));
-  POISE_RETURN_IF_ERROR(impl_->install(std::move(policy), source, sum, /*require_newer=*/true));
+  POISE_RETURN_IF_ERROR(impl_->install(std::move(policy), source, sum, Impl::Take::kNewer));
   ++impl_->reloads_;
   return Status::Ok();
 }

@@ -18,18 +18,31 @@
 //   finished past it, is DEADLINE_EXCEEDED with the answer so far serialized in the binary trailer
 //   kBestAnswerTrailer (at most 7 KiB: paths, then a batch's last results, left out to fit).
 //   SolveBatch also checks between queries and ends at the first query cut short.
-// - Auth: with a token, IkService calls need metadata "authorization: Bearer <token>" (compared in
-//   constant time), else UNAUTHENTICATED. Health and reflection stay open (load balancers and
-//   tools probe them without credentials). With tls_cert_file and tls_key_file the port serves TLS
-//   only.
+// - Auth: with a token, IkService calls and reflection streams need metadata "authorization:
+//   Bearer <token>" (compared in constant time), else UNAUTHENTICATED. Health stays open (load
+//   balancers and probes check it without credentials). With tls_cert_file and tls_key_file the
+//   port serves TLS only.
+// - Streams never starve the IK calls: only the unary IkService methods run on the sync server's
+//   threads. Reflection (deploy/reflection_service.h) and health watches (gRPC's default health
+//   service) are callback services that hold no thread while open; reflection streams are capped
+//   (max_reflection_streams, one more is RESOURCE_EXHAUSTED naming the cap) and ended after
+//   reflection_idle without a request.
+// - Binding: the port is the server's alone (GRPC_ARG_ALLOW_REUSEPORT off): a second server on it
+//   fails start() naming the address, instead of sharing the port with the first (SO_REUSEPORT,
+//   gRPC's default, spread the connections between both).
 // - Hot reload: the served solver is a std::shared_ptr<const IkSolver> swapped under a mutex; a call
 //   keeps the solver it started with. policy_watch: inotify on the policy file's folder; when the
 //   file's content changes (write + close, or an atomic rename over it) it is loaded and checked
 //   (checksum, robot fingerprint, shapes); a bad file is logged and the old policy keeps serving.
 //   follow_training: subscribes to the DDS weights topic (proto/dds_transport.h, transient-local,
-//   so the latest weights arrive at once) as poise-actor does; the first weights from the topic
-//   replace a policy loaded from a file whatever their version (a new learner counts from 0), later
-//   ones only when newer than the served policy's; foreign ones are counted and logged.
+//   so the latest weights arrive at once) as poise-actor does. Weights must fit the served policy's
+//   robot, state layout and action size (else rejected, counted and logged per reason, naming the
+//   layout they are for), and replace the policy of their hand only when they are of its lineage
+//   (same preset and residual mode) and of a higher version (a hand without a policy takes the
+//   first that fit): a new learner counts its updates from 0, so its untrained first weights never
+//   replace a trained policy. follow_any also takes
+//   another lineage, and the first weights from the topic whatever their version (then newer
+//   ones). Weights not taken are counted and logged ("weights version V not taken: ...").
 // - shutdown(grace): health NOT_SERVING, stops accepting, lets calls in flight finish for up to
 //   `grace`, cancels the rest, stops the watcher threads and joins them. The destructor calls it.
 // - Thread-safe: start() and shutdown() from one owning thread; everything else from any thread.
@@ -58,11 +71,16 @@ struct IkServerConfig {
   // A listen address other than loopback needs TLS and a token, or this (plaintext and/or no auth
   // on a network, logged as a warning at start).
   bool insecure = false;
-  bool follow_training = false;        // take newer weights from the DDS weights topic
+  bool follow_training = false;        // take newer weights of the served lineage from the DDS weights topic
+  bool follow_any = false;             // with follow_training: any lineage, the first weights whatever their version
   uint32_t domain_id = 0;              // DDS domain for follow_training
   dds::NetworkConfig network;          // its interface and peers (proto/dds_network.h)
   int threads = 0;                     // serving threads; 0: the number of cores
   int max_batch = kDefaultMaxBatch;
+  // Reflection is a developer's tool (grpcurl opens a stream, asks, closes it within milliseconds):
+  // a few streams at once are plenty, and an idle one only holds a slot.
+  int max_reflection_streams = 16;
+  std::chrono::milliseconds reflection_idle{30000};
 
   Status validate() const;
 };

@@ -13,7 +13,8 @@ namespace {
 constexpr const char* kUsage =
     "usage: poise-ik-server [--robot CFG] [--policy FILE|none] [--listen HOST:PORT] [--port N]\n"
     "                       [--tls-cert PEM --tls-key PEM] [--token T | --token-file FILE]\n"
-    "                       [--policy-watch] [--follow-training] [--domain D] [--threads N] [--max-batch N]\n"
+    "                       [--policy-watch] [--follow-training [--follow-any]] [--domain D] [--threads N] [--max-batch N]\n"
+    "                       [--max-reflection-streams 16] [--reflection-idle-ms 30000]\n"
     "                       [--insecure]   (needed to serve a non-loopback address without TLS and a token)\n"
     "                       [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML] [--set dds.KEY=V]\n"
     "  defaults: the shipped robot and models/poise_fast_policy.bin, 127.0.0.1:50051 (--port 0: any free port)\n";
@@ -39,8 +40,9 @@ std::string withPort(const std::string& listen, int port) {
 int main(int argc, char** argv) {
   using poise::cli::Flags;
   Flags flags({"--robot", "--policy", "--listen", "--port", "--tls-cert", "--tls-key", "--token", "--token-file", "--domain", "--threads",
-               "--max-batch", "--dds-interface", "--dds-peers", poise::dds::kNetworkConfigFlag},
-              {"--set"}, {"--policy-watch", "--follow-training", "--insecure", "--help"});
+               "--max-batch", "--max-reflection-streams", "--reflection-idle-ms", "--dds-interface", "--dds-peers",
+               poise::dds::kNetworkConfigFlag},
+              {"--set"}, {"--policy-watch", "--follow-training", "--follow-any", "--insecure", "--help"});
   if (poise::Status st = flags.parse(argc, argv, 1); !st.ok()) return fail(st, true);
   if (flags.has("--help")) {
     std::fputs(kUsage, stdout);
@@ -55,6 +57,7 @@ int main(int argc, char** argv) {
   cfg.tls_key_file = flags.get("--tls-key");
   cfg.policy_watch = flags.has("--policy-watch");
   cfg.follow_training = flags.has("--follow-training");
+  cfg.follow_any = flags.has("--follow-any");
   cfg.insecure = flags.has("--insecure");
   // The DDS network of --follow-training: its flags, then --set dds.* (the server has no other keys).
   std::vector<std::string> network_sets = flags.configAssignments(poise::dds::networkFlagAliases());
@@ -63,8 +66,9 @@ int main(int argc, char** argv) {
     return fail(st);
   if (!network_sets.empty()) return fail(poise::invalidArgument("--set " + network_sets.front() + ": only dds.* keys apply to poise-ik-server"));
   auto port = flags.getInt("--port", -1), domain = flags.getInt("--domain", 0), threads = flags.getInt("--threads", 0),
-       max_batch = flags.getInt("--max-batch", cfg.max_batch);
-  for (const auto* r : {&port, &domain, &threads, &max_batch})
+       max_batch = flags.getInt("--max-batch", cfg.max_batch), max_streams = flags.getInt("--max-reflection-streams", cfg.max_reflection_streams),
+       idle_ms = flags.getInt("--reflection-idle-ms", static_cast<int>(cfg.reflection_idle.count()));
+  for (const auto* r : {&port, &domain, &threads, &max_batch, &max_streams, &idle_ms})
     if (!r->ok()) return fail(r->status());
   if (flags.has("--port")) {
     if (*port < 0 || *port > 65535) return fail(poise::invalidArgument("--port: must be in [0, 65535]"));
@@ -74,6 +78,8 @@ int main(int argc, char** argv) {
   cfg.domain_id = static_cast<uint32_t>(*domain);
   cfg.threads = *threads;
   cfg.max_batch = *max_batch;
+  cfg.max_reflection_streams = *max_streams;
+  cfg.reflection_idle = std::chrono::milliseconds(*idle_ms);
   if (flags.has("--token") && flags.has("--token-file")) return fail(poise::invalidArgument("--token and --token-file: give one"));
   cfg.token = flags.get("--token");
   if (flags.has("--token-file")) {

@@ -52,3 +52,6 @@ function(poise_grpc_generate target)
 endfunction()
 
 poise_grpc_generate(poise_ik_proto proto/ik_service.proto)
+# The standard server reflection (v1alpha), served by poise-ik-server's own callback-API service
+# (deploy/reflection_service.h) instead of grpc++_reflection; never linked beside another copy.
+poise_grpc_generate(poise_reflection_proto proto/grpc_reflection.proto)

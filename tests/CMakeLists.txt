@@ -1,10 +1,16 @@
 include(GoogleTest)
+# poise_test(NAME [LABEL unit|integration|e2e] LIBS...): `ctest -L LABEL` runs one kind.
 function(poise_test name)
+  cmake_parse_arguments(PT "" "LABEL" "" ${ARGN})
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${PT_UNPARSED_ARGUMENTS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE POISE_SHARED_DIR="${POISE_SHARED_DIR}"
     POISE_MODELS_DIR="${POISE_MODELS_DIR}" POISE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  if(PT_LABEL)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${PT_LABEL})
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 poise_test(test_robot_model poise_common)
@@ -44,7 +50,8 @@ add_dependencies(test_launcher poise poise-replay poise-learner poise-actor)
 # The gRPC IK service against a real poise-ik-server (targets from proto/ and deploy/); the
 # health and reflection client stubs are generated from tests/grpc_std/.
 poise_grpc_generate(poise_grpc_std_client tests/grpc_std/health_client.proto tests/grpc_std/reflection_client.proto)
-poise_test(test_ik_service poise_ik_grpc poise_grpc_std_client poise_policy_wire poise_common)
+# integration: real poise-ik-server processes on loopback (and DDS on loopback for the weights topic).
+poise_test(test_ik_service LABEL integration poise_ik_grpc poise_grpc_std_client poise_policy_wire poise_common)
 target_link_libraries(test_ik_service PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(test_ik_service PRIVATE POISE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(test_ik_service poise-ik-server poise)

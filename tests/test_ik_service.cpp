@@ -766,6 +766,19 @@ TEST_F(IkService, ReflectionListsAndDescribesTheService) {
     }
   }
   EXPECT_TRUE(found);
+  // By file name, with its imports; an unknown symbol is an error response, the stream goes on.
+  refl::ServerReflectionRequest by_name;
+  by_name.set_file_by_filename("proto/ik_service.proto");
+  ASSERT_TRUE(stream->Write(by_name));
+  ASSERT_TRUE(stream->Read(&resp));
+  ASSERT_TRUE(resp.has_file_descriptor_response()) << resp.DebugString();
+  EXPECT_GE(resp.file_descriptor_response().file_descriptor_proto_size(), 1);
+  refl::ServerReflectionRequest unknown;
+  unknown.set_file_containing_symbol("no.such.Symbol");
+  ASSERT_TRUE(stream->Write(unknown));
+  ASSERT_TRUE(stream->Read(&resp));
+  ASSERT_TRUE(resp.has_error_response()) << resp.DebugString();
+  EXPECT_EQ(resp.error_response().error_code(), static_cast<int>(grpc::StatusCode::NOT_FOUND));
   stream->WritesDone();
   EXPECT_TRUE(stream->Finish().ok());
 }
@@ -1006,14 +1019,18 @@ TEST(IkServiceReload, PolicyFileWatch) {
   EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
 }
 
+// The documented way to follow a new `fast` run (docs/ik_service.md): the residual policy (the
+// learner's robot, `guarded` layout and sizes) with --follow-any, which takes the run's first
+// weights whatever their version, then newer ones only.
 TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
-  auto shipped = loadPolicy(kPolicyPath, test::defaultRobot()->fingerprint);
+  const std::string residual_path = std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin";
+  auto shipped = loadPolicy(residual_path, test::defaultRobot()->fingerprint);
   ASSERT_TRUE(shipped.ok());
-  // Domains 1..39: the DDS integration test uses 40..219 and the launcher test 220..231, and the
-  // weights this test publishes (the shipped policy's fingerprint) would reach their actors when
-  // ctest runs them side by side.
+  // Domains 1..39: the DDS integration test uses 40..214, the DDS network test 215, the lineage
+  // test below 216 and the launcher test 217..232, and the weights this test publishes (the shipped
+  // policy's fingerprint) would reach their actors when ctest runs them side by side.
   const uint32_t domain = 1 + static_cast<uint32_t>(::getpid() % 39);
-  auto server = startServer({"--follow-training", "--domain", std::to_string(domain)}, "dds");
+  auto server = startServer({"--policy", residual_path, "--follow-training", "--follow-any", "--domain", std::to_string(domain)}, "dds");
   ASSERT_NE(server, nullptr);
   auto participant = dds::Participant::create(domain);
   ASSERT_TRUE(participant.ok()) << participant.status().message();
@@ -1048,6 +1065,271 @@ TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
   v1::GetModelInfoResponse info;
   ASSERT_TRUE(c->modelInfo(&info, milliseconds(5000)).ok());
   EXPECT_EQ(info.policy_version(), v);
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+
+// ---- streams: reflection and health watches beside the unary IK calls ----
+
+namespace refl = grpc::reflection::v1alpha;
+using ReflectionStream = grpc::ClientReaderWriter<refl::ServerReflectionRequest, refl::ServerReflectionResponse>;
+
+// A reflection stream that asked list_services once and then stays open without a word, as an
+// idle client (or an attacker) leaves it; its deadline bounds it.
+struct IdleReflection {
+  grpc::ClientContext ctx;
+  std::unique_ptr<ReflectionStream> stream;
+  bool answered = false;
+  grpc::Status status;  // when not answered: how the server ended the stream
+  void close() {
+    if (!answered) return;
+    ctx.TryCancel();
+    status = stream->Finish();
+    answered = false;
+  }
+};
+
+std::unique_ptr<IdleReflection> openIdleReflection(refl::ServerReflection::Stub& stub, milliseconds life, const std::string& token = "") {
+  auto s = std::make_unique<IdleReflection>();
+  s->ctx.set_deadline(std::chrono::system_clock::now() + life);
+  if (!token.empty()) s->ctx.AddMetadata("authorization", "Bearer " + token);
+  s->stream = stub.ServerReflectionInfo(&s->ctx);
+  refl::ServerReflectionRequest list;
+  list.set_list_services("");
+  refl::ServerReflectionResponse resp;
+  s->answered = s->stream->Write(list) && s->stream->Read(&resp) && resp.has_list_services_response();
+  if (!s->answered) s->status = s->stream->Finish();
+  return s;
+}
+
+// Idle reflection streams and health watches must not starve the unary IK calls. grpc++_reflection
+// is a sync-server service: each open stream held one of the server's threads, and with 128 of them
+// (the quota is 96 threads at --threads 2) every Solve was RESOURCE_EXHAUSTED "Server Threadpool
+// Exhausted", token or not, until they closed. --threads 2 makes the count independent of the cores.
+TEST(IkServiceStreams, IdleReflectionStreamsAndHealthWatchesDoNotStarveSolve) {
+  auto server = startServer({"--threads", "2"}, "streams");
+  ASSERT_NE(server, nullptr);
+  auto client = clientFor(server->address());
+  auto stub = refl::ServerReflection::NewStub(client->channel());
+  constexpr int kStreams = 128, kWatches = 64;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::unique_ptr<IdleReflection>> streams;
+  int answered = 0;
+  for (int i = 0; i < kStreams; ++i) {
+    streams.push_back(openIdleReflection(*stub, milliseconds(60000)));
+    const IdleReflection& s = *streams.back();
+    answered += s.answered;
+    // A refused stream says what is exhausted (not the thread pool: streams hold no thread).
+    if (!s.answered) {
+      EXPECT_EQ(s.status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << i << ": " << s.status.error_message();
+      EXPECT_NE(s.status.error_message().find("reflection streams"), std::string::npos) << i << ": " << s.status.error_message();
+    }
+  }
+  auto health = grpc::health::v1::Health::NewStub(client->channel());
+  std::vector<std::unique_ptr<grpc::ClientContext>> watch_ctx;
+  std::vector<std::unique_ptr<grpc::ClientReader<grpc::health::v1::HealthCheckResponse>>> watches;
+  int watching = 0;
+  for (int i = 0; i < kWatches; ++i) {
+    watch_ctx.push_back(std::make_unique<grpc::ClientContext>());
+    watch_ctx.back()->set_deadline(std::chrono::system_clock::now() + milliseconds(60000));
+    watches.push_back(health->Watch(watch_ctx.back().get(), grpc::health::v1::HealthCheckRequest()));
+    grpc::health::v1::HealthCheckResponse hr;
+    watching += watches.back()->Read(&hr) && hr.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+  }
+  const double open_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_GT(answered, 0);
+  EXPECT_EQ(watching, kWatches);
+  // With all of them open, the unary calls answer (each on a fresh channel too: a new connection).
+  const std::vector<Goal> goals = randomGoals(21, 4);
+  int ok = 0;
+  double worst_ms = 0.0;
+  for (const Goal& g : goals) {
+    const std::unique_ptr<IkClient> fresh = clientFor(server->address());
+    for (IkClient* c : {client.get(), fresh.get()}) {
+      v1::SolveResponse resp;
+      const auto s0 = std::chrono::steady_clock::now();
+      const grpc::Status st = c->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000));
+      worst_ms = std::max(worst_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
+      EXPECT_TRUE(st.ok()) << ikrpc::grpcCodeName(st.error_code()) << ": " << st.error_message();
+      ok += st.ok();
+    }
+  }
+  v1::GetModelInfoResponse info;
+  const grpc::Status st = client->modelInfo(&info, milliseconds(5000));
+  EXPECT_TRUE(st.ok()) << ikrpc::grpcCodeName(st.error_code()) << ": " << st.error_message();
+  std::printf("%d reflection streams opened in %.2f s (%d answered, %d refused), %d health watches; %d of %zu Solve OK, slowest %.1f ms\n",
+              kStreams, open_s, answered, kStreams - answered, watching, ok, 2 * goals.size(), worst_ms);
+  for (auto& s : streams) s->close();
+  for (size_t i = 0; i < watches.size(); ++i) {
+    watch_ctx[i]->TryCancel();
+    watches[i]->Finish();
+  }
+  // The slots are free again once the server has seen the streams end (asynchronously).
+  bool reopened = false;
+  for (int t = 0; t < 50 && !reopened; ++t) {
+    auto again = openIdleReflection(*stub, milliseconds(5000));
+    reopened = again->answered;
+    again->close();
+    if (!reopened) std::this_thread::sleep_for(milliseconds(100));
+  }
+  EXPECT_TRUE(reopened);
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+// The cap and the idle limit: with --max-reflection-streams 2 a third stream is refused at once,
+// RESOURCE_EXHAUSTED naming what is exhausted and the flag; a stream without a request for
+// --reflection-idle-ms is ended by the server, which frees its slot; one that keeps asking stays.
+TEST(IkServiceStreams, ReflectionStreamCapAndIdleLimit) {
+  auto server = startServer({"--max-reflection-streams", "2", "--reflection-idle-ms", "500"}, "stream_cap");
+  ASSERT_NE(server, nullptr);
+  auto client = clientFor(server->address());
+  auto stub = refl::ServerReflection::NewStub(client->channel());
+  auto idle = openIdleReflection(*stub, milliseconds(10000));
+  ASSERT_TRUE(idle->answered) << idle->status.error_message();
+  const auto idle_since = std::chrono::steady_clock::now();
+  auto busy = openIdleReflection(*stub, milliseconds(10000));
+  ASSERT_TRUE(busy->answered) << busy->status.error_message();
+  auto third = openIdleReflection(*stub, milliseconds(10000));
+  ASSERT_FALSE(third->answered);
+  EXPECT_EQ(third->status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << third->status.error_message();
+  EXPECT_NE(third->status.error_message().find("2 reflection streams open"), std::string::npos) << third->status.error_message();
+  EXPECT_NE(third->status.error_message().find("--max-reflection-streams"), std::string::npos) << third->status.error_message();
+  // The idle one is ended by the server (its Read returns), while the busy one asks every 150 ms.
+  double idle_closed_s = -1.0;
+  std::thread reader([&] {
+    refl::ServerReflectionResponse r;
+    if (!idle->stream->Read(&r)) idle_closed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - idle_since).count();
+  });
+  int busy_answers = 0;
+  for (int i = 0; i < 8; ++i) {
+    std::this_thread::sleep_for(milliseconds(150));
+    refl::ServerReflectionRequest list;
+    list.set_list_services("");
+    refl::ServerReflectionResponse r;
+    busy_answers += busy->stream->Write(list) && busy->stream->Read(&r) && r.has_list_services_response();
+  }
+  reader.join();  // bounded by the stream's 10 s deadline
+  EXPECT_EQ(busy_answers, 8);
+  const grpc::Status ended = idle->stream->Finish();
+  idle->answered = false;
+  EXPECT_EQ(ended.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << ended.error_message();
+  EXPECT_NE(ended.error_message().find("idle"), std::string::npos) << ended.error_message();
+  EXPECT_GE(idle_closed_s, 0.45);
+  EXPECT_LT(idle_closed_s, 3.0);
+  std::printf("idle reflection stream ended after %.2f s (limit 0.5 s): %s\n", idle_closed_s, ended.error_message().c_str());
+  // Its slot is free: a new stream is answered.
+  auto again = openIdleReflection(*stub, milliseconds(10000));
+  EXPECT_TRUE(again->answered) << again->status.error_message();
+  again->close();
+  busy->close();
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+// With a token, a reflection stream needs it too (an open stream holds one of the capped slots);
+// health stays open for probes.
+TEST(IkServiceStreams, ReflectionNeedsTheTokenWhenOneIsSet) {
+  auto server = startServer({"--token", "refl-token"}, "stream_token");
+  ASSERT_NE(server, nullptr);
+  auto client = clientFor(server->address());
+  auto stub = refl::ServerReflection::NewStub(client->channel());
+  auto without = openIdleReflection(*stub, milliseconds(5000));
+  EXPECT_FALSE(without->answered);
+  EXPECT_EQ(without->status.error_code(), grpc::StatusCode::UNAUTHENTICATED) << without->status.error_message();
+  auto wrong = openIdleReflection(*stub, milliseconds(5000), "nope");
+  EXPECT_EQ(wrong->status.error_code(), grpc::StatusCode::UNAUTHENTICATED) << wrong->status.error_message();
+  auto with = openIdleReflection(*stub, milliseconds(5000), "refl-token");
+  EXPECT_TRUE(with->answered) << with->status.error_message();
+  with->close();
+  auto health = grpc::health::v1::Health::NewStub(client->channel());
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+  grpc::health::v1::HealthCheckResponse hr;
+  EXPECT_TRUE(health->Check(&ctx, grpc::health::v1::HealthCheckRequest(), &hr).ok());
+  EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
+}
+
+// Two servers on one port: gRPC sets SO_REUSEPORT by default, so the second one bound too and the
+// kernel spread new connections between them (answers from either, alternately). The second must
+// fail to bind and exit 1 naming the address; the first keeps answering.
+TEST(IkServiceStartup, SecondServerOnTheSamePortFailsToBind) {
+  auto first = startServer({}, "port_first");
+  ASSERT_NE(first, nullptr);
+  const auto t0 = std::chrono::steady_clock::now();
+  // `timeout` bounds the old behaviour, a second server that serves until killed.
+  const CommandResult r = runCommand("timeout -k 5 20 " + kServerExe + " --port " + std::to_string(first->port()));
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find(first->address()), std::string::npos) << r.out;
+  std::printf("second server on %s: exit %d after %.2f s: %s", first->address().c_str(), r.code, secs, r.out.c_str());
+  // The first still answers, on a new connection each time.
+  const Goal g = randomGoals(22, 1)[0];
+  for (int i = 0; i < 6; ++i) {
+    v1::SolveResponse resp;
+    const grpc::Status st = clientFor(first->address())->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000));
+    EXPECT_TRUE(st.ok()) << i << ": " << st.error_message();
+  }
+  ASSERT_TRUE(first->running()) << first->log();
+  EXPECT_EQ(first->stop(milliseconds(10000)), 0) << first->log();
+}
+
+// --follow-training serving the shipped residual policy (v243104, the `fast` preset's lineage): a
+// new learner's untrained first weights (v0) must not replace it; newer weights of the same lineage
+// do; weights of another lineage (another preset) do not, whatever their version. Domain 216: no
+// other test's (DDS integration 40..214, DDS network 215, launcher 217..232, the other weights test
+// here 1..39), since these weights would reach the actors of a test on the same domain.
+TEST(IkServiceReload, FollowTrainingTakesOnlyNewerWeightsOfTheServedLineage) {
+  const std::string residual_path = std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin";
+  auto shipped = loadPolicy(residual_path, test::defaultRobot()->fingerprint);
+  ASSERT_TRUE(shipped.ok()) << shipped.status().message();
+  const uint64_t v0 = shipped->meta().version;
+  constexpr uint32_t kDomain = 216;
+  auto server = startServer({"--policy", residual_path, "--follow-training", "--domain", std::to_string(kDomain)}, "lineage");
+  ASSERT_NE(server, nullptr);
+  auto participant = dds::Participant::create(kDomain);
+  ASSERT_TRUE(participant.ok()) << participant.status().message();
+  auto writer = dds::Writer::create<poise_wire_PolicyWeights>(**participant);
+  ASSERT_TRUE(writer.ok()) << writer.status().message();
+  ASSERT_TRUE((*writer)->waitForReaders(1, milliseconds(10000)).ok());
+  auto c = clientFor(server->address());
+  auto publish = [&](const Policy& p) {
+    const std::vector<uint8_t> bytes = encodePolicy(p);
+    poise_wire_PolicyWeights msg;
+    wire::weightsToWire(bytes, p.meta(), p.meta().version, &msg);
+    ASSERT_TRUE((*writer)->write(&msg).ok());
+  };
+  auto logHas = [&](const std::string& what) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (server->log().find(what) == std::string::npos && std::chrono::steady_clock::now() < until)
+      std::this_thread::sleep_for(milliseconds(50));
+    return server->log().find(what) != std::string::npos;
+  };
+  // A new learner's untrained weights: the same robot, layout and preset, version 0.
+  publish(withVersion(*shipped, 0));
+  EXPECT_TRUE(logHas("weights version 0 not taken")) << server->log();
+  v1::GetModelInfoResponse info;
+  ASSERT_TRUE(c->modelInfo(&info, milliseconds(5000)).ok());
+  EXPECT_EQ(info.policy_version(), v0);
+  EXPECT_EQ(info.policy_reloads(), 0u);
+  // Another lineage (another preset, the same shapes) at a far higher version: not taken either.
+  {
+    PolicyMeta meta = shipped->meta();
+    meta.preset = "paper_td3";
+    meta.version = v0 + 100000;
+    auto other = Policy::fromLayers(meta, shipped->layers());
+    ASSERT_TRUE(other.ok()) << other.status().message();
+    publish(*other);
+    EXPECT_TRUE(logHas("weights version " + std::to_string(v0 + 100000) + " not taken")) << server->log();
+    ASSERT_TRUE(c->modelInfo(&info, milliseconds(5000)).ok());
+    EXPECT_EQ(info.policy_version(), v0);
+  }
+  // Newer weights of the served lineage are taken.
+  publish(withVersion(*shipped, v0 + 200));
+  EXPECT_TRUE(waitForInfo(*c, [&](const auto& i) { return i.policy_version() == v0 + 200 && i.policy_reloads() == 1; }, milliseconds(10000)))
+      << server->log();
+  const Goal g = randomGoals(23, 1)[0];
+  v1::SolveResponse resp;
+  EXPECT_TRUE(c->solve(requestFor(g.q0, g.goal, false), &resp, milliseconds(10000)).ok());
+  EXPECT_EQ(resp.policy_version(), v0 + 200);
   EXPECT_EQ(server->stop(milliseconds(10000)), 0) << server->log();
 }
 
