@@ -34,7 +34,7 @@ target_link_libraries(poise PRIVATE poise_ik_grpc)
 # `poise view`: the web view (Debian's cpp-httplib, built as a shared library) and its JSON converter.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-add_library(poise_view STATIC view_json.cpp view_server.cpp)
+add_library(poise_view STATIC view_json.cpp view_files.cpp guarded_http_server.cpp view_server.cpp)
 target_link_libraries(poise_view PUBLIC poise_ik_grpc nlohmann_json::nlohmann_json PRIVATE PkgConfig::CPP_HTTPLIB)
 target_sources(poise PRIVATE cli_view.cpp)
 target_compile_definitions(poise PRIVATE POISE_VIEW_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/deploy/view"

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -103,8 +104,13 @@ json modelJson(const RobotModel& model, const v1::GetModelInfoResponse& info) {
   served["min_tolerance"] = info.min_tolerance();
   served["max_tolerance"] = info.max_tolerance();
   json reach = json::object();
-  for (const auto& e : info.end_effectors()) reach[e.name()] = e.reach_radius();
+  json has_policy = json::object();
+  for (const auto& e : info.end_effectors()) {
+    reach[e.name()] = e.reach_radius();
+    has_policy[e.name()] = e.has_policy();
+  }
   served["reach_radius"] = reach;
+  served["has_policy"] = has_policy;  // per hand: whether route "policy" can run
   out["served"] = served;
   return out;
 }
@@ -131,6 +137,8 @@ Result<v1::SolveRequest> solveRequestFromJson(const json& body) {
     if (!t.ok()) return t.status();
     req.set_tolerance(*t);  // the server checks its range and names the field
   }
+  if (body.contains("route") && !body["route"].is_string())
+    return invalidArgument("route: expected a string, one of service, policy (got " + std::string(body["route"].type_name()) + ")");
   const std::string route = body.value("route", std::string("service"));
   if (route == "policy") {
     req.set_use_policy(true);
@@ -141,6 +149,33 @@ Result<v1::SolveRequest> solveRequestFromJson(const json& body) {
   }
   req.set_return_trajectory(true);
   return req;
+}
+
+Status checkRouteServed(const std::string& route, const std::string& hand, const v1::GetModelInfoResponse& info) {
+  if (route != "policy") return Status();
+  std::string with_policy;
+  for (const auto& e : info.end_effectors()) {
+    if (e.name() == hand && e.has_policy()) return Status();
+    if (e.has_policy()) with_policy += (with_policy.empty() ? "" : ", ") + e.name();
+  }
+  return invalidArgument("route: 'policy' runs the served policy alone, but the IK server serves no policy for the " + hand + " hand (" +
+                         (with_policy.empty() ? std::string("it serves none: started with --policy none")
+                                              : "its policy drives the " + with_policy + " hand") +
+                         "); route 'service' answers by refinement");
+}
+
+Result<uint64_t> seedFromQuery(const std::string& text) {
+  // Digits only: strtoull would take "-1" as 2^64 - 1 and " 1" or "+1" as 1.
+  const std::string range = "an integer in [0, 18446744073709551615]";
+  if (text.empty() || text.size() > 20 || !std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; }))
+    return invalidArgument("seed: '" + text + "' is not " + range);
+  uint64_t seed = 0;
+  for (char c : text) {
+    const uint64_t digit = static_cast<uint64_t>(c - '0');
+    if (seed > (UINT64_MAX - digit) / 10) return invalidArgument("seed: '" + text + "' is not " + range);
+    seed = seed * 10 + digit;
+  }
+  return seed;
 }
 
 namespace {

@@ -1,15 +1,14 @@
 #include "deploy/view_server.h"
 
-#include <httplib.h>
-
-#include <cstdlib>
+#include <exception>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <tuple>
 
 #include "common/atomic_file.h"
 #include "common/environment.h"
+#include "deploy/guarded_http_server.h"
+#include "deploy/view_files.h"
 #include "deploy/view_json.h"
 
 namespace poise::view {
@@ -29,32 +28,6 @@ void sendGrpcError(httplib::Response& res, const grpc::Status& st) {
   const bool bad_input = st.error_code() == grpc::StatusCode::INVALID_ARGUMENT;
   sendError(res, bad_input ? 400 : 502,
             bad_input ? st.error_message() : std::string("ik server: ") + ikrpc::grpcCodeName(st.error_code()) + ": " + st.error_message());
-}
-
-// A mesh the page asks for as /robot/mesh/PKG/PATH (package://PKG/PATH in the URDF): PATH, then
-// PKG/PATH, under the URDF's folder. Empty when neither is a file (most robots ship without meshes).
-std::string resolveMesh(const std::string& urdf_dir, const std::string& rel) {
-  if (rel.find("..") != std::string::npos) return "";
-  const size_t slash = rel.find('/');
-  for (const std::string& cand : {slash == std::string::npos ? rel : rel.substr(slash + 1), rel}) {
-    const fs::path p = fs::path(urdf_dir) / cand;
-    if (fs::is_regular_file(p)) return p.string();
-  }
-  return "";
-}
-
-// Every <mesh filename="..."> of the URDF, as the page asks for it (package:// replaced by
-// /robot/mesh/), and whether this server has the file.
-json meshFiles(const std::string& urdf_text, const std::string& urdf_dir) {
-  json out = json::object();
-  const std::regex mesh_re(R"re(<mesh\s[^>]*filename\s*=\s*"([^"]+)")re");
-  for (std::sregex_iterator it(urdf_text.begin(), urdf_text.end(), mesh_re), end; it != end; ++it) {
-    std::string name = (*it)[1];
-    const std::string prefix = "package://";
-    const std::string rel = name.rfind(prefix, 0) == 0 ? name.substr(prefix.size()) : name;
-    out["/robot/mesh/" + rel] = !resolveMesh(urdf_dir, rel).empty();
-  }
-  return out;
 }
 
 }  // namespace
@@ -84,13 +57,37 @@ Result<std::unique_ptr<ViewServer>> ViewServer::start(RobotModelPtr model, std::
   auto urdf = readWholeFile(self->model_->urdf_path);
   if (!urdf.ok()) return urdf.status().withContext("urdf");
   self->urdf_text_ = std::move(*urdf);
-  self->urdf_dir_ = fs::path(self->model_->urdf_path).parent_path().string();
+  self->meshes_ = std::make_unique<const MeshFiles>(self->urdf_text_, fs::path(self->model_->urdf_path).parent_path().string());
 
-  self->http_ = std::make_unique<httplib::Server>();
-  httplib::Server& http = *self->http_;
-  http.set_read_timeout(5, 0);
-  http.set_write_timeout(5, 0);
+  ConnectionLimits limits;
+  limits.max_connections = options.max_connections;
+  limits.max_per_client = options.max_connections_per_client;
+  limits.request_timeout = options.request_timeout;
+  limits.idle_timeout = options.idle_timeout;
+  limits.response_timeout = options.response_timeout;
+  if (limits.max_connections < 1 || limits.max_per_client < 1 || limits.request_timeout.count() < 1 || limits.idle_timeout.count() < 1 ||
+      limits.response_timeout.count() < 1)
+    return invalidArgument("view: connection limits and timeouts must be >= 1 (max_connections " + std::to_string(limits.max_connections) +
+                           ", per client " + std::to_string(limits.max_per_client) + ")");
+  self->http_ = std::make_unique<GuardedHttpServer>(limits);
+  GuardedHttpServer& http = *self->http_;
   http.set_payload_max_length(64 * 1024);  // a query is ~100 bytes: a larger body is refused (413), never buffered
+  // Every error answer is JSON naming what went wrong; an exception in a handler is a 500 saying so.
+  http.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    if (res.status == 413) return sendError(res, 413, "request: body over 64 KiB (a query is ~100 bytes)");
+    sendError(res, res.status, "HTTP " + std::to_string(res.status) + ": " + req.method + " " + req.path);
+  });
+  http.set_exception_handler([](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+    std::string what = "unknown exception";
+    try {
+      if (ep) std::rethrow_exception(ep);
+    } catch (const std::exception& e) {
+      what = e.what();
+    } catch (...) {
+    }
+    sendError(res, 500, "internal: " + req.method + " " + req.path + ": " + what);
+  });
   http.set_file_extension_and_mimetype_mapping("js", "text/javascript");
   if (!http.set_mount_point("/vendor", options.vendor_root)) return notFound("--vendor: " + options.vendor_root + ": not a folder");
   if (!http.set_mount_point("/", options.web_root)) return notFound("--web: " + options.web_root + ": not a folder");
@@ -101,7 +98,7 @@ Result<std::unique_ptr<ViewServer>> ViewServer::start(RobotModelPtr model, std::
     const grpc::Status st = s->client_->modelInfo(&served, s->options_.rpc_timeout);
     if (!st.ok()) return sendGrpcError(res, st);
     json out = modelJson(*s->model_, served);
-    out["mesh_files"] = meshFiles(s->urdf_text_, s->urdf_dir_);
+    out["mesh_files"] = s->meshes_->listing();
     res.set_content(out.dump(), "application/json");
   });
   http.Post("/api/solve", [s](const httplib::Request& req, httplib::Response& res) {
@@ -109,12 +106,21 @@ Result<std::unique_ptr<ViewServer>> ViewServer::start(RobotModelPtr model, std::
     if (body.is_discarded()) return sendError(res, 400, "request: body is not JSON (" + std::to_string(req.body.size()) + " bytes)");
     auto request = solveRequestFromJson(body);
     if (!request.ok()) return sendError(res, 400, request.status().message());
+    const std::string route = body.value("route", std::string("service"));  // a string: checked above
+    if (route == "policy") {
+      // The policy's stage alone on a server without a policy for the hand would answer
+      // NOT_REACHED in 0 steps with no reason: say why instead.
+      v1::GetModelInfoResponse served;
+      const grpc::Status st = s->client_->modelInfo(&served, s->options_.rpc_timeout);
+      if (!st.ok()) return sendGrpcError(res, st);
+      if (Status served_st = checkRouteServed(route, request->hand(), served); !served_st.ok()) return sendError(res, 400, served_st.message());
+    }
     v1::SolveResponse answer;
     const grpc::Status st = s->client_->solve(*request, &answer, s->options_.rpc_timeout);
     if (!st.ok()) return sendGrpcError(res, st);
     auto out = answerJson(*s->model_, answer);
     if (!out.ok()) return sendError(res, 502, out.status().message());
-    (*out)["route"] = body.value("route", std::string("service"));
+    (*out)["route"] = route;
     (*out)["goal"] = body["goal"];
     (*out)["hand"] = body["hand"];
     res.set_content(out->dump(), "application/json");
@@ -125,11 +131,9 @@ Result<std::unique_ptr<ViewServer>> ViewServer::start(RobotModelPtr model, std::
     EnvConfig env;
     env.hand = req.has_param("hand") ? req.get_param_value("hand") : s->model_->end_effectors.front().name;
     if (s->model_->findEndEffector(env.hand) < 0) return sendError(res, 400, "hand: '" + env.hand + "' is not a hand of robot '" + s->model_->name + "'");
-    const std::string seed_text = req.has_param("seed") ? req.get_param_value("seed") : "1";
-    char* end = nullptr;
-    const unsigned long long seed = std::strtoull(seed_text.c_str(), &end, 10);
-    if (seed_text.empty() || *end != '\0') return sendError(res, 400, "seed: '" + seed_text + "' is not a non-negative integer");
-    env.seed = seed;
+    auto seed = seedFromQuery(req.has_param("seed") ? req.get_param_value("seed") : "1");
+    if (!seed.ok()) return sendError(res, 400, seed.status().message());
+    env.seed = *seed;
     auto reach = ReachEnv::create(s->model_, env);
     if (!reach.ok()) return sendError(res, 400, reach.status().message());
     Eigen::VectorXd q_goal;
@@ -137,34 +141,30 @@ Result<std::unique_ptr<ViewServer>> ViewServer::start(RobotModelPtr model, std::
     KinematicsData data(*s->model_);
     forwardKinematics(*s->model_, data, s->model_->fullConfiguration(q_goal));
     const Eigen::Vector3d p_W_goal = endEffectorPosition(*s->model_, data, s->model_->findEndEffector(env.hand));
-    res.set_content(json{{"hand", env.hand}, {"seed", seed}, {"goal", {p_W_goal.x(), p_W_goal.y(), p_W_goal.z()}}}.dump(), "application/json");
+    res.set_content(json{{"hand", env.hand}, {"seed", *seed}, {"goal", {p_W_goal.x(), p_W_goal.y(), p_W_goal.z()}}}.dump(), "application/json");
   });
   http.Get("/robot/urdf", [s](const httplib::Request&, httplib::Response& res) { res.set_content(s->urdf_text_, "application/xml"); });
-  // Mesh files beside the URDF: the page asks for package://PKG/PATH as /robot/mesh/PKG/PATH and
-  // this tries PATH and PKG/PATH under the URDF's folder (most robots ship without meshes: 404).
-  http.Get(R"(/robot/mesh/(.+))", [s](const httplib::Request& req, httplib::Response& res) {
+  // The mesh files the URDF names, under its folder only (deploy/view_files.h): the page asks for
+  // package://PKG/PATH as /robot/mesh/PKG/PATH (most robots ship without meshes: 404).
+  http.Get(R"(/robot/mesh/(.*))", [s](const httplib::Request& req, httplib::Response& res) {
     const std::string rel = req.matches[1];
-    if (rel.find("..") != std::string::npos) return sendError(res, 400, "mesh path: '..' is not allowed");
-    const std::string file = resolveMesh(s->urdf_dir_, rel);
-    auto bytes = file.empty() ? Result<std::string>(notFound("")) : readWholeFile(file);
-    if (!bytes.ok()) return sendError(res, 404, "mesh " + rel + ": not beside the URDF (" + s->urdf_dir_ + ")");
+    auto file = s->meshes_->find(rel);
+    if (!file.ok()) return sendError(res, file.status().code() == StatusCode::kInvalidArgument ? 400 : 404, file.status().message());
+    auto bytes = readWholeFile(*file);
+    if (!bytes.ok()) return sendError(res, 404, "mesh " + rel + ": " + bytes.status().message());
     res.set_content(*bytes, "application/octet-stream");
   });
 
-  if (options.port == 0) {
-    self->port_ = http.bind_to_any_port(options.host);
-    if (self->port_ <= 0) return Status(StatusCode::kUnavailable, "--listen: cannot bind " + options.host + " on any port");
-  } else {
-    if (!http.bind_to_port(options.host, options.port))
-      return Status(StatusCode::kUnavailable, "--listen: cannot bind " + options.host + ":" + std::to_string(options.port));
-    self->port_ = options.port;
-  }
+  self->port_ = http.bindAndListen(options.host, options.port);
+  if (self->port_ <= 0)
+    return Status(StatusCode::kUnavailable, "--listen: cannot bind " + options.host + ":" + std::to_string(options.port) +
+                                                (options.port == 0 ? " (any port)" : ""));
   self->thread_ = std::thread([s] { s->http_->listen_after_bind(); });
   return self;
 }
 
 void ViewServer::stop() {
-  if (http_) http_->stop();
+  if (http_) http_->stopAll();
   if (thread_.joinable()) thread_.join();
 }
 

@@ -71,7 +71,11 @@ add_test(NAME compose_config COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_compo
 # The web view: its JSON converter, and the page itself in Debian's Chromium (playwright-core from
 # deploy/view/node_modules, installed by scripts/setup.sh) on every shipped robot; exit 77 = skipped
 # where Chromium cannot start. Screenshots land in build/test-artifacts/view/.
-poise_test(test_view_json poise_view)
+poise_test(test_view_json LABEL unit poise_view)
+poise_test(test_view_files LABEL unit poise_view)
+# The view's HTTP server on loopback against an in-process fake IK service: files outside the
+# robot's folder, slow clients, connection limits, bad query fields (a few seconds).
+poise_test(test_view_server LABEL integration poise_view poise_common)
 find_program(NODE_EXECUTABLE node)
 if(NOT NODE_EXECUTABLE)
   # Fails, naming the fix, rather than vanishing from the suite.
@@ -81,8 +85,8 @@ add_test(NAME view_browser COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR
          --bin ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --out ${CMAKE_BINARY_DIR}/test-artifacts/view
          --robot ${POISE_MODELS_DIR}/poise_humanoid.yaml --robot ${POISE_MODELS_DIR}/poppy_humanoid.yaml
          --robot ${POISE_MODELS_DIR}/robots/robotis_op3/robotis_op3.yaml --robot ${POISE_MODELS_DIR}/robots/unitree_g1/unitree_g1.yaml)
-set_tests_properties(view_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+set_tests_properties(view_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS e2e)
 # `poise report` regenerates docs/paper.md identically from the committed runs (it starts an IK
 # server, `poise view` and Chromium for the screenshot; exit 77 = skipped where Chromium cannot start).
 add_test(NAME report COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_report.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
-set_tests_properties(report PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+set_tests_properties(report PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 LABELS e2e)

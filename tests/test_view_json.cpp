@@ -31,6 +31,50 @@ TEST(ViewJson, RequestErrorsNameTheField) {
   EXPECT_NE(errorOf({{"hand", "right"}, {"goal", {0.1, 0.0, 0.5}}, {"route", "fastest"}}).find("route"), std::string::npos);
 }
 
+// {"route": 7} threw nlohmann's type_error out of the handler: HTTP 500 with an empty body.
+TEST(ViewJson, RouteMustBeAString) {
+  for (const json& route : {json(7), json(true), json::array({"policy"}), json(nullptr)}) {
+    std::string error;
+    EXPECT_NO_THROW(error = errorOf({{"hand", "right"}, {"goal", {0.1, 0.0, 0.5}}, {"route", route}})) << route.dump();
+    EXPECT_NE(error.find("route"), std::string::npos) << route.dump() << ": " << error;
+  }
+}
+
+// strtoull took "-1" as 2^64 - 1 (and " 1", "+1" as 1).
+TEST(ViewJson, SeedIsDecimalDigitsWithinUint64) {
+  for (const char* bad : {"-1", "+1", " 1", "1 ", "1.5", "1e3", "0x10", "", "18446744073709551616", "100000000000000000000"}) {
+    auto seed = seedFromQuery(bad);
+    ASSERT_FALSE(seed.ok()) << "'" << bad << "'";
+    EXPECT_NE(seed.status().message().find("seed"), std::string::npos);
+  }
+  EXPECT_EQ(*seedFromQuery("0"), 0u);
+  EXPECT_EQ(*seedFromQuery("007"), 7u);
+  EXPECT_EQ(*seedFromQuery("18446744073709551615"), UINT64_MAX);
+}
+
+// Route "policy" on a server with no policy for the hand answered NOT_REACHED in 0 steps, no reason.
+TEST(ViewJson, PolicyRouteNeedsAPolicyForTheHand) {
+  v1::GetModelInfoResponse none, right_only;
+  for (const char* hand : {"right", "left"}) {
+    none.add_end_effectors()->set_name(hand);
+    auto* e = right_only.add_end_effectors();
+    e->set_name(hand);
+    e->set_has_policy(std::string(hand) == "right");
+  }
+  EXPECT_TRUE(checkRouteServed("service", "right", none).ok());
+  const Status no_policy = checkRouteServed("policy", "right", none);
+  ASSERT_FALSE(no_policy.ok());
+  EXPECT_NE(no_policy.message().find("route"), std::string::npos) << no_policy.message();
+  EXPECT_NE(no_policy.message().find("no policy"), std::string::npos) << no_policy.message();
+  EXPECT_TRUE(checkRouteServed("policy", "right", right_only).ok());
+  const Status other_hand = checkRouteServed("policy", "left", right_only);
+  ASSERT_FALSE(other_hand.ok());
+  EXPECT_NE(other_hand.message().find("drives the right hand"), std::string::npos) << other_hand.message();
+  const json m = modelJson(*test::defaultRobot(), right_only);
+  EXPECT_TRUE(m["served"]["has_policy"]["right"].get<bool>());
+  EXPECT_FALSE(m["served"]["has_policy"]["left"].get<bool>());
+}
+
 TEST(ViewJson, RequestRoutes) {
   auto service = solveRequestFromJson({{"hand", "left"}, {"goal", {0.1, 0.2, 0.5}}, {"tolerance", 0.002}});
   ASSERT_TRUE(service.ok()) << service.status().message();
