@@ -7,6 +7,9 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { TransformControls } from 'three/examples/jsm/controls/TransformControls.js';
 import { STLLoader } from 'three/examples/jsm/loaders/STLLoader.js';
+import { Line2 } from 'three/examples/jsm/lines/Line2.js';
+import { LineGeometry } from 'three/examples/jsm/lines/LineGeometry.js';
+import { LineMaterial } from 'three/examples/jsm/lines/LineMaterial.js';
 import URDFLoader from 'urdf-loader';
 
 // What the test and a curious user can read: state, the last answer, the drawn hand in W.
@@ -44,9 +47,15 @@ const sun = new THREE.DirectionalLight(0xffffff, 1.5);
 sun.position.set(1, -1.5, 3);
 scene.add(sun);
 
+// Ground marks are drawn over everything (no depth test): the support polygon, the soles, the ZMP
+// and the CoM lie under the feet, whose boxes would hide them. Later render orders draw on top.
+const ON_TOP = { polygon: 10, outline: 11, path: 12, zmp: 13, com: 14 };
+const fatLineMaterials = [];  // their line width is in pixels: they need the canvas size
+
 function resize() {
   const w = container.clientWidth, h = container.clientHeight;
   renderer.setSize(w, h);
+  for (const m of fatLineMaterials) m.resolution.set(w, h);
   camera.aspect = w / Math.max(h, 1);
   camera.updateProjectionMatrix();
 }
@@ -58,11 +67,30 @@ function matrixFromRows(rows) {
   return m;
 }
 
-function lineLoop(points2d, z, color) {
-  const pts = points2d.map(([x, y]) => new THREE.Vector3(x, y, z));
-  const loop = new THREE.LineLoop(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color }));
-  loop.frustumCulled = false;  // always in view; spares three.js a bounding sphere of a flat loop
-  return loop;
+// A closed outline on the ground, `widthPx` pixels wide (WebGL draws plain lines 1 px wide).
+function fatLoop(points2d, z, color, widthPx, renderOrder) {
+  const geometry = new LineGeometry();
+  geometry.setPositions([...points2d, points2d[0]].flatMap(([x, y]) => [x, y, z]));
+  const material = new LineMaterial({ color, linewidth: widthPx, depthTest: false, depthWrite: false, transparent: true });
+  material.resolution.set(container.clientWidth, container.clientHeight);
+  fatLineMaterials.push(material);
+  const line = new Line2(geometry, material);
+  line.computeLineDistances();
+  line.renderOrder = renderOrder;
+  line.frustumCulled = false;  // always in view; spares three.js a bounding sphere of a flat loop
+  return line;
+}
+
+// The support polygon filled and outlined, over the feet.
+function supportPolygon(points2d) {
+  const shape = new THREE.Shape(points2d.map(([x, y]) => new THREE.Vector2(x, y)));
+  const fill = new THREE.Mesh(new THREE.ShapeGeometry(shape), new THREE.MeshBasicMaterial({
+    color: 0x1b9e3a, transparent: true, opacity: 0.3, depthTest: false, depthWrite: false, side: THREE.DoubleSide }));
+  fill.position.z = 0.001;
+  fill.renderOrder = ON_TOP.polygon;
+  const group = new THREE.Group();
+  group.add(fill, fatLoop(points2d, 0.001, 0x13802e, 3, ON_TOP.outline));
+  return group;
 }
 
 function capsuleMesh(a, b, radius, material) {
@@ -78,9 +106,13 @@ function capsuleMesh(a, b, radius, material) {
 // ---- model ----
 let model = null, robot = null;
 const handMarkers = {};  // hand name -> sphere attached to the hand link at p_L_tip
-const zmpMarker = new THREE.Mesh(new THREE.CylinderGeometry(0.008, 0.008, 0.002, 24), new THREE.MeshBasicMaterial({ color: 0x1b9e3a }));
-zmpMarker.rotation.x = Math.PI / 2;
-const comMarker = new THREE.Mesh(new THREE.SphereGeometry(0.006, 16, 12), new THREE.MeshBasicMaterial({ color: 0x2255cc }));
+// The ZMP is a ring around the CoM dot: at rest they coincide, and a disc under the dot was hidden.
+const ZMP_RING = { inner: 0.011, outer: 0.022 }, COM_RADIUS = 0.007;
+const onTopMaterial = (color) => new THREE.MeshBasicMaterial({ color, depthTest: false, depthWrite: false, transparent: true, side: THREE.DoubleSide });
+const zmpMarker = new THREE.Mesh(new THREE.RingGeometry(ZMP_RING.inner, ZMP_RING.outer, 48), onTopMaterial(0x1b9e3a));
+zmpMarker.renderOrder = ON_TOP.zmp;
+const comMarker = new THREE.Mesh(new THREE.CircleGeometry(COM_RADIUS, 32), onTopMaterial(0x2255cc));
+comMarker.renderOrder = ON_TOP.com;
 const goalMarker = new THREE.Mesh(new THREE.SphereGeometry(0.012, 20, 14), new THREE.MeshStandardMaterial({ color: 0xf2c300 }));
 let handPath = null, zmpPath = null;
 
@@ -111,11 +143,27 @@ function showModelInfo() {
   $('joints').innerHTML = model.actuated_joints.map((n) =>
     `<tr><td>${n}</td><td>[${fmt(byName[n].lower, 2)}, ${fmt(byName[n].upper, 2)}]</td><td id="q-${n}">${fmt(byName[n].nominal, 3)}</td></tr>`).join('');
   $('hand').innerHTML = model.hands.map((h) => `<option>${h.name}</option>`).join('');
+  updateRoutes();
+}
+
+// Route "policy" needs a policy for the hand: on a `--policy none` server it would answer
+// NOT_REACHED in 0 steps, so the choice is disabled and says why.
+function updateRoutes() {
+  const hand = $('hand').value;
+  const served = !!(model.served.has_policy || {})[hand];
+  const option = $('route').querySelector('option[value=policy]');
+  option.disabled = !served;
+  option.textContent = served ? 'policy stage only (hands over at 5 cm)' : `policy stage only: no policy served for the ${hand} hand`;
+  if (!served && $('route').value === 'policy') $('route').value = 'service';
 }
 
 async function loadModel() {
+  setStatus('loading: the robot model ...');
   model = await getJson('/api/model');
-  const urdfText = await (await fetch('/robot/urdf')).text();
+  setStatus(`loading: ${model.robot}'s URDF ...`);
+  const urdfRes = await fetch('/robot/urdf');
+  if (!urdfRes.ok) throw new Error(`/robot/urdf: HTTP ${urdfRes.status}`);
+  const urdfText = await urdfRes.text();
   const loader = new URDFLoader();
   loader.packages = (pkg) => `/robot/mesh/${pkg}`;
   loader.loadMeshCb = loadMeshCb;
@@ -140,19 +188,17 @@ async function loadModel() {
   }
   setJoints(model.q_nominal);
 
-  scene.add(lineLoop(model.support_polygon_W, 0.001, 0x1b9e3a));
+  scene.add(supportPolygon(model.support_polygon_W));
   for (const sole of model.soles) {
     // Corners in order around their centre, so the outline is the rectangle.
     const cx = sole.corners_W.reduce((a, c) => a + c[0], 0) / 4, cy = sole.corners_W.reduce((a, c) => a + c[1], 0) / 4;
     const around = [...sole.corners_W].sort((p, q) => Math.atan2(p[1] - cy, p[0] - cx) - Math.atan2(q[1] - cy, q[0] - cx));
-    scene.add(lineLoop(around.map((c) => [c[0], c[1]]), 0.0015, 0x555555));
+    scene.add(fatLoop(around.map((c) => [c[0], c[1]]), 0.0015, 0x555555, 1.5, ON_TOP.outline));
   }
   const grid = new THREE.GridHelper(2, 40, 0xbbbbbb, 0xdddddd);
   grid.rotation.x = Math.PI / 2;
   scene.add(grid, zmpMarker, comMarker, goalMarker);
-  const com = model.com_W_nominal;
-  zmpMarker.position.set(com[0], com[1], 0.002);
-  comMarker.position.set(com[0], com[1], 0.004);
+  showRest();
 
   // Camera: the whole robot in view, from the front-left (x is forward in W).
   scene.updateMatrixWorld(true);
@@ -177,6 +223,27 @@ async function loadModel() {
   const hand = model.hands[0];
   const g = hand.p_W_nominal;  // a first goal a little in front of the hand's nominal position
   setGoal([g[0] + 0.04, g[1], g[2] + 0.03]);
+  setStatus('ready: drag the yellow goal, type one or ask for a random one; Solve asks the IK service');
+}
+
+// The nominal pose, with its ZMP and CoM (at rest: the CoM's projection): every answer starts here.
+function showRest() {
+  setJoints(model.q_nominal);
+  const com = model.com_W_nominal;
+  zmpMarker.position.set(com[0], com[1], 0.002);
+  zmpMarker.material.color.set(0x1b9e3a);
+  comMarker.position.set(com[0], com[1], 0.003);
+}
+
+// Nothing of a previous answer stays drawn once a new one is asked for or an error came instead.
+function clearAnswer() {
+  view.answer = null;
+  view.step = -1;
+  if (handPath) scene.remove(handPath);
+  if (zmpPath) scene.remove(zmpPath);
+  handPath = zmpPath = null;
+  drawMarginPlot([], -1);
+  showRest();
 }
 
 function setJoints(q) {
@@ -227,7 +294,7 @@ function showStep(answer, i) {
   setJoints(s.q);
   zmpMarker.position.set(s.zmp_W[0], s.zmp_W[1], 0.002);
   zmpMarker.material.color.set(s.margin > 0 ? 0x1b9e3a : 0xcc2222);
-  comMarker.position.set(s.com_W[0], s.com_W[1], 0.004);
+  comMarker.position.set(s.com_W[0], s.com_W[1], 0.003);
   view.step = i;
   drawMarginPlot(answer.steps, i);
   setStatus(`${answer.status}  step ${i + 1}/${answer.steps.length}  margin ${fmt(s.margin * 1000, 1)} mm  ` +
@@ -240,7 +307,8 @@ function replacePaths(answer) {
   handPath = new THREE.Line(new THREE.BufferGeometry().setFromPoints(answer.steps.map((s) => new THREE.Vector3(...s.hand_W))),
                             new THREE.LineBasicMaterial({ color: 0xd43d3d }));
   zmpPath = new THREE.Line(new THREE.BufferGeometry().setFromPoints(answer.steps.map((s) => new THREE.Vector3(s.zmp_W[0], s.zmp_W[1], 0.0015))),
-                           new THREE.LineBasicMaterial({ color: 0x1b9e3a }));
+                           new THREE.LineBasicMaterial({ color: 0x0b5e1f, depthTest: false, depthWrite: false, transparent: true }));
+  zmpPath.renderOrder = ON_TOP.path;
   scene.add(handPath, zmpPath);
 }
 
@@ -260,7 +328,9 @@ function animate(answer) {
 }
 
 async function solve() {
-  view.done = false; view.error = null; view.step = -1;
+  if (!view.ready) { setStatus('still loading: solve once the robot is drawn', true); return; }
+  view.done = false; view.error = null;
+  clearAnswer();
   try {
     const goal = readGoal();
     setGoal(goal);
@@ -277,6 +347,7 @@ async function solve() {
               `min ZMP margin ${fmt(answer.min_stability_margin * 1000, 1)} mm, min clearance ${fmt(answer.min_collision_distance * 1000, 1)} mm\n` +
               `hand drawn at ${hand.map((v) => fmt(v, 4)).join(', ')} m` + (answer.message ? `\n${answer.message}` : ''));
   } catch (e) {
+    clearAnswer();
     view.error = e.message;
     setStatus(e.message, true);
   }
@@ -290,6 +361,18 @@ view.drawnHand = (name) => {
   return [p.x, p.y, p.z];
 };
 view.drawnZmp = () => [zmpMarker.position.x, zmpMarker.position.y];
+view.drawnPaths = () => ({ hand: !!handPath, zmp: !!zmpPath });
+// The colour drawn at a point of W (RGBA, 0-255), for the browser test: renders a frame, reads one pixel.
+view.pixelAt = (p) => {
+  const v = new THREE.Vector3(...p).project(camera);
+  const canvas = renderer.domElement;
+  const x = Math.round((v.x + 1) / 2 * canvas.width), y = Math.round((1 - v.y) / 2 * canvas.height);
+  renderer.render(scene, camera);
+  const gl = renderer.getContext(), px = new Uint8Array(4);
+  gl.readPixels(x, canvas.height - 1 - y, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  return [...px];
+};
+view.marks = { zmpRing: ZMP_RING, comRadius: COM_RADIUS };
 
 let goalSeed = 0;
 async function randomGoal() {
@@ -304,6 +387,7 @@ async function randomGoal() {
 }
 
 $('solve').addEventListener('click', solve);
+$('hand').addEventListener('change', () => updateRoutes());
 $('random-goal').addEventListener('click', randomGoal);
 resize();
 renderer.setAnimationLoop(() => {

@@ -6,7 +6,14 @@
 //     under the model's root pose, equals the model's own p_W_nominal;
 //   - after the animation, the drawn hand equals the answer's hand_final (the server's physics),
 //     the drawn ZMP equals the last step's, and every step's margin is inside the polygon;
-//   - a bad request is answered 400 with the field named, and the page still works.
+//   - a bad request is answered 400 with the field named, and the page still works;
+//   - the page says "loading" until the robot is drawn, then shows a legend of what is drawn;
+//   - the support polygon is drawn over the feet (its inside is green on screen), the ZMP ring is
+//     seen around the CoM dot where both coincide (at rest), read back from the canvas's pixels;
+//   - route "policy" is offered only for a hand the server serves a policy for, and refused
+//     naming the route where it is asked for anyway (a `--policy none` server);
+//   - an error (a tolerance the server refuses) clears the previous answer: no paths, no plot,
+//     the robot back at rest.
 // Saves a screenshot per robot under --out. Exits 77 (ctest: skipped) only when Chromium is not
 // installed or cannot start, saying why.
 //   node tests/view/view_browser_test.mjs --bin build/bin --out DIR --robot CFG [--robot CFG ...]
@@ -80,6 +87,8 @@ async function testRobot(browser, robotConfig) {
     check(unknown.status === 400, `unknown hand answered 400 ("${(await unknown.json()).error}")`);
     const huge = await fetch(`${url}api/solve`, { method: 'POST', body: 'x'.repeat(200000) });
     check(huge.status === 413, `a 200 kB body refused with 413 (got ${huge.status})`);
+    const html = await (await fetch(url)).text();
+    check(/<div id="status">[^<]*loading/.test(html), 'the page says "loading" until the model is drawn');
 
     const page = await browser.newPage({ viewport: { width: 1200, height: 760 } });
     const consoleErrors = [];
@@ -97,6 +106,14 @@ async function testRobot(browser, robotConfig) {
 
     const model = await (await fetch(`${url}api/model`)).json();
     const hand = model.hands[0];
+    const status = await page.evaluate(() => document.getElementById('status').textContent);
+    check(!/loading/.test(status) && /ready/.test(status), `"loading" replaced once drawn ("${status.split(':')[0]}")`);
+    const legend = await page.evaluate(() => document.getElementById('legend')?.innerText || '');
+    for (const item of ['red spheres', 'hands\' tips', 'goal', 'gizmo', 'support polygon', 'ZMP', 'CoM', 'capsules']) {
+      check(legend.includes(item), `the legend names ${item}`);
+    }
+    await checkGroundMarks(page, model);
+    await checkPolicyRoute(page, url, model);
     const drawnNominal = await page.evaluate((h) => window.poiseView.drawnHand(h), hand.name);
     check(dist(drawnNominal, hand.p_W_nominal) < TOLERANCE_M,
           `${hand.name} hand drawn at the nominal pose where the model puts it (${(dist(drawnNominal, hand.p_W_nominal) * 1000).toFixed(3)} mm)`);
@@ -132,10 +149,75 @@ async function testRobot(browser, robotConfig) {
     mkdirSync(outDir, { recursive: true });
     await page.screenshot({ path: path.join(outDir, `view_${name}.png`) });
     console.log(`  screenshot ${path.join(outDir, `view_${name}.png`)}`);
+
+    // An error after an answer: the answer is cleared, not left drawn as if it were this goal's.
+    const errorsBefore = consoleErrors.length;
+    await page.fill('#tolerance', '500');
+    await page.click('#solve');
+    await page.waitForFunction(() => window.poiseView.done, null, { timeout: 30000 });
+    const after = await page.evaluate(() => {
+      const c = document.getElementById('margin');
+      const pixels = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+      return { error: window.poiseView.error, answer: window.poiseView.answer, paths: window.poiseView.drawnPaths(),
+               plotInk: pixels.some((v, i) => i % 4 === 3 && v > 0), zmp: window.poiseView.drawnZmp(),
+               statusClass: document.getElementById('status').className };
+    });
+    check(after.error && /tolerance/.test(after.error), `a refused tolerance is an error naming it ("${after.error}")`);
+    check(after.answer === null && !after.paths.hand && !after.paths.zmp && !after.plotInk,
+          'the error cleared the previous answer (no answer, no paths, empty margin plot)');
+    check(dist(after.zmp, model.com_W_nominal.slice(0, 2)) < 1e-9 && after.statusClass === 'error', 'robot back at rest, the status an error');
+    await page.fill('#tolerance', '1');
+    // Chromium logs the refused request itself ("... status of 400"); nothing else may be logged.
+    const later = consoleErrors.slice(errorsBefore).filter((m) => !/status of 400/.test(m));
+    check(later.length === 0, `no console errors but the refused request's (${later.join(' | ')})`);
     await page.close();
   } finally {
     for (const c of children.reverse()) await stop(c);
   }
+}
+
+// Pixels read back from the canvas at rest (the ZMP is the CoM's projection there): inside the
+// support polygon, away from the marks, the screen is green-tinted even under the feet; around the
+// CoM dot the ZMP ring shows; the dot itself is the CoM's blue.
+async function checkGroundMarks(page, model) {
+  const poly = model.support_polygon_W;
+  const c = [poly.reduce((a, p) => a + p[0], 0) / poly.length, poly.reduce((a, p) => a + p[1], 0) / poly.length];
+  const com = model.com_W_nominal;
+  const inside = poly.map((v) => [c[0] + 0.6 * (v[0] - c[0]), c[1] + 0.6 * (v[1] - c[1]), 0.001])
+    .filter((p) => Math.hypot(p[0] - com[0], p[1] - com[1]) > 0.03);
+  const marks = await page.evaluate(() => window.poiseView.marks);
+  const r = (marks.zmpRing.inner + marks.zmpRing.outer) / 2;
+  const ring = [...Array(8).keys()].map((k) => [com[0] + r * Math.cos(k * Math.PI / 4), com[1] + r * Math.sin(k * Math.PI / 4), 0.002]);
+  const px = await page.evaluate((pts) => pts.map((p) => window.poiseView.pixelAt(p)), [...inside, ...ring, [com[0], com[1], 0.003]]);
+  const green = ([red, g, b], by) => g > red + by && g > b + by;
+  const insideGreen = px.slice(0, inside.length).filter((p) => green(p, 12)).length;
+  check(inside.length >= 3 && insideGreen >= inside.length - 1,
+        `support polygon seen: ${insideGreen} of ${inside.length} points inside it are green on screen`);
+  const ringGreen = px.slice(inside.length, inside.length + 8).filter((p) => green(p, 40)).length;
+  check(ringGreen >= 6, `ZMP ring seen around the CoM dot at rest: ${ringGreen} of 8 points`);
+  const [red, g, b] = px[px.length - 1];
+  check(b > red + 40 && b > g + 20, `CoM dot seen inside the ring (rgb ${red} ${g} ${b})`);
+}
+
+// Route "policy" is offered for a hand only where the server serves a policy for it; asked for
+// anyway, it is a 400 naming the route and why.
+async function checkPolicyRoute(page, url, model) {
+  for (const h of model.hands) {
+    await page.selectOption('#hand', h.name);
+    const option = await page.evaluate(() => {
+      const o = document.querySelector('#route option[value=policy]');
+      return { disabled: o.disabled, text: o.textContent };
+    });
+    const served = !!model.served.has_policy[h.name];
+    check(option.disabled === !served && (served || /no policy/.test(option.text)),
+          `${h.name} hand: route "policy" ${served ? 'offered' : `disabled ("${option.text}")`}`);
+    if (!served) {
+      const r = await fetch(`${url}api/solve`, { method: 'POST', body: JSON.stringify({ hand: h.name, goal: h.p_W_nominal, route: 'policy' }) });
+      const e = (await r.json()).error || '';
+      check(r.status === 400 && /route/.test(e) && /no policy/.test(e), `route "policy" asked for anyway: 400 "${e}"`);
+    }
+  }
+  await page.selectOption('#hand', model.hands[0].name);
 }
 
 async function main() {
