@@ -90,3 +90,6 @@ set_tests_properties(view_browser PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LAB
 # server, `poise view` and Chromium for the screenshot; exit 77 = skipped where Chromium cannot start).
 add_test(NAME report COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_report.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
 set_tests_properties(report PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 LABELS e2e)
+# Its figures can be read: Table I's raw and shielded curves apart, no legend over a curve (seconds; no binary).
+add_test(NAME report_figures COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_report_figures.py)
+set_tests_properties(report_figures PROPERTIES LABELS unit)

@@ -5,7 +5,7 @@ and its figures under DIR/paper/ from committed runs and shipped policies:
   (a) Table I beside the paper's own numbers, raw and shielded, for the presets (from the
       committed `poise eval --table` outputs under docs/results/);
   (b) Fig. 3 (normalized Q, reward and error per episode) for the runs that logged episodes
-      (tools/plot_training.py);
+      (the curves of tools/plot_training.py, drawn here with one legend under the panels);
   (c) three reaching tasks in the spirit of the paper's Figs. 4-6 on the default robot: the hand
       path in 3D, the joint angles over time, the ZMP path inside the support polygon and its
       margin over time, for the paper networks' policy (raw and through the shield, `poise eval
@@ -18,6 +18,7 @@ Needs Debian's python3-matplotlib (scripts/setup.sh); run with /usr/bin/python3.
 """
 import argparse
 import datetime
+import importlib.util
 import json
 import os
 import re
@@ -29,6 +30,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 from mpl_toolkits.mplot3d import Axes3D  # noqa: E402,F401  (registers the 3d projection)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -111,16 +113,32 @@ def episodes_at(seed_dirs):
 
 
 # ---- (a) Table I ----
-def table1(out_dir):
-    rows_md, series = [], []
+# One colour per preset; raw and shielded differ in line, marker and fill, so that curves a few
+# tenths of a point apart (`fast`'s) can be told apart. The high-accuracy presets get a zoomed
+# panel: on a 0-100% axis their raw and shielded curves lie on each other.
+COLORS = {"paper": "#7f7f7f", "paper_td3": "#d62728", "fast": "#1f77b4", "paper_td3 + qnorm": "#9467bd", "fast + qnorm": "#2ca02c"}
+KIND_STYLE = {"raw": {"ls": "-", "marker": "o", "ms": 4}, "shielded": {"ls": "--", "marker": "^", "ms": 5, "mfc": "white"}}
+ZOOM_PRESETS = ("fast", "fast + qnorm")
+ZOOM_YLIM = (88, 100)
+
+
+def table1_series():
+    series = []
     for p in PRESETS:
         raw = {r["env_steps"]: r for r in load_json(p["raw"])}
         shielded = {r["env_steps"]: r for r in load_json(p["shielded"])} if p["shielded"] else {}
-        episodes = episodes_at(p["seeds"])
+        series.append({"preset": p, "raw": raw, "shielded": shielded, "episodes": episodes_at(p["seeds"])})
+    return series
+
+
+def table1_markdown(series):
+    rows_md = []
+    for s in series:
+        p, raw, shielded, episodes = s["preset"], s["raw"], s["shielded"], s["episodes"]
         lines = [f"**`{p['name']}`**: {p['what']} ([{p['doc'].split('/')[-1][:-3]}]({p['doc']}); "
                  f"files: `{os.path.dirname(p['raw'])}/`).", "",
-                 "| env steps | episodes | seeds | raw 2 cm min / max / mean | shielded 2 cm min / max / mean |",
-                 "| --- | --- | --- | --- | --- |"]
+                 "| env steps | episodes | seeds | raw 2 cm min / max / mean | shielded 2 cm min / max / mean | shield - raw (mean) |",
+                 "| --- | --- | --- | --- | --- | --- |"]
         # Long runs: every 100k, the first and last checkpoints and the peaks (the figure has them all).
         all_steps = sorted(raw)
         peaks = {max(d, key=lambda st: d[st]["0.02"]["mean"]) for d in (raw, shielded) if d}
@@ -129,53 +147,125 @@ def table1(out_dir):
             lines[0] += f" {len(shown)} of its {len(all_steps)} checkpoints: every 100k, the first, the last and the peaks."
         for steps in shown:
             r = raw[steps]["0.02"]
-            s = shielded.get(steps, {}).get("0.02")
+            sh = shielded.get(steps, {}).get("0.02")
             ep = episodes.get(steps)
             cell = lambda x: f"{100 * x['min']:.1f} / {100 * x['max']:.1f} / **{100 * x['mean']:.1f}%**" if x else "-"
-            lines.append(f"| {steps:,} | {f'{ep:,.0f}' if ep else '-'} | {raw[steps]['seeds']} | {cell(r)} | {cell(s)} |")
+            gain = f"{100 * (sh['mean'] - r['mean']):+.1f} points" if sh else "-"
+            lines.append(f"| {steps:,} | {f'{ep:,.0f}' if ep else '-'} | {raw[steps]['seeds']} | {cell(r)} | {cell(sh)} | {gain} |")
         rows_md.append("\n".join(lines))
-        series.append({"preset": p, "raw": raw, "shielded": shielded, "episodes": episodes})
+    return rows_md
 
-    fig, (ax_ep, ax_st) = plt.subplots(1, 2, figsize=(13, 4.4))
+
+def table1_figure(series):
+    fig, (ax_ep, ax_st, ax_zoom) = plt.subplots(1, 3, figsize=(17, 5.6), gridspec_kw={"width_ratios": [1, 1, 0.8]})
     ax_ep.fill_between(PAPER_TABLE1["episodes"], PAPER_TABLE1["min"], PAPER_TABLE1["max"], color="0.8", label="paper, min-max")
-    ax_ep.plot(PAPER_TABLE1["episodes"], PAPER_TABLE1["mean"], "k-o", ms=4, label="paper, mean")
-    colors = {"paper": "#7f7f7f", "paper_td3": "#d62728", "fast": "#1f77b4", "paper_td3 + qnorm": "#9467bd", "fast + qnorm": "#17becf"}
+    ax_ep.plot(PAPER_TABLE1["episodes"], PAPER_TABLE1["mean"], "k-s", ms=4, label="paper, mean")
     for s in series:
-        name, c = s["preset"]["name"], colors[s["preset"]["name"]]
-        steps = sorted(s["raw"])
-        for kind, data, style in (("raw", s["raw"], "-"), ("shielded", s["shielded"], "--")):
-            pts = [st for st in steps if st in data]
+        name = s["preset"]["name"]
+        for kind in ("raw", "shielded"):
+            data = s[kind]
+            pts = [st for st in sorted(s["raw"]) if st in data]
             if not pts:
                 continue
-            ax_st.plot(pts, [100 * data[st]["0.02"]["mean"] for st in pts], style, color=c, marker=".", label=f"{name} {kind}")
+            style = dict(KIND_STYLE[kind], color=COLORS[name], label=f"{name} {kind}")
+            mean = [100 * data[st]["0.02"]["mean"] for st in pts]
+            ax_st.plot(pts, mean, **style)
+            if name in ZOOM_PRESETS:
+                ax_zoom.plot(pts, mean, **style)
             with_ep = [st for st in pts if st in s["episodes"]]
             if with_ep:
-                ax_ep.plot([s["episodes"][st] for st in with_ep], [100 * data[st]["0.02"]["mean"] for st in with_ep], style, color=c,
-                           marker=".", label=f"{name} {kind}")
+                ax_ep.plot([s["episodes"][st] for st in with_ep], [100 * data[st]["0.02"]["mean"] for st in with_ep], **style)
     ax_st.axhline(90, color="k", lw=0.8, ls=":", label="paper at 9,900 episodes (90%)")
+    ax_zoom.axhline(90, color="k", lw=0.8, ls=":")
     ax_ep.set_xscale("log")
     ax_ep.set_xlabel("episodes (log)")
     ax_st.set_xlabel("env steps")
-    for a, t in ((ax_ep, "Table I: mean accuracy at 2 cm over episodes"), (ax_st, "the presets over env steps (300 held-out trials)")):
+    ax_zoom.set_xlabel("env steps")
+    titles = ((ax_ep, "Table I: mean accuracy at 2 cm over episodes", (0, 100)),
+              (ax_st, "the presets over env steps (300 held-out trials)", (0, 100)),
+              (ax_zoom, f"{' and '.join(ZOOM_PRESETS)}, zoomed ({ZOOM_YLIM[0]}-{ZOOM_YLIM[1]}%)", ZOOM_YLIM))
+    for a, t, ylim in titles:
         a.set_ylabel("success at 2 cm [%]")
-        a.set_ylim(0, 100)
-        a.set_title(t)
+        a.set_ylim(*ylim)
+        a.set_title(t, fontsize=10)
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
+    # One legend for the three panels, under them: inside, it covered curves.
+    handles, labels = {}, []
+    for a in (ax_ep, ax_st):
+        for h, l in zip(*a.get_legend_handles_labels()):
+            if l not in handles:
+                handles[l] = h
+                labels.append(l)
+    fig.legend([handles[l] for l in labels], labels, loc="lower center", ncol=5, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.17, 1, 1))
+    return fig
+
+
+def table1(out_dir):
+    series = table1_series()
+    fig = table1_figure(series)
     png = os.path.join(out_dir, "table1.png")
     fig.savefig(png, dpi=110)
     plt.close(fig)
-    return rows_md, series, png
+    return table1_markdown(series), series, png
 
 
 # ---- (b) Fig. 3 ----
+def _plot_training():
+    """tools/plot_training.py as a module: its CSV reader, moving average and normalization."""
+    spec = importlib.util.spec_from_file_location("plot_training", os.path.join(ROOT, "tools/plot_training.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+FIG3_TOLERANCE_STYLE = {"0.01": ":", "0.02": "-", "0.05": "--"}
+
+
+def fig3_figure(runs, window=100):
+    """The paper's Fig. 3 as tools/plot_training.py draws it (the same curves from the same files),
+    with one legend under the panels instead of one inside each, where it covered the curves."""
+    pt = _plot_training()
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.6))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    seeds = []
+    for i, run in enumerate(runs):
+        rows = pt.read_csv(os.path.join(ROOT, run, "episodes.csv"))
+        if not rows:
+            continue
+        label, color = os.path.basename(os.path.normpath(run)), colors[i % len(colors)]
+        seeds.append((label, color))
+        ep = [int(r["episode"]) for r in rows]
+        axes[0].plot(ep, pt.normalize(pt.moving_average([float(r["mean_q"]) for r in rows], window)), color=color)
+        axes[1].plot(ep, pt.normalize(pt.moving_average([float(r["return"]) for r in rows], window)), color=color)
+        axes[2].plot(ep, pt.moving_average([float(r["final_error"]) for r in rows], window), color=color)
+        evals_path = os.path.join(ROOT, run, "evals.csv")
+        if os.path.exists(evals_path):
+            ev = pt.read_csv(evals_path)
+            steps = [int(r["env_steps"]) for r in ev]
+            for tol, ls in FIG3_TOLERANCE_STYLE.items():
+                axes[3].plot(steps, [100 * float(r["success_" + tol]) for r in ev], ls=ls, marker=".", color=color)
+    for a, title, xl in zip(axes, ("(a) normalized Q-value", "(b) normalized reward", "(c) final hand error [m]", "evaluation success [%]"),
+                            ("episode", "episode", "episode", "env steps")):
+        a.set_title(title)
+        a.set_xlabel(xl)
+        a.grid(alpha=0.3)
+    handles = [Line2D([], [], color=c, lw=2) for _, c in seeds]
+    labels = [l for l, _ in seeds]
+    handles += [Line2D([], [], color="k", ls=ls, marker=".") for ls in FIG3_TOLERANCE_STYLE.values()]
+    labels += [f"success at {tol} m (panel d)" for tol in FIG3_TOLERANCE_STYLE]
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    return fig
+
+
 def fig3(out_dir):
     pngs = {}
     for name, runs in FIG3_RUNS.items():
         png = os.path.join(out_dir, f"fig3_{name}.png")
-        subprocess.run([sys.executable, os.path.join(ROOT, "tools/plot_training.py"), *[os.path.join(ROOT, r) for r in runs], "--out", png],
-                       check=True, stdout=subprocess.DEVNULL, timeout=300)
+        fig = fig3_figure(runs)
+        fig.savefig(png, dpi=110)
+        plt.close(fig)
         pngs[name] = png
     return pngs
 
@@ -386,6 +476,10 @@ def write_doc(doc_path, fig_dir, table_md, series, table_png, fig3_pngs, model, 
         lines += [md, ""]
     lines += [
         f"![Table I as curves]({link(table_png)})",
+        "",
+        "Raw runs are solid lines with dots, shielded ones dashed with open triangles. The right panel zooms on",
+        f"{' and '.join(f'`{p}`' for p in ZOOM_PRESETS)}, whose raw and shielded curves lie a few tenths of a point apart (the tables'",
+        "last column gives the gap at each checkpoint).",
         "",
         f"- `paper`, as published, never learns here: its best checkpoint is {paper_raw[1]:.1f}% at {paper_raw[0]:,} env steps",
         "  (its critic diverges; research 17-19).",
