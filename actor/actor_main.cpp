@@ -17,16 +17,13 @@ namespace {
 const char* kUsage =
     "usage: poise-actor [--id N (0 or none: automatic)] [--envs M] [--domain N] [--robot CFG] [--policy FILE] [--batch 64] [--seed S]\n"
     "                   [--stats PATH] [--steps-per-second-log SECONDS] [--max-steps-per-s R]\n"
-    "                   [--env-state paper|extended|guarded] [--config YAML] [--set key=value]...\n"
+    "                   [--env-state paper|extended|guarded] [--preset NAME|FILE] [--set key=value]...\n"
     "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
-    "--set is applied after the other flags and the --config file\n"
+    "--set is applied after the other flags and the preset\n"
     "config keys: env.* (state, hand, action_bound, ...), noise.* (sigma_start, sigma_min, decay_steps), actor.*\n"
-    "--config takes a training preset (configs/*.yaml): its env.*, noise.* and actor.* keys apply, the rest is skipped\n";
+    "--preset (or --config) takes a training preset: configs/NAME.yaml or a file: its env.*, noise.* and actor.* keys apply, the rest is skipped\n";
 
-int usage(const std::string& error) {
-  std::fprintf(stderr, "poise-actor: %s\n%s", error.c_str(), kUsage);
-  return 2;
-}
+int usage(const std::string& error) { return poise::cli::processUsageError("poise-actor", error); }
 
 }  // namespace
 
@@ -63,10 +60,12 @@ int main(int argc, char** argv) {
       {"--envs", "actor.envs"},     {"--batch", "actor.batch"},   {"--seed", "actor.seed"},
       {"--policy", "actor.policy"}, {"--stats", "actor.stats_path"}, {"--steps-per-second-log", "actor.log_every_s"},
       {"--max-steps-per-s", "actor.max_steps_per_s"}};
-  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, dds::withNetworkFlagAliases(aliases));
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", "--preset", dds::kNetworkConfigFlag}, dds::withNetworkFlagAliases(aliases));
   if (!args.ok()) return usage(args.status().message());
   robot_path = args->flags.get("--robot");
-  config_path = args->flags.get("--config");
+  auto preset_file = cli::presetFlag(args->flags);
+  if (!preset_file.ok()) return usage(preset_file.status().message());
+  config_path = *preset_file;
   overrides = args->assignments;
   if (Status st = dds::loadNetworkConfig(args->flags.get(dds::kNetworkConfigFlag), &overrides, &actor.network); !st.ok())
     return usage(st.message());

@@ -80,6 +80,19 @@ bool wantsHelp(int argc, char** argv, int first) {
   return false;
 }
 
+Result<std::string> presetFlag(const Flags& flags) {
+  if (flags.has("--preset") && flags.has("--config"))
+    return invalidArgument("--preset and --config: the same setting (a preset), given twice");
+  const std::string p = flags.has("--preset") ? flags.get("--preset") : flags.get("--config");
+  if (!p.empty() && p.find('/') == std::string::npos && p.find(".yaml") == std::string::npos) return "configs/" + p + ".yaml";
+  return p;
+}
+
+int processUsageError(const char* program, const std::string& message) {
+  std::fprintf(stderr, "%s: error: %s\n(%s --help lists the flags)\n", program, message.c_str(), program);
+  return kExitBadInput;
+}
+
 Result<double> parseFinite(const std::string& field, const std::string& text) {
   char* end = nullptr;
   errno = 0;

@@ -55,6 +55,14 @@ Result<ProcessFlags> parseProcessFlags(int argc, char** argv, std::vector<std::s
 // True when argv[first..] asks for help (--help or -h).
 bool wantsHelp(int argc, char** argv, int first = 1);
 
+// The training processes' preset flag: --preset NAME|FILE or its synonym --config FILE (both
+// given is an error naming them). A bare NAME means configs/NAME.yaml; "" when neither is given.
+Result<std::string> presetFlag(const Flags& flags);
+
+// A service process's bad command line: "PROGRAM: error: MESSAGE" and where the flags are
+// listed, on stderr; returns exit code 2 (bad input).
+int processUsageError(const char* program, const std::string& message);
+
 // `flag X Y Z` (three finite numbers, e.g. a goal in W), pulled out of argv[first..] before the
 // generic parser sees it, since the values may be negative. `rest` receives argv[0..first) and
 // every other argument, for Flags::parse. Errors name the flag ("--goal: given twice",

@@ -33,15 +33,21 @@ std::string trialsCsv(const EvalReport& r) {
 }
 
 // Policies of one run at each evaluation point: policy_<steps>.bin -> steps.
-std::map<int64_t, std::string> runCheckpoints(const std::string& dir) {
-  std::map<int64_t, std::string> out;
+// The checkpoints policy_<env_steps>.bin of a run folder: a `poise learn` run's own folder, or a
+// `poise train` run's (they are in its learner/). A missing folder, or one without checkpoints,
+// is an error naming it (a Table I row silently missing a seed would read as another result).
+Result<std::map<int64_t, std::string>> runCheckpoints(const std::string& dir) {
   std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
+  if (!fs::is_directory(dir, ec)) return notFound("--table: " + dir + ": no such run folder");
+  const fs::path folder = fs::exists(fs::path(dir) / "summary.json") && fs::is_directory(fs::path(dir) / "learner") ? fs::path(dir) / "learner" : fs::path(dir);
+  std::map<int64_t, std::string> out;
+  for (const auto& e : fs::directory_iterator(folder, ec)) {
     const std::string name = e.path().filename().string();
     if (name.rfind("policy_", 0) != 0 || name.size() <= 11 || name.substr(name.size() - 4) != ".bin") continue;
     const std::string steps = name.substr(7, name.size() - 11);  // not policy_best.bin
     if (steps.find_first_not_of("0123456789") == std::string::npos) out[std::stoll(steps)] = e.path().string();
   }
+  if (out.empty()) return invalidArgument("--table: " + folder.string() + ": no checkpoints (policy_<env_steps>.bin)");
   return out;
 }
 
@@ -105,7 +111,9 @@ int evalCommand(int argc, char** argv) {
     std::map<int64_t, std::vector<std::array<double, 3>>> by_steps;
     for (const std::string& dir : flags.all("--table")) {
       std::map<int64_t, std::string> run_by_steps;
-      for (const auto& [exact_steps, path] : runCheckpoints(dir)) run_by_steps[(exact_steps + 500) / 1000 * 1000] = path;
+      auto checkpoints = runCheckpoints(dir);
+      if (!checkpoints.ok()) return fail("eval", checkpoints.status());
+      for (const auto& [exact_steps, path] : *checkpoints) run_by_steps[(exact_steps + 500) / 1000 * 1000] = path;
       for (const auto& [steps, path] : run_by_steps) {
         auto p = loadPolicy(path, (*model)->fingerprint);
         if (!p.ok()) return fail("eval", p.status());

@@ -34,10 +34,12 @@ int processesOnDomain(const std::string& bin_dir, uint32_t domain, const Flags& 
 
 }  // namespace
 
+constexpr int kDefaultDomains = 18;
+
 int trainCommand(int argc, char** argv) {
   Flags flags({"--actors", "--envs", "--preset", "--robot", "--out", "--minutes", "--steps", "--domain", "--actor-rate", "--publish-every",
                "--dds-interface", "--dds-peers", dds::kNetworkConfigFlag},
-              {"--set"}, {"--resume"});
+              {"--set"}, {"--resume", "--overwrite"});
   if (Status st = flags.parse(argc, argv, 2); !st.ok()) return fail("train", st);
   LaunchConfig cfg;
   auto actors = flags.getInt("--actors", 2);
@@ -46,7 +48,9 @@ int trainCommand(int argc, char** argv) {
   auto steps = flags.getDouble("--steps", 0.0);
   auto rate = flags.getDouble("--actor-rate", 0.0);
   auto publish = flags.getInt("--publish-every", 0);
-  auto domain = flags.getInt("--domain", static_cast<int>(::getpid() % 233));
+  // Without --domain: 0..17. The test suite takes 18..232 (tests/test_*.cpp), so a run started
+  // while ctest runs does not mix with a test's processes.
+  auto domain = flags.getInt("--domain", static_cast<int>(::getpid() % kDefaultDomains));
   for (const auto* r : {&actors, &envs, &domain, &publish})
     if (!r->ok()) return fail("train", r->status());
   for (const auto* r : {&minutes, &steps, &rate})
@@ -76,7 +80,9 @@ int trainCommand(int argc, char** argv) {
     if (Status st = dds::loadNetworkConfig(cfg.dds_config, &sets, &network); !st.ok()) return fail("train", st);
   }
   cfg.progress = true;
+  cfg.progress_in_place = ::isatty(STDERR_FILENO) != 0;  // a log gets a line every 30 s, not 30 kB of \r
   cfg.resume = flags.has("--resume");
+  cfg.overwrite = flags.has("--overwrite");
   std::string out = flags.get("--out");
   if (cfg.resume && out.empty()) return fail("train", invalidArgument("--resume: needs --out RUN_DIR (the run to continue)"));
   if (out.empty()) {
@@ -99,8 +105,13 @@ int trainCommand(int argc, char** argv) {
       if (busy <= 0) break;  // free, or no probe possible (then the pid's domain, as before)
       if (attempt == 7) return fail("train", Status(StatusCode::kUnavailable, "--domain: 8 domains tried, each has Poise processes on it; give a free one"));
       std::fprintf(stderr, "[poise train] domain %u has %d Poise processes on it; trying another\n", cfg.domain, busy);
-      cfg.domain = (cfg.domain + 37) % 233;
+      cfg.domain = (cfg.domain + 7) % kDefaultDomains;
     }
+  } else if (const int busy = processesOnDomain(cfg.bin_dir, cfg.domain, flags); busy > 0) {
+    // Given explicitly, a busy domain is refused: two runs of one fingerprint would mix their
+    // transitions without a word.
+    return fail("train", invalidArgument("--domain " + std::to_string(cfg.domain) + ": " + std::to_string(busy) +
+                                         " Poise processes already run on it (another run); give a free domain or leave --domain out"));
   }
   std::fprintf(stderr, "[poise train] run %s, domain %u, %d actors x %d envs, preset %s\n", out.c_str(), cfg.domain, cfg.actors, cfg.envs,
                cfg.preset.c_str());

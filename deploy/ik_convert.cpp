@@ -158,8 +158,15 @@ Status checkBatchSize(const v1::SolveBatchRequest& r, int max_batch) {
 void solutionToProto(const IkSolution& s, const IkSolver& solver, const IkQuery& query, double solve_time_ms, v1::SolveResponse* out) {
   const RobotModel& m = solver.model();
   out->set_status(s.status == IkStatus::kReached ? v1::REACHED : v1::NOT_REACHED);
-  if (s.status != IkStatus::kReached)
-    out->set_message("best error " + num(s.final_error * 1000.0) + " mm, tolerance " + num(query.options.tolerance * 1000.0) + " mm");
+  if (s.status != IkStatus::kReached) {
+    std::string why = "best error " + num(s.final_error * 1000.0) + " mm, tolerance " + num(query.options.tolerance * 1000.0) + " mm";
+    // Nothing ran: say which option left no route, not only that the hand stayed where it was.
+    const bool has_policy = query.options.use_policy && solver.policyFor(query.hand) != nullptr;
+    if (s.policy_steps == 0 && s.refine_steps == 0 && !query.options.refine && !has_policy)
+      why += query.options.use_policy ? "; nothing ran: refine is false and no policy is served for the " + query.hand + " hand"
+                                      : "; nothing ran: refine and use_policy are both false";
+    out->set_message(why);
+  }
   out->mutable_q_final()->Assign(s.q_final.data(), s.q_final.data() + s.q_final.size());
   out->mutable_trajectory()->Reserve(static_cast<int>(s.trajectory.size()));
   for (const Eigen::VectorXd& q : s.trajectory) out->add_trajectory()->mutable_positions()->Assign(q.data(), q.data() + q.size());

@@ -32,7 +32,13 @@ void onStopSignal(int sig) { g_stop_signal = sig; }
 
 constexpr int kMaxRestartsPerActor = 10;
 constexpr int kMaxRestartsPerService = 10;  // replay, learner
-constexpr auto kStopTimeout = std::chrono::seconds(10);
+// How long a child may take to stop after SIGTERM before SIGKILL. The learner makes a final
+// evaluation, the comparison with its base and a checkpoint; the replay a final snapshot of up to
+// its capacity; on a loaded machine both take tens of seconds, and a SIGKILLed learner leaves the
+// replay blocked writing to it.
+constexpr auto kActorStopTimeout = std::chrono::seconds(10);
+constexpr auto kLearnerStopTimeout = std::chrono::seconds(180);
+constexpr auto kReplayStopTimeout = std::chrono::seconds(120);
 
 // One supervised child process. fork + exec; stdout/stderr appended to its log.
 struct Child {
@@ -46,10 +52,25 @@ struct Child {
   bool killed = false; // needed SIGKILL
   int restarts = 0;
   nlohmann::json carried = nlohmann::json::object();  // counters of earlier incarnations (actors)
+  // Liveness from the stats file: when it last changed (or the child started).
+  Clock::time_point stats_changed_at{};
+  fs::file_time_type stats_mtime{};
 
   bool running() const { return pid > 0; }
 
+  // Seconds since the stats file last changed (or since the spawn, before the first write).
+  double statsAgeS() {
+    std::error_code ec;
+    const fs::file_time_type t = fs::last_write_time(stats_path, ec);
+    if (!ec && t != stats_mtime) {
+      stats_mtime = t;
+      stats_changed_at = Clock::now();
+    }
+    return std::chrono::duration<double>(Clock::now() - stats_changed_at).count();
+  }
+
   Status spawn() {
+    stats_changed_at = Clock::now();
     const pid_t parent = ::getpid();
     const pid_t p = ::fork();
     if (p < 0) return Status(StatusCode::kInternal, name + ": fork: " + std::strerror(errno));
@@ -116,11 +137,11 @@ double f64(const nlohmann::json& j, const char* key) {
   return j[key].get<double>();
 }
 
-// SIGTERM to every running child, wait up to kStopTimeout (together), SIGKILL the rest, reap all.
-void stopAll(std::vector<Child*> children) {
+// SIGTERM to every running child, wait up to `timeout` (together), SIGKILL the rest, reap all.
+void stopAll(std::vector<Child*> children, std::chrono::seconds timeout) {
   for (Child* c : children)
     if (c->running()) ::kill(c->pid, SIGTERM);
-  const auto deadline = Clock::now() + kStopTimeout;
+  const auto deadline = Clock::now() + timeout;
   for (;;) {
     bool any = false;
     for (Child* c : children) {
@@ -134,7 +155,7 @@ void stopAll(std::vector<Child*> children) {
   for (Child* c : children) {
     if (!c->running()) continue;
     std::fprintf(stderr, "\n[poise train] %s (pid %d) did not exit within %lld s of SIGTERM: SIGKILL\n", c->name.c_str(), c->pid,
-                 static_cast<long long>(kStopTimeout.count()));
+                 static_cast<long long>(timeout.count()));
     ::kill(c->pid, SIGKILL);
     c->killed = true;
     int st = 0;
@@ -177,7 +198,40 @@ std::string lastLogLine(const std::string& path, const std::string& program) {
 // Counters of an actor across incarnations: the current stats plus what earlier ones reported.
 uint64_t actorTotal(const Child& a, const nlohmann::json& now, const char* key) { return u64(now, key) + u64(a.carried, key); }
 
+// The files a run leaves in its folder (launcher.h): the ones that mark an earlier run, and the
+// ones --overwrite deletes.
+bool isRunFile(const std::string& name) {
+  static const char* kExact[] = {"summary.json", "replay.snap", "replay.snap.tmp", "replay.snap.sampled", "learner"};
+  if (std::find_if(std::begin(kExact), std::end(kExact), [&](const char* n) { return name == n; }) != std::end(kExact)) return true;
+  for (const char* prefix : {"replay.", "learner.", "actor"}) {
+    if (name.rfind(prefix, 0) != 0) continue;
+    if (name.find(".json") != std::string::npos || name.find(".log") != std::string::npos) return true;
+  }
+  return false;
+}
+
+// Fails naming the folder unless a file can be created in it (a read-only or full --out fails
+// here, in one line, not minutes later as a missing summary).
+Status checkWritable(const fs::path& run) {
+  const fs::path probe = run / (".poise-write-probe-" + std::to_string(::getpid()));
+  const Status st = writeFileAtomically(probe.string(), "probe\n");
+  std::error_code ec;
+  fs::remove(probe, ec);
+  if (!st.ok()) return invalidArgument("--out: " + run.string() + " is not writable: " + st.message());
+  return Status::Ok();
+}
+
 }  // namespace
+
+std::string earlierRunFile(const std::string& dir) {
+  std::error_code ec;
+  std::vector<std::string> found;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (isRunFile(e.path().filename().string())) found.push_back(e.path().filename().string());
+  if (found.empty()) return "";
+  std::sort(found.begin(), found.end());
+  return found.front();
+}
 
 Result<std::string> executableDir() {
   std::error_code ec;
@@ -196,8 +250,22 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   }
   std::error_code ec;
   fs::create_directories(cfg.run_dir, ec);
-  if (ec) return invalidArgument(cfg.run_dir + ": cannot create: " + ec.message());
+  if (ec) return invalidArgument("--out: " + cfg.run_dir + ": cannot create: " + ec.message());
   const fs::path run = fs::absolute(cfg.run_dir);
+  POISE_RETURN_IF_ERROR(checkWritable(run));
+  if (cfg.resume && cfg.overwrite) return invalidArgument("--overwrite: starts the run over; it cannot be given with --resume");
+  if (!cfg.resume) {
+    const std::string earlier = earlierRunFile(run.string());
+    if (!earlier.empty() && !cfg.overwrite)
+      return invalidArgument("--out: " + run.string() + " holds an earlier run (" + earlier +
+                             "); continue it with --resume, or delete it and start over with --overwrite");
+    if (!earlier.empty()) {
+      for (const auto& e : fs::directory_iterator(run, ec))
+        if (isRunFile(e.path().filename().string())) fs::remove_all(e.path(), ec);
+      if (ec) return invalidArgument("--overwrite: cannot delete the earlier run in " + run.string() + ": " + ec.message());
+      std::fprintf(stderr, "[poise train] --overwrite: deleted the earlier run's files in %s\n", run.c_str());
+    }
+  }
   const std::string dom = std::to_string(cfg.domain);
   auto file = [&](const std::string& n) { return (run / n).string(); };
 
@@ -260,6 +328,10 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   if (cfg.resume) {
     const std::string ckpt = (run / "learner" / "checkpoint.bin").string();
     if (!fs::exists(ckpt)) return invalidArgument("--resume: no checkpoint at " + ckpt);
+    // Without the snapshot the replay would start empty: every transition of the run gone.
+    if (!fs::exists(file("replay.snap")))
+      return invalidArgument("--resume: no replay snapshot at " + file("replay.snap") +
+                             " (the run's transitions; see its summary.json for why it was not written)");
     learner.args.insert(learner.args.end(), {"--resume", ckpt});
   }
 
@@ -364,6 +436,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   auto last_t = Clock::now();
   double steps_per_s = 0;
   bool printed = false;
+  Clock::time_point last_line{};  // when the last progress line was printed
   while (error.ok()) {
     // One tick: sleep up to 1 s, waking for stop signals and child exits.
     for (int i = 0; i < 10 && !g_stop_signal; ++i) std::this_thread::sleep_for(milliseconds(100));
@@ -420,6 +493,31 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
 
     // Progress from the stats files.
     const nlohmann::json rj = readJson(replay.stats_path), lj = readJson(learner.stats_path);
+    // A failed snapshot or checkpoint: what the run trains on from here would not survive a crash.
+    if (!rj.value("snapshot_error", std::string()).empty()) {
+      error = Status(StatusCode::kDataLoss, "poise-replay: snapshot failed: " + rj.value("snapshot_error", std::string()) +
+                                                "; the run stopped (training on would not be durable); see " + replay.log_path);
+      break;
+    }
+    if (!lj.value("write_error", std::string()).empty()) {
+      error = Status(StatusCode::kDataLoss, "poise-learner: " + lj.value("write_error", std::string()) +
+                                                "; the run stopped (training on would not be durable); see " + learner.log_path);
+      break;
+    }
+    // A child whose stats stop changing is hung or stopped, or its run folder is gone.
+    for (Child* c : all) {
+      if (!c->running()) continue;
+      const double age = c->statsAgeS();
+      if (age <= kStaleStatsS) continue;
+      const bool folder_gone = !fs::exists(run);
+      char why[64];
+      std::snprintf(why, sizeof why, "%.0f s", age);
+      error = Status(StatusCode::kUnavailable,
+                     "poise-" + c->name + ": its stats file has not changed for " + why + " (" +
+                         (folder_gone ? "the run folder " + run.string() + " is gone" : "hung or stopped; see " + c->log_path) + ")");
+      break;
+    }
+    if (!error.ok()) break;
     // Progress = transitions the replay took in this launch (what the learner can train on), each
     // once across replay restarts; actors may be a DDS queue ahead of it.
     const uint64_t steps = rj.contains("inserted") ? u64(rj, "inserted") - std::min(u64(rj, "inserted"), baseline_inserted) : last_steps;
@@ -436,23 +534,30 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       double mean_version = 0;
       for (auto& a : actors) mean_version += f64(readJson(a.stats_path), "policy_version");
       mean_version /= static_cast<double>(actors.size());
-      if (u64(lj, "weights_version") > 0) actor_lags.push_back(static_cast<double>(u64(lj, "weights_version")) - mean_version);
+      // The actors' stats can be newer than the learner's (they already act on weights its last
+      // stats do not count yet): a lag below zero is that second, not a lag.
+      if (u64(lj, "weights_version") > 0)
+        actor_lags.push_back(std::max(0.0, static_cast<double>(u64(lj, "weights_version")) - mean_version));
       actor_lag_now = actor_lags.empty() ? 0.0 : actor_lags.back();
     }
-    if (cfg.progress) {
+    const bool line_due = cfg.progress_in_place || now - last_line >= std::chrono::duration<double>(cfg.progress_every_s);
+    if (cfg.progress && line_due) {
+      last_line = now;
       int restarts = 0;
       for (auto& a : actors) restarts += a.restarts;
       char accuracy[48] = "acc -";
       if (lj.contains("eval") && lj["eval"].is_object())
         std::snprintf(accuracy, sizeof accuracy, "acc@1cm %.0f%% @5cm %.0f%%", 100.0 * f64(lj["eval"], "success_0.01"),
                       100.0 * f64(lj["eval"], "success_0.05"));
-      std::fprintf(stderr, "\r[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  %s  lag %.0f  weights v%llu  restarts %d  ETA %s   ",
+      // In place on a terminal; a whole line every progress_every_s into a log.
+      std::fprintf(stderr, cfg.progress_in_place ? "\r[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  %s  lag %.0f  weights v%llu  restarts %d  ETA %s   "
+                                                 : "[poise train] %s steps  %s steps/s  %.1f upd/s (%s)  replay %s  %s  lag %.0f  weights v%llu  restarts %d  ETA %s\n",
                    fmtCount(static_cast<double>(steps)).c_str(), fmtCount(steps_per_s).c_str(), f64(lj, "updates_per_s"),
                    fmtCount(static_cast<double>(u64(lj, "updates"))).c_str(), fmtCount(static_cast<double>(u64(rj, "size"))).c_str(),
                    accuracy, actor_lag_now, static_cast<unsigned long long>(u64(lj, "weights_version")), restarts,
                    fmtDuration(eta).c_str());
       std::fflush(stderr);
-      printed = true;
+      printed = cfg.progress_in_place;
     }
     if (cfg.max_steps > 0 && steps >= cfg.max_steps) {
       stop_reason = "steps";
@@ -471,7 +576,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   // The replay admits everything from here on, so the actors' last batches are not held back by
   // its rate limiter while they flush.
   if (replay.running()) ::kill(replay.pid, SIGUSR1);
-  stopAll(actor_ptrs);
+  stopAll(actor_ptrs, kActorStopTimeout);
   {
     const auto deadline = Clock::now() + std::chrono::seconds(3);
     while (replay.running() && Clock::now() < deadline) {
@@ -485,13 +590,19 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
       std::this_thread::sleep_for(milliseconds(200));
     }
   }
-  stopAll({&learner});
-  stopAll({&replay});
+  stopAll({&learner}, kLearnerStopTimeout);
+  stopAll({&replay}, kReplayStopTimeout);
   ::sigaction(SIGINT, &old_int, nullptr);
   ::sigaction(SIGTERM, &old_term, nullptr);
 
   // Summary from the final stats files (each process writes them on exit).
   const nlohmann::json rj = readJson(replay.stats_path), lj = readJson(learner.stats_path);
+  // The final snapshot or checkpoint failed: the stop lost what the run held since the last one.
+  if (error.ok() && !rj.value("snapshot_error", std::string()).empty())
+    error = Status(StatusCode::kDataLoss, "poise-replay: final snapshot failed: " + rj.value("snapshot_error", std::string()));
+  if (error.ok() && !lj.value("write_error", std::string()).empty())
+    error = Status(StatusCode::kDataLoss, "poise-learner: " + lj.value("write_error", std::string()));
+  if (error.ok() && !fs::exists(run)) error = Status(StatusCode::kDataLoss, "the run folder " + run.string() + " is gone");
   nlohmann::json s;
   s["run_dir"] = run.string();
   s["domain"] = cfg.domain;
@@ -545,12 +656,17 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                   {"actor_loss", f64(lj, "actor_loss")},
                   {"checkpoint_path", lj.contains("checkpoint_path") ? lj["checkpoint_path"] : nlohmann::json("")},
                   {"checkpoints_written", u64(lj, "checkpoints_written")},
+                  {"write_error", lj.value("write_error", std::string())},
+                  {"write_failures", u64(lj, "write_failures")},
                   {"restarts", learner.restarts},
                   {"lost_updates", learner_lost_updates},
                   {"exit_code", learner.exit_code},
                   {"signal", learner.signalName()},
                   {"killed", learner.killed}};
   s["replay"] = {{"size", u64(rj, "size")},
+                 {"snapshot_error", rj.value("snapshot_error", std::string())},
+                 {"snapshot_failures", u64(rj, "snapshot_failures")},
+                 {"snapshot_rows", u64(rj, "snapshot_rows")},
                  {"inserted_since_start", u64(rj, "inserted_since_start")},
                  {"rejected", rj.contains("rejected") ? rj["rejected"] : nlohmann::json::object()},
                  {"missing_batches", rj.contains("missing_batches") ? rj["missing_batches"] : nlohmann::json::object()},
@@ -584,7 +700,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   s["best_policy_path"] = fs::exists(best_policy) ? best_policy.string() : "";
   const std::string summary = file("summary.json");
   const Status ws = writeFileAtomically(summary, s.dump(2) + "\n");
-  if (!ws.ok()) return ws.withContext("summary");
+  if (!ws.ok()) return error.ok() ? Status(StatusCode::kDataLoss, "summary: " + ws.message()) : Status(error.code(), error.message() + "; summary: " + ws.message());
   if (!error.ok()) return error;
   return summary;
 }

@@ -27,6 +27,12 @@
 // whatever its rate limiter says) before the actors get SIGTERM, so their last batches arrive.
 // Step and time limits are checked once a second from the stats files, so a run overshoots
 // --steps by up to one second of acting.
+// Refusals and faults (each with a message naming it): a run_dir that is not writable; a run_dir
+// that holds an earlier run without resume (continue it) or overwrite (start over: its run files
+// are deleted); resume without both the checkpoint and the replay snapshot; a child whose stats
+// file stops changing for kStaleStatsS (it hung or stopped, or the run folder is gone); a
+// replay snapshot or a learner checkpoint that fails to write ("snapshot_error" / "write_error"
+// in their stats): the run stops there, since training on would not be durable.
 // Not thread-safe: one launch per process (it installs SIGINT/SIGTERM handlers for its duration).
 #pragma once
 
@@ -37,6 +43,8 @@
 #include "common/status.h"
 
 namespace poise {
+
+inline constexpr double kStaleStatsS = 30;  // a child's stats are written every second
 
 struct LaunchConfig {
   std::string bin_dir;      // folder holding poise-replay, poise-learner, poise-actor
@@ -53,9 +61,15 @@ struct LaunchConfig {
   double actor_rate = 0;     // max env steps/s per actor (poise-actor --max-steps-per-s); 0: unlimited
   int publish_every = 0;     // learner --publish-every K; 0: the learner's default
   bool progress = true;     // print the progress line on stderr
-  bool resume = false;      // continue run_dir: the learner loads <run>/learner/checkpoint.bin (the
-                            // replay restores <run>/replay.snap whenever it exists)
+  bool resume = false;      // continue run_dir: the learner loads <run>/learner/checkpoint.bin and the
+                            // replay restores <run>/replay.snap (both must exist)
+  bool overwrite = false;   // run_dir holds an earlier run: delete its files and start over
+  bool progress_in_place = true;  // refresh one line with \r (a terminal); false: a line every progress_every_s
+  double progress_every_s = 30;
 };
+
+// Whether `dir` holds an earlier run's files; the first one found, or "" (a new or empty folder).
+std::string earlierRunFile(const std::string& dir);
 
 // The folder of the running executable (/proc/self/exe), or a non-ok Status.
 Result<std::string> executableDir();

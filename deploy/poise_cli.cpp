@@ -29,34 +29,55 @@ int viewCommand(int argc, char** argv);
 }  // namespace poise::cli
 
 namespace {
+// Each subcommand's usage lines: `poise --help` prints them all, `poise CMD --help` its own.
+struct CommandUsage {
+  const char* name;
+  const char* text;
+};
+constexpr CommandUsage kUsage[] = {
+    {"robot",
+     "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
+     "  robot init   --urdf FILE --out CFG [--name N]     a draft config from a URDF, every guess commented\n"
+     "  robot check  --robot CFG [--samples N] [--seed S] [--json]   every misconfiguration, with the field to change\n"
+     "  robot frames --robot CFG [--q NAME=RAD ...] [--json]   every link's pose in W and in its parent\n"},
+    {"policy", "  policy migrate --policy FILE [--robot CFG] [--out FILE]   re-stamp a policy made with the text fingerprint\n"},
+    {"episode", "  episode  --robot CFG [--seed S] [--hand H] [--json]   one environment episode, random policy\n"},
+    {"learn",
+     "  learn    [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
+     "           [--resume CKPT] [--overwrite] [--set key=value ...]    in-process training\n"},
+    {"eval",
+     "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--shield] [--versus-base] [--json] [--out FILE] [--trials-csv FILE]\n"
+     "  eval     --baseline dls|dls-balanced|dls-guarded [--baseline-speed 0.5] [--baseline-ramp 20] [--baseline-limit-gain 0]\n"
+     "           [--baseline-ramp-on hand|sum] ...               the classical yardstick\n"
+     "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
+     "                                                     (a poise learn run folder, or a poise train one: its learner/)\n"
+     "  eval     --policy FILE --goal X Y Z [--shield] [--tolerance 0.01] [--out FILE]\n"
+     "                                                     one episode from the nominal pose, every step as JSON\n"},
+    {"train",
+     "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
+     "           [--resume | --overwrite] [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"
+     "           [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML]\n"
+     "                                                     distributed training: replay + learner + N actors\n"},
+    {"stats",
+     "  stats    [--domain D] [--seconds 3] [--out FILE] [--dds-interface IF] [--dds-peers A,B]\n"
+     "                                                     one JSON summary of every process on the domain (any host)\n"},
+    {"ik",
+     "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
+     "           [--tls-ca FILE] [--tls-server-name NAME] [--trajectory] [--no-refine] [--json] [--timeout-ms N]\n"
+     "                                                     one query to a poise-ik-server\n"},
+    {"view",
+     "  view     --server HOST:PORT [--robot CFG] [--listen 127.0.0.1:8090] [--token T] [--tls-ca FILE] [--tls-server-name NAME]\n"
+     "           [--timeout-ms N]                          the robot and its IK answers in a browser\n"},
+    {"report", "  report   [--out docs]                              the paper's Table I, Fig. 3 and Figs. 4-6: OUT/paper.md\n"},
+};
 void usage(std::FILE* out) {
-  std::fprintf(out,
-               "usage: poise <command> [flags]\n"
-               "  robot    --robot CFG [--q NAME=RAD ...] [--json]   robot summary at a configuration\n"
-               "  robot init   --urdf FILE --out CFG [--name N]     a draft config from a URDF, every guess commented\n"
-               "  robot check  --robot CFG [--samples N] [--json]   every misconfiguration, with the field to change\n"
-               "  robot frames --robot CFG [--q NAME=RAD ...] [--json]   every link's pose in W and in its parent\n"
-               "  policy migrate --policy FILE [--robot CFG] [--out FILE]   re-stamp a policy made with the text fingerprint\n"
-               "  episode  --robot CFG [--seed S] [--json]           one environment episode, random policy\n"
-               "  learn    [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M] [--seed S]\n"
-               "           [--resume CKPT] [--set key=value ...]    in-process training\n"
-               "  eval     --policy FILE [--robot CFG] [--trials 100] [--seed S] [--shield] [--versus-base] [--json] [--out FILE] [--trials-csv FILE]\n"
-               "  eval     --baseline dls|dls-balanced|dls-guarded [--baseline-speed 0.5] [--baseline-ramp 20] [--baseline-limit-gain 0]\n"
-               "           [--baseline-ramp-on hand|sum] ...               the classical yardstick\n"
-               "  eval     --table RUN_DIR --table RUN_DIR ...       paper Table I: min/max/mean over seeds per checkpoint\n"
-               "  eval     --policy FILE --goal X Y Z [--shield] [--tolerance 0.01] [--out FILE]\n"
-               "                                                     one episode from the nominal pose, every step as JSON\n"
-               "  train    [--actors 2] [--envs 2] [--preset fast] [--robot CFG] [--out DIR] [--minutes M] [--steps N]\n"
-               "           [--domain D] [--actor-rate R] [--publish-every K] [--set key=value ...]\n"
-               "           [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML]\n"
-               "                                                     distributed training: replay + learner + N actors\n"
-               "  stats    [--domain D] [--seconds 3] [--out FILE] [--dds-interface IF] [--dds-peers A,B]\n"
-               "                                                     one JSON summary of every process on the domain (any host)\n"
-               "  ik       --server HOST:PORT --hand H --goal X Y Z [--start NAME=RAD ...] [--tolerance M] [--token T]\n"
-               "           [--tls-ca FILE] [--json] [--timeout-ms N]   one query to a poise-ik-server\n"
-               "  view     --server HOST:PORT [--robot CFG] [--listen 127.0.0.1:8090]\n"
-               "                                                     the robot and its IK answers in a browser\n"
-               "  report   [--out docs]                              the paper's Table I, Fig. 3 and Figs. 4-6: OUT/paper.md\n");
+  std::fprintf(out, "usage: poise <command> [flags]   (poise <command> --help: that command's flags)\n");
+  for (const CommandUsage& u : kUsage) std::fputs(u.text, out);
+}
+const CommandUsage* findUsage(const std::string& cmd) {
+  for (const CommandUsage& u : kUsage)
+    if (cmd == u.name) return &u;
+  return nullptr;
 }
 // Replaces this process with `program` from this executable's folder, passing the flags after the
 // subcommand. Returns only on failure.
@@ -101,9 +122,23 @@ int main(int argc, char** argv) {
     return argc < 2 ? poise::cli::kExitBadInput : 0;
   }
   const std::string cmd = argv[1];
-  // `poise CMD --help`: the usage, exit 0 (learn, stats and report answer it themselves).
+  const CommandUsage* command = findUsage(cmd);
+  if (!command) {
+    std::fprintf(stderr, "poise: error: unknown command '%s'\n", cmd.c_str());
+    usage(stderr);
+    return poise::cli::kExitBadInput;
+  }
+  // `poise CMD --help`: that command's usage, exit 0 (learn, stats and report answer it themselves).
   if (cmd != "learn" && cmd != "stats" && cmd != "report" && poise::cli::wantsHelp(argc, argv, 2)) {
-    usage(stdout);
+    // The command's lines, each opening as typed: "  poise train [--actors 2] ...".
+    std::fputs("usage:\n", stdout);
+    const std::string text = command->text, opening = std::string("  ") + command->name;
+    for (size_t at = 0; at < text.size();) {
+      const size_t end = text.find('\n', at);
+      const std::string line = text.substr(at, end - at);
+      std::printf("%s\n", line.rfind(opening, 0) == 0 ? ("  poise " + line.substr(2)).c_str() : line.c_str());
+      at = end == std::string::npos ? text.size() : end + 1;
+    }
     return 0;
   }
   if (cmd == "robot") return poise::cli::robotCommand(argc, argv);

@@ -25,7 +25,7 @@ std::string presetPath(const std::string& preset) {
 }  // namespace
 
 int learnCommand(int argc, char** argv) {
-  Flags flags({"--preset", "--robot", "--out", "--steps", "--minutes", "--seed", "--resume"}, {"--set"}, {});
+  Flags flags({"--preset", "--robot", "--out", "--steps", "--minutes", "--seed", "--resume"}, {"--set"}, {"--overwrite"});
   if (Status st = flags.parse(argc, argv, 1); !st.ok()) return fail("learn", st);
   std::vector<std::string> overrides = flags.all("--set");
   if (flags.has("--robot")) overrides.push_back("robot=" + flags.get("--robot"));
@@ -33,6 +33,7 @@ int learnCommand(int argc, char** argv) {
   if (flags.has("--steps")) overrides.push_back("train.total_steps=" + flags.get("--steps"));
   if (flags.has("--minutes")) overrides.push_back("train.max_minutes=" + flags.get("--minutes"));
   if (flags.has("--resume")) overrides.push_back("train.resume=" + flags.get("--resume"));
+  if (flags.has("--overwrite")) overrides.push_back("train.overwrite=true");
   if (flags.has("--seed")) {
     const std::string s = flags.get("--seed");
     overrides.insert(overrides.end(), {"env.seed=" + s, "learner.seed=" + s, "replay.seed=" + s});
@@ -81,7 +82,7 @@ int learnCommand(int argc, char** argv) {
 int main(int argc, char** argv) {
   if (poise::cli::wantsHelp(argc, argv)) {
     std::printf("usage: poise learn [--preset paper|fast|paper_td3|FILE] [--robot CFG] [--out DIR] [--steps N] [--minutes M]\n"
-                "                   [--seed S] [--resume CKPT] [--set key=value ...]   in-process training\n");
+                "                   [--seed S] [--resume CKPT] [--overwrite] [--set key=value ...]   in-process training\n");
     return poise::cli::kExitOk;
   }
   return poise::cli::learnCommand(argc, argv);

@@ -14,16 +14,13 @@
 namespace {
 
 const char* kUsage =
-    "usage: poise-learner [--domain N] [--id N] [--robot CFG] [--preset NAME|FILE] [--set key=value]...\n"
+    "usage: poise-learner [--domain N] [--id N] [--robot CFG] [--preset NAME|FILE (or --config FILE)] [--set key=value]...\n"
     "                     [--out DIR] [--publish-every K] [--checkpoint-every N] [--checkpoint-every-s S] [--prefetch D]\n"
     "                     [--minutes M] [--stats PATH] [--resume CHECKPOINT]\n"
     "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
     "presets: configs/NAME.yaml (paper, fast, paper_td3) or a YAML file; keys: learner.*, train.*, env.*, replay.*\n";
 
-int usage(const std::string& error) {
-  std::fprintf(stderr, "poise-learner: %s\n%s", error.c_str(), kUsage);
-  return 2;
-}
+int usage(const std::string& error) { return poise::cli::processUsageError("poise-learner", error); }
 
 }  // namespace
 
@@ -37,13 +34,15 @@ int main(int argc, char** argv) {
     return 0;
   }
   auto args = cli::parseProcessFlags(argc, argv,
-                                     {"--robot", "--preset", "--out", "--stats", "--resume", "--domain", "--id", "--publish-every",
+                                     {"--robot", "--preset", "--config", "--out", "--stats", "--resume", "--domain", "--id", "--publish-every",
                                       "--checkpoint-every", "--checkpoint-every-s", "--prefetch", "--minutes", dds::kNetworkConfigFlag},
                                      dds::networkFlagAliases());
   if (!args.ok()) return usage(args.status().message());
   const cli::Flags& flags = args->flags;
   robot_path = flags.get("--robot");
-  preset = flags.get("--preset");
+  auto preset_file = cli::presetFlag(flags);
+  if (!preset_file.ok()) return usage(preset_file.status().message());
+  preset = flags.has("--preset") ? flags.get("--preset") : flags.get("--config");
   overrides = args->assignments;
   if (Status st = dds::loadNetworkConfig(flags.get(dds::kNetworkConfigFlag), &overrides, &config.network); !st.ok())
     return usage(st.message());
@@ -69,10 +68,7 @@ int main(int argc, char** argv) {
   if (!minutes.ok()) return usage(minutes.status().message());
   config.max_minutes = *minutes;
 
-  // A bare preset name means configs/NAME.yaml.
-  std::string preset_path = preset;
-  if (!preset.empty() && preset.find('/') == std::string::npos && preset.find(".yaml") == std::string::npos)
-    preset_path = "configs/" + preset + ".yaml";
+  const std::string preset_path = *preset_file;  // a bare name is configs/NAME.yaml
   if (!preset_path.empty() && !std::filesystem::exists(preset_path)) return usage("--preset: no such file " + preset_path);
   TrainConfig train;
   Status st = loadTrainConfig(preset_path, overrides, &train);
@@ -98,6 +94,9 @@ int main(int argc, char** argv) {
     if (learner.failed() || learner.done()) break;
   const bool failed = learner.failed();
   learner.stop();
-  std::fprintf(stderr, "[poise-learner] stopped (%s)\n", failed ? "failure" : learner.done() ? "time limit" : "signal");
-  return failed ? 1 : 0;
+  // A checkpoint or policy that could not be written is lost work: an error, not a clean stop.
+  const std::string write_error = learner.writeError();
+  if (!write_error.empty()) std::fprintf(stderr, "poise-learner: error: %s\n", write_error.c_str());
+  std::fprintf(stderr, "[poise-learner] stopped (%s)\n", failed || !write_error.empty() ? "failure" : learner.done() ? "time limit" : "signal");
+  return failed || !write_error.empty() ? 1 : 0;
 }

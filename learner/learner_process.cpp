@@ -190,6 +190,22 @@ Status LearnerProcess::publishWeights() {
   return Status::Ok();
 }
 
+void LearnerProcess::recordWrite(const Status& st, const char* what) {
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  if (st.ok()) {
+    if (std::string(what) == "checkpoint") write_error_.clear();  // the run is durable again
+    return;
+  }
+  std::fprintf(stderr, "[poise-learner] %s: %s\n", what, st.message().c_str());
+  ++write_failures_;
+  write_error_ = std::string(what) + ": " + st.message();
+}
+
+std::string LearnerProcess::writeError() const {
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  return write_error_;
+}
+
 Status LearnerProcess::checkpoint() {
   std::string extra;
   {
@@ -319,7 +335,7 @@ void LearnerProcess::learnLoop() {
     const uint64_t env_steps = env_steps_.load();
     if (env_steps >= next_eval) {
       const Status st = evaluate(env_steps);
-      if (!st.ok()) std::fprintf(stderr, "[poise-learner] eval: %s\n", st.message().c_str());
+      recordWrite(st, "eval");
       last_eval_steps = env_steps;
       next_eval = (env_steps / eval_every + 1) * eval_every;
     }
@@ -385,7 +401,7 @@ void LearnerProcess::learnLoop() {
       since_checkpoint = 0;
       last_checkpoint_at = Clock::now();
       const Status st = checkpoint();
-      if (!st.ok()) std::fprintf(stderr, "[poise-learner] checkpoint: %s\n", st.message().c_str());
+      recordWrite(st, "checkpoint");
     }
   }
   // Drop what the replay still holds for us, then final weights, evaluation and checkpoint (the
@@ -402,7 +418,7 @@ void LearnerProcess::learnLoop() {
   const uint64_t final_steps = env_steps_.load();
   if (agent_->updates() > 0 && final_steps > last_eval_steps) {
     const Status ev = evaluate(final_steps);
-    if (!ev.ok()) std::fprintf(stderr, "[poise-learner] final eval: %s\n", ev.message().c_str());
+    recordWrite(ev, "final eval");
   }
   if (!best_->empty()) {
     // The run's best against the classical base it started from, on the same trials.
@@ -431,12 +447,12 @@ void LearnerProcess::learnLoop() {
   if (agent_->updates() > 0) {
     meta_.version = agent_->updates();
     const Status sp = savePolicy(agent_->exportPolicy(meta_), (std::filesystem::path(config_.out_dir) / "policy.bin").string());
-    if (!sp.ok()) std::fprintf(stderr, "[poise-learner] final policy: %s\n", sp.message().c_str());
+    recordWrite(sp, "final policy");
     const Status pub = publishWeights();
     if (!pub.ok()) std::fprintf(stderr, "[poise-learner] final publish: %s\n", pub.message().c_str());
   }
   const Status st = checkpoint();
-  if (!st.ok()) std::fprintf(stderr, "[poise-learner] final checkpoint: %s\n", st.message().c_str());
+  if (!st.ok()) recordWrite(st, "final checkpoint");
 }
 
 void LearnerProcess::statsLoop() {
@@ -482,6 +498,8 @@ std::string LearnerProcess::statsJson() const {
                    {"actions_near_bound", num(c.actions_near_bound)}};
   }
   j["error"] = error_;
+  j["write_error"] = write_error_;
+  j["write_failures"] = write_failures_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
   j["env_steps"] = env_steps_.load();
   j["priority_updates_sent"] = priority_updates_sent_;

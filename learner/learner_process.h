@@ -35,6 +35,9 @@
 //   checkpoint_every_s of updates (poise train restarts it from the checkpoint).
 // - A --resume checkpoint that fails its check is never overwritten: it is moved aside to
 //   <path>.bad-<unix_ms> and create() fails naming both files.
+// - A write that fails (checkpoint, evals.csv, a policy file) is never silent: "write_error" (the
+//   last failure, "" once a later checkpoint succeeds) and "write_failures" in the stats, and
+//   writeError() after stop() (poise-learner then exits 1), so the launcher stops the run.
 // - done() turns true once max_minutes have passed (0 = never); main then calls stop().
 // - stop() is idempotent: stops and joins the threads (the learn thread takes the final
 //   checkpoint and publishes the final weights before it exits), waits up to 1 s for the weights'
@@ -103,6 +106,8 @@ class LearnerProcess {
 
   Status start();
   void stop();
+  // The last failed write ("" when none failed, or a later checkpoint succeeded).
+  std::string writeError() const;
 
   bool failed() const { return failed_.load(); }
   bool done() const;
@@ -144,7 +149,10 @@ class LearnerProcess {
   uint64_t updates_ = 0, weights_version_ = 0, weights_published_ = 0, requests_sent_ = 0, replies_ok_ = 0,
            replies_empty_ = 0, request_timeouts_ = 0, checkpoints_written_ = 0, heartbeat_seq_ = 0, priority_updates_sent_ = 0;
   double policy_lag_ = 0, critic_loss_ = 0, actor_loss_ = 0, mean_q_ = 0;
-  CriticDiagnostics diagnostics_;  // since the last evaluation (evals.csv; "critic" in the stats)
+  CriticDiagnostics diagnostics_;
+  std::string write_error_;
+  uint64_t write_failures_ = 0;
+  void recordWrite(const Status& st, const char* what);  // logs and records a failure  // since the last evaluation (evals.csv; "critic" in the stats)
   std::map<std::string, uint64_t> rejected_;
   std::string checkpoint_path_, error_, resumed_from_;
   uint64_t resumed_updates_ = 0;

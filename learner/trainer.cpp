@@ -22,6 +22,38 @@ using Clock = std::chrono::steady_clock;
 
 double minutesSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count() / 60.0; }
 
+// The files a run writes into out_dir (trainer.h), the ones that mark an earlier run.
+bool isRunFile(const std::string& name) {
+  for (const char* n : {"config.txt", "episodes.csv", "evals.csv", "policy.bin", "policy_best.bin", "best.json", "checkpoint.bin",
+                        "replay.bin", "summary.json"})
+    if (name == n) return true;
+  return name.rfind("policy_", 0) == 0 && name.size() > 4 && name.compare(name.size() - 4, 4, ".bin") == 0;
+}
+
+// A new run into a folder holding an earlier one would mix them (appended CSVs, old policies
+// beside new): refused unless told to start over, which deletes the earlier run's files.
+Status prepareOutDir(const TrainConfig& cfg) {
+  std::error_code ec;
+  fs::create_directories(cfg.out_dir, ec);
+  if (ec) return invalidArgument("train.out_dir: cannot create '" + cfg.out_dir + "': " + ec.message());
+  const std::string probe = cfg.out_dir + "/.poise-write-probe";
+  if (Status st = writeFileAtomically(probe, "probe\n"); !st.ok()) return invalidArgument("train.out_dir: '" + cfg.out_dir + "' is not writable: " + st.message());
+  fs::remove(probe, ec);
+  if (!cfg.resume.empty()) return Status::Ok();
+  std::vector<fs::path> earlier;
+  for (const auto& e : fs::directory_iterator(cfg.out_dir, ec))
+    if (isRunFile(e.path().filename().string())) earlier.push_back(e.path());
+  if (earlier.empty()) return Status::Ok();
+  std::sort(earlier.begin(), earlier.end());
+  if (!cfg.overwrite)
+    return invalidArgument("train.out_dir: '" + cfg.out_dir + "' holds an earlier run (" + earlier.front().filename().string() +
+                           "); continue it with --resume " + cfg.out_dir + "/checkpoint.bin, or start over with --overwrite");
+  for (const fs::path& p : earlier) fs::remove(p, ec);
+  if (ec) return invalidArgument("train.overwrite: cannot delete the earlier run in '" + cfg.out_dir + "': " + ec.message());
+  std::fprintf(stderr, "--overwrite: deleted the earlier run's %zu files in %s\n", earlier.size(), cfg.out_dir.c_str());
+  return Status::Ok();
+}
+
 
 }  // namespace
 
@@ -46,6 +78,7 @@ void TrainConfig::bind(ConfigBinder& b) {
   b.bind("train.threads", &threads);
   b.bind("train.out_dir", &out_dir);
   b.bind("train.resume", &resume);
+  b.bind("train.overwrite", &overwrite);
 }
 
 Status TrainConfig::validate() const {
@@ -55,6 +88,7 @@ Status TrainConfig::validate() const {
   POISE_RETURN_IF_ERROR(noise.validate());
   if (total_steps <= 0) return invalidArgument("train.total_steps: must be > 0");
   if (warmup_steps < learner.batch_size) return invalidArgument("train.warmup_steps: must be >= learner.batch_size");
+  if (overwrite && !resume.empty()) return invalidArgument("train.overwrite: starts the run over; it cannot be given with train.resume");
   if (updates_per_step < 0 || weights_every < 1 || eval_every < 1 || eval_trials < 1 || checkpoint_every < 1 || threads < 1)
     return invalidArgument("train: updates_per_step >= 0, weights_every, eval_every, eval_trials, checkpoint_every, threads >= 1");
   const std::vector<double> tolerances = EvalOptions{}.tolerances;  // what every evaluation reports
@@ -89,9 +123,7 @@ Result<TrainSummary> runTraining(const TrainConfig& cfg, const std::function<boo
   ReachEnv env = std::move(env_r).value();
   const int S = env.stateSize(), A = env.actionSize();
 
-  std::error_code ec;
-  fs::create_directories(cfg.out_dir, ec);
-  if (ec) return invalidArgument("train.out_dir: cannot create '" + cfg.out_dir + "': " + ec.message());
+  POISE_RETURN_IF_ERROR(prepareOutDir(cfg));
   {
     ConfigBinder b;
     TrainConfig copy = cfg;

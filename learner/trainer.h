@@ -50,6 +50,9 @@ struct TrainConfig {
   int threads = 1;                  // LibTorch intra-op threads
   std::string out_dir = "runs/train";
   std::string resume;               // checkpoint to continue from
+  // out_dir already holds a run (evals.csv, checkpoint.bin, policies...) and resume is empty:
+  // refused, unless overwrite, which deletes that run's files first.
+  bool overwrite = false;
 
   void bind(ConfigBinder& b);
   Status validate() const;

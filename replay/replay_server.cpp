@@ -90,7 +90,7 @@ Result<std::unique_ptr<ReplayServer>> ReplayServer::create(RobotModelPtr model, 
   return s;
 }
 
-ReplayServer::~ReplayServer() { stop(); }
+ReplayServer::~ReplayServer() { (void)stop(); }
 
 Status ReplayServer::start() {
   if (started_.exchange(true)) return Status(StatusCode::kFailedPrecondition, "ReplayServer: already started");
@@ -129,8 +129,8 @@ Status ReplayServer::start() {
   return Status::Ok();
 }
 
-void ReplayServer::stop() {
-  if (!started_.load() || stopped_.exchange(true)) return;
+Status ReplayServer::stop() {
+  if (!started_.load() || stopped_.exchange(true)) return Status::Ok();
   {
     std::lock_guard<std::mutex> lock(wake_mutex_);
     stopping_ = true;
@@ -141,9 +141,10 @@ void ReplayServer::stop() {
   if (priority_reader_) priority_reader_->cancel();
   for (std::thread* t : {&receive_thread_, &sample_thread_, &snapshot_thread_, &stats_thread_, &flow_thread_})
     if (t->joinable()) t->join();
+  Status final_snapshot = Status::Ok();
   if (!config_.snapshot_path.empty()) {
-    const Status st = writeSnapshot();
-    if (!st.ok()) std::fprintf(stderr, "[poise-replay] final snapshot failed: %s\n", st.message().c_str());
+    final_snapshot = writeSnapshot();
+    if (!final_snapshot.ok()) std::fprintf(stderr, "[poise-replay] final snapshot failed: %s\n", final_snapshot.message().c_str());
   }
   writeStats();
   heartbeat_writer_.reset();
@@ -153,6 +154,7 @@ void ReplayServer::stop() {
   priority_reader_.reset();
   reader_.reset();
   participant_.reset();
+  return final_snapshot.withContext("final snapshot");
 }
 
 Status ReplayServer::restoreSnapshot() {
@@ -163,7 +165,12 @@ Status ReplayServer::restoreSnapshot() {
   if (st.ok()) {
     std::lock_guard<std::mutex> lock(counters_mutex_);
     restored_rows_ = buffer_->size();
-    limiter_->restore(buffer_->inserted(), buffer_->sampled());
+    // The rows sampled since the snapshot were served to the learner (it trained on them) though
+    // the snapshot does not count them; the rows received since then come again as re-sends and
+    // count as inserts. Without the newer sampled count a restart would grant those samples twice.
+    const uint64_t sampled_since = readSampledCount();
+    limiter_->restore(buffer_->inserted(), std::max<uint64_t>(buffer_->sampled(), sampled_since));
+    restored_sampled_ = std::max<uint64_t>(buffer_->sampled(), sampled_since);
     std::fprintf(stderr, "[poise-replay] restored %zu transitions and %zu actor streams from %s\n", buffer_->size(), streams_.size(),
                  config_.snapshot_path.c_str());
     return Status::Ok();
@@ -529,6 +536,11 @@ Status ReplayServer::writeSnapshot() {
     snapshot_rows_ = rows;
     ++snapshots_written_;
     last_snapshot_ms_ = ms;
+    snapshot_error_.clear();
+  } else {
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    ++snapshot_failures_;
+    snapshot_error_ = st.message();
   }
   return st;
 }
@@ -619,17 +631,51 @@ std::string ReplayServer::statsJson() const {
                          {"sample_waits", r.sample_waits}, {"sample_wait_s", r.sample_wait_s}};
   }
   j["snapshots_written"] = snapshots_written_;
+  j["snapshot_failures"] = snapshot_failures_;
+  j["snapshot_error"] = snapshot_error_;
   j["snapshot_rows"] = snapshot_rows_;
   j["last_snapshot_ms"] = last_snapshot_ms_;
   j["snapshot_max_lock_ms"] = buffer_->lastSaveMaxLockMs();  // longest inserts/samples waited for it
   j["restored_rows"] = restored_rows_;
+  j["restored_sampled"] = restored_sampled_;
   j["restore_error"] = restore_error_;
   j["error"] = error_;
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
   return j.dump();
 }
 
+namespace {
+constexpr char kSampledTag[8] = {'P', 'O', 'I', 'S', 'E', 'S', 'M', 'P'};
+}  // namespace
+
+std::string ReplayServer::sampledCountPath() const { return config_.snapshot_path + ".sampled"; }
+
+uint64_t ReplayServer::readSampledCount() const {
+  if (config_.snapshot_path.empty() || !std::filesystem::exists(sampledCountPath())) return 0;
+  auto bytes = readWholeFile(sampledCountPath());
+  auto payload = bytes.ok() ? openSealed(*bytes, kSampledTag, sampledCountPath()) : Result<std::string>(bytes.status());
+  char* end = nullptr;
+  const unsigned long long v = payload.ok() ? std::strtoull(payload->c_str(), &end, 10) : 0;
+  if (!payload.ok() || end == payload->c_str() || *end != '\n') {
+    // A damaged count costs only its correction: the snapshot's own count is used.
+    std::fprintf(stderr, "[poise-replay] %s: not used (%s)\n", sampledCountPath().c_str(),
+                 payload.ok() ? "not a count" : payload.status().message().c_str());
+    return 0;
+  }
+  return v;
+}
+
+void ReplayServer::writeSampledCount() {
+  if (config_.snapshot_path.empty()) return;
+  const uint64_t sampled = limiter_->stats().sampled;
+  if (sampled == last_sampled_written_) return;
+  const Status st = writeFileAtomically(sampledCountPath(), sealWithChecksum(std::to_string(sampled) + "\n", kSampledTag));
+  if (st.ok()) last_sampled_written_ = sampled;
+  else std::fprintf(stderr, "[poise-replay] %s: %s\n", sampledCountPath().c_str(), st.message().c_str());
+}
+
 void ReplayServer::writeStats() {
+  writeSampledCount();
   const std::string json = statsJson();
   if (!config_.stats_path.empty()) {
     const Status st = writeFileAtomically(config_.stats_path, json + "\n");

@@ -45,7 +45,10 @@
 // - Prioritized replay: the sample thread applies the learners' PriorityUpdate messages (TD errors
 //   by key) through ReplayBuffer::updatePriorities; malformed ones are counted under rejected.
 // - stop() is idempotent: cancels the reader, wakes and joins every thread, then writes a final
-//   snapshot (when a path is set) and a final stats file. The destructor calls stop().
+//   snapshot (when a path is set) and a final stats file. The destructor calls stop(). A snapshot
+//   that fails (a full disk, a folder gone) is never silent: "snapshot_error" (the last failure,
+//   "" once a later one succeeds) and "snapshot_failures" in the stats, and stop() returns the
+//   final snapshot's status (poise-replay then exits 1), so the launcher stops the run.
 // - A rejected message is counted under rejectionReason() of its Status ("TransitionBatch.fingerprint")
 //   and logged (the first 5 per reason, then every 1000th); it never stops the server.
 // - Stats JSON: {"inserted": buffer's total (restored included), "inserted_since_start", "size",
@@ -110,7 +113,7 @@ class ReplayServer {
   ReplayServer& operator=(const ReplayServer&) = delete;
 
   Status start();
-  void stop();
+  Status stop();
   // Shutdown drain: from now on every transition batch is taken whatever the rate limiter says,
   // so the actors' last batches arrive before they exit (poise-replay: on SIGUSR1).
   void drain() { limiter_->openInserts(); }
@@ -142,6 +145,11 @@ class ReplayServer {
   static constexpr uint64_t kMaxStagedRows = 32768;  // ~1 KB each with the extended state
   Status writeSnapshot();
   Status restoreSnapshot();
+  // The rate limiter's sampled count, written beside the snapshot (PATH.sampled, sealed) with
+  // every stats write; a restart takes the larger of it and the snapshot's (restoreSnapshot).
+  std::string sampledCountPath() const;
+  uint64_t readSampledCount() const;  // 0 when absent or damaged (logged)
+  void writeSampledCount();           // stats thread
   std::string encodeStreams() const;  // streams_mutex_ held
   Status decodeStreams(const std::string& bytes);
   void writeStats();
@@ -203,6 +211,9 @@ class ReplayServer {
            priority_updates_ = 0, priority_rows_ = 0;
   uint64_t inserted_since_start_ = 0, snapshots_written_ = 0, snapshot_rows_ = 0, restored_rows_ = 0, heartbeat_seq_ = 0;
   double last_snapshot_ms_ = 0;
+  uint64_t snapshot_failures_ = 0;
+  uint64_t restored_sampled_ = 0, last_sampled_written_ = 0;
+  std::string snapshot_error_;  // the last snapshot's failure; "" once one succeeds
   double sample_write_s_ = 0, sample_write_max_s_ = 0;  // time spent in the sample replies' dds_write
   std::string restore_error_, error_, snapshot_kept_aside_;
   std::chrono::steady_clock::time_point started_at_;

@@ -22,14 +22,14 @@
 namespace {
 
 const char* kUsage =
-    "usage: poise-replay [--robot CFG] [--domain N] [--config YAML] [--set key=value]...\n"
+    "usage: poise-replay [--robot CFG] [--domain N] [--preset NAME|FILE] [--set key=value]...\n"
     "                    [--env-state paper|extended|guarded] [--snapshot PATH] [--snapshot-every-s S] [--stats PATH]\n"
     "  network: [--dds-interface IF] [--dds-peers A,B,...] [--dds-config YAML with a dds: section] [--set dds.KEY=V]\n"
-    "--set is applied after the other flags and the --config file\n"
+    "--set is applied after the other flags and the preset\n"
     "config keys: replay.* (capacity, sampler, ...), env.* (state, hand, ...), server.*, rate.*\n"
     "a snapshot that fails its check is kept as PATH.bad-<unix ms> and the replay exits 2, unless\n"
     "--set server.start_empty_on_bad_snapshot=true (then it starts empty)\n"
-    "--config takes a training preset (configs/*.yaml); its env.* and replay.* sections apply, and the rate\n"
+    "--preset (or --config) takes a training preset: configs/NAME.yaml or a file; its env.* and replay.* sections apply, and the rate\n"
     "limiter defaults to the preset's ratio: rate.samples_per_insert = learner.batch_size * train.updates_per_step,\n"
     "rate.min_size = train.warmup_steps (set rate.samples_per_insert=0 to turn it off).\n";
 
@@ -37,10 +37,7 @@ const char* kUsage =
 volatile std::sig_atomic_t g_drain = 0;
 void onDrain(int) { g_drain = 1; }
 
-int usage(const std::string& error) {
-  std::fprintf(stderr, "poise-replay: %s\n%s", error.c_str(), kUsage);
-  return 2;
-}
+int usage(const std::string& error) { return poise::cli::processUsageError("poise-replay", error); }
 
 }  // namespace
 
@@ -58,10 +55,12 @@ int main(int argc, char** argv) {
                                                                     {"--snapshot", "server.snapshot_path"},
                                                                     {"--snapshot-every-s", "server.snapshot_every_s"},
                                                                     {"--stats", "server.stats_path"}};
-  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", dds::kNetworkConfigFlag}, dds::withNetworkFlagAliases(aliases));
+  auto args = cli::parseProcessFlags(argc, argv, {"--robot", "--config", "--preset", dds::kNetworkConfigFlag}, dds::withNetworkFlagAliases(aliases));
   if (!args.ok()) return usage(args.status().message());
   robot_path = args->flags.get("--robot");
-  config_path = args->flags.get("--config");
+  auto preset_file = cli::presetFlag(args->flags);
+  if (!preset_file.ok()) return usage(preset_file.status().message());
+  config_path = *preset_file;
   overrides = args->assignments;
   if (Status st = dds::loadNetworkConfig(args->flags.get(dds::kNetworkConfigFlag), &overrides, &server.network); !st.ok())
     return usage(st.message());
@@ -137,7 +136,8 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 30 && !s.failed(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   const bool failed = s.failed();
-  s.stop();
-  std::fprintf(stderr, "[poise-replay] stopped (%s)\n", failed ? "failure" : "signal");
-  return failed ? 1 : 0;
+  const Status stopped = s.stop();
+  if (!stopped.ok()) std::fprintf(stderr, "poise-replay: error: %s\n", stopped.message().c_str());
+  std::fprintf(stderr, "[poise-replay] stopped (%s)\n", failed || !stopped.ok() ? "failure" : "signal");
+  return failed || !stopped.ok() ? 1 : 0;
 }

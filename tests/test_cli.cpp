@@ -182,7 +182,9 @@ TEST(Cli, EvalTrialsCsvAgreesWithTheReport) {
 // `poise eval --table`: checkpoints of several runs at nearly the same env steps (the service's
 // learner evaluates a few dozen steps past each mark) share a row; min / max / mean over seeds.
 // A run counts once per row, even when (resumed) it wrote two checkpoints that round alike, and
-// its policy_best.bin is not read as a checkpoint.
+// its policy_best.bin is not read as a checkpoint. A `poise train` run folder (summary.json, the
+// checkpoints in learner/) is read like a `poise learn` one; a missing folder or one without
+// checkpoints is an error naming it.
 TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
   namespace fs = std::filesystem;
   const fs::path root = fs::path(::testing::TempDir()) / "poise_table";
@@ -191,8 +193,11 @@ TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
   const std::pair<const char*, const char*> runs[] = {{"a", "policy_25012.bin"}, {"b", "policy_24990.bin"}, {"c", "policy_25000.bin"}};
   std::string args = "eval --trials 20 --seed 3 --out " + (root / "table.json").string();
   for (const auto& [run_dir, name] : runs) {
-    fs::create_directories(root / run_dir);
-    fs::copy_file(policy, root / run_dir / name);
+    // Run b is a `poise train` run: its checkpoints are in learner/.
+    const fs::path folder = std::string(run_dir) == "b" ? root / run_dir / "learner" : root / run_dir;
+    fs::create_directories(folder);
+    fs::copy_file(policy, folder / name);
+    if (std::string(run_dir) == "b") std::ofstream(root / run_dir / "summary.json") << "{}\n";
     args += " --table " + (root / run_dir).string();
   }
   fs::create_directories(root / "c");
@@ -213,6 +218,13 @@ TEST(Cli, EvalTableGroupsNearbyCheckpointsAcrossRuns) {
     EXPECT_EQ(rows[0][tol]["min"].get<double>(), rows[0][tol]["max"].get<double>());
     EXPECT_DOUBLE_EQ(rows[0][tol]["mean"].get<double>(), rows[0][tol]["min"].get<double>());
   }
+  const ProcResult missing = run("eval --trials 5 --table " + (root / "nosuch").string());
+  EXPECT_EQ(missing.code, 2) << missing.out;
+  EXPECT_NE(missing.out.find((root / "nosuch").string() + ": no such run folder"), std::string::npos) << missing.out;
+  fs::create_directories(root / "empty");
+  const ProcResult empty = run("eval --trials 5 --table " + (root / "empty").string());
+  EXPECT_EQ(empty.code, 2) << empty.out;
+  EXPECT_NE(empty.out.find("no checkpoints"), std::string::npos) << empty.out;
   fs::remove_all(root);
 }
 
@@ -265,9 +277,29 @@ TEST(Cli, LearnStoppedBySigintEndsCleanlyAndResumes) {
   EXPECT_EQ(second["stop_reason"], "steps") << second.dump();
   EXPECT_GE(second["env_steps"].get<int64_t>(), stopped_at + 300) << second.dump();
   EXPECT_GT(second["updates"].get<int64_t>(), first["updates"].get<int64_t>()) << second.dump();
+
+  // The same --out without --resume would mix a fresh learner with the old files: refused, and
+  // nothing of the run is touched; --overwrite starts over.
+  args = {"learn", "--preset", "fast", "--steps", "300"};
+  args.insert(args.end(), small.begin(), small.end());
+  const std::string evals_before = test::slurp((dir / "evals.csv").string());
+  {
+    test::ChildProcess again("poise", args, dir.string() + ".again.log");
+    ASSERT_TRUE(again.waitExit(60s));
+    EXPECT_TRUE(again.exitedWith(2)) << test::slurp(dir.string() + ".again.log");
+    EXPECT_NE(test::slurp(dir.string() + ".again.log").find("holds an earlier run"), std::string::npos)
+        << test::slurp(dir.string() + ".again.log");
+    EXPECT_EQ(test::slurp((dir / "evals.csv").string()), evals_before);
+  }
+  args.push_back("--overwrite");
+  test::ChildProcess over("poise", args, dir.string() + ".again.log");
+  ASSERT_TRUE(over.waitExit(120s)) << test::slurp(dir.string() + ".again.log");
+  EXPECT_TRUE(over.exitedWith(0)) << test::slurp(dir.string() + ".again.log");
+  EXPECT_FALSE(fs::exists(dir / ("policy_" + std::to_string(stopped_at) + ".bin"))) << "the earlier run's policies are gone";
   fs::remove_all(dir);
   fs::remove(dir.string() + ".log");
   fs::remove(dir.string() + ".resume.log");
+  fs::remove(dir.string() + ".again.log");
 }
 
 // The models folder moves with the binaries: a copy of `poise` in PREFIX/bin with the models in
@@ -308,13 +340,24 @@ TEST(Cli, ModelsFolderFollowsTheInstallAndTheVariable) {
   fs::remove_all(prefix);
 }
 
-// Every subcommand and every program answers --help with its usage and exit 0.
+// Every subcommand and every program answers --help with its own usage and exit 0 (not the
+// global list); an unknown command is bad input, --help or not; the usages name the flags the
+// commands take.
 TEST(Cli, EveryCommandAnswersHelp) {
-  for (const char* cmd : {"robot", "episode", "learn", "eval", "train", "ik", "stats", "view", "report"}) {
+  for (const char* cmd : {"robot", "episode", "learn", "eval", "train", "ik", "stats", "view", "report", "policy"}) {
     const ProcResult r = run(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd << ": " << r.out;
     EXPECT_NE(r.out.find("usage"), std::string::npos) << cmd << ": " << r.out;
+    EXPECT_NE(r.out.find(std::string("usage: poise ") + cmd == "usage: poise report" ? "usage: poise report" : std::string("poise ") + cmd), std::string::npos) << cmd << ": " << r.out;
+    if (std::string(cmd) != "eval") EXPECT_EQ(r.out.find("  eval "), std::string::npos) << cmd << " printed the global usage: " << r.out;
   }
+  const ProcResult unknown = run("nosuch --help");
+  EXPECT_EQ(unknown.code, 2) << unknown.out;
+  EXPECT_NE(unknown.out.find("unknown command 'nosuch'"), std::string::npos) << unknown.out;
+  const ProcResult train = run("train --help"), ik = run("ik --help"), learn = run("learn --help");
+  for (const char* flag : {"--resume", "--overwrite"}) EXPECT_NE(train.out.find(flag), std::string::npos) << flag << ": " << train.out;
+  for (const char* flag : {"--trajectory", "--no-refine", "--tls-server-name"}) EXPECT_NE(ik.out.find(flag), std::string::npos) << flag;
+  EXPECT_NE(learn.out.find("--overwrite"), std::string::npos) << learn.out;
   for (const char* program : {"poise-replay", "poise-learner", "poise-actor", "poise-ik-server", "poise-learn", "poise-stats"}) {
     const ProcResult r = runShell(std::string(POISE_BIN_DIR) + "/" + program + " --help");
     EXPECT_EQ(r.code, 0) << program << ": " << r.out;

@@ -233,6 +233,25 @@ TEST_F(IkService, NominalStartAndNamedJoints) {
   EXPECT_TRUE(vec(small.q_final()).isApprox(vec(named.q_final()), 1e-12));
 }
 
+// A query for which no route can run (refinement off, and no policy for that hand) is NOT_REACHED
+// in 0 steps with the reason, not only the distance it stayed at.
+TEST_F(IkService, QueryWithNoRouteToRunSaysWhy) {
+  v1::SolveRequest r;
+  r.set_hand("left");  // the shipped policy drives the right hand
+  r.mutable_goal()->set_x(0.15);
+  r.mutable_goal()->set_y(0.12);
+  r.mutable_goal()->set_z(0.55);
+  r.set_refine(false);
+  v1::SolveResponse out;
+  ASSERT_TRUE(client_->solve(r, &out, milliseconds(10000)).ok());
+  EXPECT_EQ(out.status(), v1::NOT_REACHED);
+  EXPECT_NE(out.message().find("nothing ran: refine is false and no policy is served for the left hand"), std::string::npos) << out.message();
+  r.set_use_policy(false);
+  r.set_hand("right");
+  ASSERT_TRUE(client_->solve(r, &out, milliseconds(10000)).ok());
+  EXPECT_NE(out.message().find("refine and use_policy are both false"), std::string::npos) << out.message();
+}
+
 TEST_F(IkService, SolveBatchAgreesWithSolve) {
   const std::vector<Goal> goals = randomGoals(99, 8);
   v1::SolveBatchRequest batch;
@@ -1026,10 +1045,12 @@ TEST(IkServiceReload, FollowsTheDdsWeightsTopic) {
   const std::string residual_path = std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin";
   auto shipped = loadPolicy(residual_path, test::defaultRobot()->fingerprint);
   ASSERT_TRUE(shipped.ok());
-  // Domains 1..39: the DDS integration test uses 40..214, the DDS network test 215, the lineage
-  // test below 216 and the launcher test 217..232, and the weights this test publishes (the shipped
-  // policy's fingerprint) would reach their actors when ctest runs them side by side.
-  const uint32_t domain = 1 + static_cast<uint32_t>(::getpid() % 39);
+  // Domains 20..37: users' runs without --domain take 0..17, the replay-restart launcher tests 18
+  // and 19, the lineage test below 38, the
+  // launcher's busy-domain test 39, the DDS integration test 40..214 and 216, the DDS network test
+  // 215, the launcher tests 217..232; the weights this test publishes (the shipped policy's
+  // fingerprint) would reach their actors when ctest runs them side by side.
+  const uint32_t domain = 20 + static_cast<uint32_t>(::getpid() % 18);
   auto server = startServer({"--policy", residual_path, "--follow-training", "--follow-any", "--domain", std::to_string(domain)}, "dds");
   ASSERT_NE(server, nullptr);
   auto participant = dds::Participant::create(domain);
@@ -1274,15 +1295,15 @@ TEST(IkServiceStartup, SecondServerOnTheSamePortFailsToBind) {
 
 // --follow-training serving the shipped residual policy (v243104, the `fast` preset's lineage): a
 // new learner's untrained first weights (v0) must not replace it; newer weights of the same lineage
-// do; weights of another lineage (another preset) do not, whatever their version. Domain 216: no
-// other test's (DDS integration 40..214, DDS network 215, launcher 217..232, the other weights test
-// here 1..39), since these weights would reach the actors of a test on the same domain.
+// do; weights of another lineage (another preset) do not, whatever their version. Domain 38: no
+// other test's (see the weights test above), since these weights would reach the actors of a test
+// on the same domain.
 TEST(IkServiceReload, FollowTrainingTakesOnlyNewerWeightsOfTheServedLineage) {
   const std::string residual_path = std::string(POISE_MODELS_DIR) + "/poise_fast_residual_policy.bin";
   auto shipped = loadPolicy(residual_path, test::defaultRobot()->fingerprint);
   ASSERT_TRUE(shipped.ok()) << shipped.status().message();
   const uint64_t v0 = shipped->meta().version;
-  constexpr uint32_t kDomain = 216;
+  constexpr uint32_t kDomain = 38;
   auto server = startServer({"--policy", residual_path, "--follow-training", "--domain", std::to_string(kDomain)}, "lineage");
   ASSERT_NE(server, nullptr);
   auto participant = dds::Participant::create(kDomain);

@@ -4,6 +4,7 @@
 // and no poise-replay / poise-learner / poise-actor with the run folder in its command line is
 // left. A second test stops the launcher with SIGINT and expects the same clean end.
 #include <signal.h>
+#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -72,8 +73,10 @@ class LauncherTest : public ::testing::Test {
             "--set", "train.warmup_steps=256", "--out", run_};
   }
   // A domain of its own per test (offsets 0..14, one per test, so two tests side by side never
-  // share one): 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own and 0 the
-  // killed-replay test's; the DDS integration test uses 40..216, the IK reload test 1..39.
+  // share one): 217..231; 232 (Cyclone's highest domain) is the twelve-actor test's own, 39 the
+  // busy-domain test's, 18 and 19 the replay-restart tests'; the DDS integration test uses 40..214
+  // and 216, the DDS network test 215, the IK reload tests 20..38. Users' runs without --domain
+  // take 0..17 (deploy/cli_train.cpp).
   uint32_t domain(uint32_t offset) const { return 217 + offset; }
   // SIGKILLs `pid` (a child of the running launcher `l`), expects the run to go on to a clean end
   // (exit 0) with `logged` in the launcher's log, and returns the summary (null on failure).
@@ -248,7 +251,7 @@ void expectNothingLost(const nlohmann::json& s) {
 // every published transition received once. A short lease, so DDS lets go of the dead replay
 // (whose unacknowledged batches hold the actors' writers) within seconds.
 TEST_F(LauncherTest, ReplayKilledMidRunRestartsAndLosesNothing) {
-  std::vector<std::string> a = args("16000", "3", 0);  // domain 0: no other test's
+  std::vector<std::string> a = args("16000", "3", 19);  // domain 19: no other test's
   a.insert(a.end(), {"--set", "server.snapshot_every_s=2", "--set", "dds.lease_duration_s=5"});
   Launcher l(a, dir_ + "/launcher.log");
   ASSERT_TRUE(waitForStats(run_ + "/replay.json", seconds(60), [](const nlohmann::json& j) {
@@ -262,6 +265,47 @@ TEST_F(LauncherTest, ReplayKilledMidRunRestartsAndLosesNothing) {
   expectNothingLost(s);
   EXPECT_GE(s["env_steps_received"].get<uint64_t>(), 16000u) << s.dump();
   EXPECT_TRUE(fs::exists(s["policy_path"].get<std::string>())) << s.dump();
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// kill -9 of the replay 6 s after its snapshot: the learner trained on the rows sampled since
+// then, and the actors re-send the rows received since then. The restarted replay's rate limiter
+// must count those samples (its PATH.sampled file), or it grants them again: the learner's
+// updates would outrun the samples-per-insert budget (seen: 90,329 updates on 62,016 rows).
+TEST_F(LauncherTest, ReplayRestartDoesNotGrantTheSameSamplesTwice) {
+  std::vector<std::string> a = args("100000000", "3", 18);  // domain 18: no other test's
+  a.insert(a.end(), {"--set", "server.snapshot_every_s=10", "--set", "dds.lease_duration_s=5"});
+  Launcher l(a, dir_ + "/launcher.log");
+  ASSERT_TRUE(waitForStats(run_ + "/replay.json", seconds(90), [](const nlohmann::json& j) {
+    return j.value("snapshots_written", uint64_t{0}) >= 1 && j.value("inserted", uint64_t{0}) > 2000;
+  })) << slurp(dir_ + "/launcher.log");
+  std::this_thread::sleep_for(seconds(6));
+  const nlohmann::json before = nlohmann::json::parse(slurp(run_ + "/replay.json"), nullptr, false);
+  ASSERT_EQ(before.value("snapshots_written", uint64_t{0}), 1u) << "the kill must come between two snapshots";
+  const uint64_t sampled_at_kill = before["rate_limiter"]["sampled"].get<uint64_t>();
+  ASSERT_EQ(::kill(onlyPid(run_, "poise-replay"), SIGKILL), 0);
+  // The restarted replay's stats (the first incarnation restored nothing).
+  ASSERT_TRUE(waitForStats(run_ + "/replay.json", seconds(90), [](const nlohmann::json& j) { return j.value("restored_rows", uint64_t{0}) > 0; }))
+      << slurp(dir_ + "/launcher.log");
+  const nlohmann::json after = nlohmann::json::parse(slurp(run_ + "/replay.json"), nullptr, false);
+  // The restored count is the one at the kill, not the snapshot's 6 s older one (the count file
+  // is written just before the stats that said sampled_at_kill: a few batches may lie between).
+  EXPECT_GE(after["restored_sampled"].get<uint64_t>() + 64 * 32, sampled_at_kill) << after.dump();
+  EXPECT_GT(after["restored_sampled"].get<uint64_t>(), after["rate_limiter"]["sampled"].get<uint64_t>() / 2) << after.dump();
+  ::kill(l.pid(), SIGINT);
+  ASSERT_TRUE(l.waitExit(seconds(120))) << slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null());
+  // Every update the learner made was granted once: its samples are within the limiter's count
+  // plus what was in flight (16 requests of 32 rows) and two seconds of updates (the count is
+  // written once a second). Without the count the excess is the 6 s since the snapshot.
+  const uint64_t updates = s["learner"]["updates"].get<uint64_t>();
+  const uint64_t learner_rows = updates * 32;
+  const uint64_t granted = s["replay"]["rate_limiter"]["sampled"].get<uint64_t>();
+  const double updates_per_s = static_cast<double>(updates) / s["elapsed_s"].get<double>();
+  const uint64_t slack = 16 * 32 + static_cast<uint64_t>(2.0 * updates_per_s * 32);
+  EXPECT_LE(learner_rows, granted + slack) << s.dump();
   EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
 }
 
@@ -463,6 +507,134 @@ TEST_F(LauncherTest, SigintDuringStartUpIsAStopNotAnError) {
   EXPECT_EQ(s["stop_reason"], "SIGINT") << s.dump();
   EXPECT_EQ(s["error"], "") << s.dump();
   EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// A run folder that already holds a run: refused without --resume (exit 2, naming the file and
+// both ways on), started over with --overwrite (the old files gone, the new run complete).
+TEST_F(LauncherTest, EarlierRunIsRefusedUnlessResumedOrOverwritten) {
+  fs::create_directories(run_ + "/learner");
+  { std::ofstream(run_ + "/learner/evals.csv") << "env_steps\n"; }
+  { std::ofstream(run_ + "/summary.json") << "{\"stale\": true}\n"; }
+  {
+    Launcher l(args("3000", "1", domain(10)), dir_ + "/launcher1.log");
+    ASSERT_TRUE(l.waitExit(seconds(30)));
+    EXPECT_TRUE(l.exitedWith(2)) << slurp(dir_ + "/launcher1.log");
+    const std::string log = slurp(dir_ + "/launcher1.log");
+    EXPECT_NE(log.find("holds an earlier run (learner)"), std::string::npos) << log;
+    EXPECT_NE(log.find("--resume"), std::string::npos) << log;
+    EXPECT_NE(log.find("--overwrite"), std::string::npos) << log;
+    EXPECT_TRUE(fs::exists(run_ + "/summary.json")) << "a refusal deletes nothing";
+  }
+  std::vector<std::string> over = args("3000", "1", domain(10));
+  over.push_back("--overwrite");
+  Launcher l(over, dir_ + "/launcher2.log");
+  ASSERT_TRUE(l.waitExit(seconds(90))) << slurp(dir_ + "/launcher2.log");
+  ASSERT_TRUE(l.exitedWith(0)) << slurp(dir_ + "/launcher2.log");
+  const auto s = summary();
+  ASSERT_FALSE(s.is_null());
+  EXPECT_FALSE(s.contains("stale")) << s.dump();
+  // The old evals.csv was deleted, not appended to: one header line, this run's rows.
+  const std::string evals = slurp(run_ + "/learner/evals.csv");
+  EXPECT_EQ(evals.find("env_steps\n"), std::string::npos) << evals;
+  EXPECT_NE(evals.find("q_p99"), std::string::npos) << evals;
+  // Not a terminal: whole progress lines, no carriage returns.
+  EXPECT_EQ(slurp(dir_ + "/launcher2.log").find('\r'), std::string::npos);
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// --resume needs the replay's snapshot as well as the checkpoint: without it every transition
+// of the run would be gone, silently.
+TEST_F(LauncherTest, ResumeWithoutTheSnapshotIsAnError) {
+  fs::create_directories(run_ + "/learner");
+  { std::ofstream(run_ + "/learner/checkpoint.bin") << "x"; }
+  std::vector<std::string> a = args("100", "1", domain(11));
+  a.push_back("--resume");
+  Launcher l(a, dir_ + "/launcher.log");
+  ASSERT_TRUE(l.waitExit(seconds(30)));
+  EXPECT_TRUE(l.exitedWith(2)) << slurp(dir_ + "/launcher.log");
+  EXPECT_NE(slurp(dir_ + "/launcher.log").find("no replay snapshot at " + run_ + "/replay.snap"), std::string::npos)
+      << slurp(dir_ + "/launcher.log");
+}
+
+// A tmpfs mounted at `path` (size, options), unmounted by the destructor. Needs root: ok() says.
+struct Tmpfs {
+  Tmpfs(const std::string& path, const std::string& options) : path(path) {
+    fs::create_directories(path);
+    mounted = ::mount("tmpfs", path.c_str(), "tmpfs", 0, options.c_str()) == 0;
+  }
+  ~Tmpfs() {
+    if (mounted) ::umount2(path.c_str(), MNT_DETACH);
+  }
+  std::string path;
+  bool mounted = false;
+};
+
+// --out on a full disk: the replay's snapshots fail, the launcher stops the run (exit 3) naming
+// the snapshot, and the summary (if it fits) carries the error: never exit 0 with error "".
+TEST_F(LauncherTest, FailedSnapshotOnAFullDiskStopsTheRunWithAnError) {
+  Tmpfs small(dir_ + "/small", "size=2m");
+  if (!small.mounted) GTEST_SKIP() << "mounting a tmpfs needs root";
+  run_ = small.path + "/run";
+  std::vector<std::string> a = args("100000000", "2", domain(12));
+  a.insert(a.end(), {"--set", "server.snapshot_every_s=2"});
+  Launcher l(a, dir_ + "/launcher.log");
+  ASSERT_TRUE(l.waitExit(seconds(120))) << slurp(dir_ + "/launcher.log");
+  const std::string log = slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(3)) << log;
+  EXPECT_NE(log.find("snapshot failed"), std::string::npos) << log;
+  const auto s = summary();
+  if (!s.is_null()) {
+    EXPECT_NE(s["error"].get<std::string>(), "") << s.dump();
+    EXPECT_EQ(s["stop_reason"], "error") << s.dump();
+  }
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// A read-only --out is refused at start, in one line, before any process starts.
+TEST_F(LauncherTest, ReadOnlyOutIsRefusedAtStart) {
+  Tmpfs ro(dir_ + "/ro", "ro,size=1m");
+  if (!ro.mounted) GTEST_SKIP() << "mounting a tmpfs needs root";
+  run_ = ro.path;
+  Launcher l(args("1000", "1", domain(13)), dir_ + "/launcher.log");
+  ASSERT_TRUE(l.waitExit(seconds(30)));
+  EXPECT_TRUE(l.exitedWith(2)) << slurp(dir_ + "/launcher.log");
+  EXPECT_NE(slurp(dir_ + "/launcher.log").find("is not writable"), std::string::npos) << slurp(dir_ + "/launcher.log");
+}
+
+// The run folder deleted under a running launcher: its children's stats stop changing, and
+// within the stale bound the launcher names the fault and exits 3 (it used to show the last
+// step count for minutes).
+TEST_F(LauncherTest, DeletedRunFolderIsAFaultTheLauncherNames) {
+  Launcher l(args("100000000", "5", domain(14)), dir_ + "/launcher.log");
+  ASSERT_TRUE(waitForStats(run_ + "/learner.json", seconds(60), [](const nlohmann::json& j) { return j.contains("updates"); }))
+      << slurp(dir_ + "/launcher.log");
+  std::error_code ec;
+  fs::remove_all(run_, ec);
+  ASSERT_FALSE(ec) << ec.message();
+  ASSERT_TRUE(l.waitExit(seconds(30 + 90))) << slurp(dir_ + "/launcher.log");
+  const std::string log = slurp(dir_ + "/launcher.log");
+  EXPECT_TRUE(l.exitedWith(3)) << log;
+  EXPECT_NE(log.find("has not changed for"), std::string::npos) << log;
+  EXPECT_NE(log.find("is gone"), std::string::npos) << log;
+  EXPECT_TRUE(leftovers(run_).empty()) << leftovers(run_).front();
+}
+
+// A busy --domain given explicitly is refused (exit 2, naming it) instead of mixing two runs.
+TEST_F(LauncherTest, ExplicitBusyDomainIsRefused) {
+  constexpr uint32_t kBusyDomain = 39;
+  Launcher first(args("100000000", "2", kBusyDomain), dir_ + "/launcher1.log");
+  ASSERT_TRUE(waitForStats(run_ + "/replay.json", seconds(30), [](const nlohmann::json& j) { return j.contains("inserted"); }))
+      << slurp(dir_ + "/launcher1.log");
+  std::vector<std::string> a = args("1000", "1", kBusyDomain);
+  a.back() = dir_ + "/second";
+  Launcher second(a, dir_ + "/launcher2.log");
+  ASSERT_TRUE(second.waitExit(seconds(30)));
+  EXPECT_TRUE(second.exitedWith(2)) << slurp(dir_ + "/launcher2.log");
+  EXPECT_NE(slurp(dir_ + "/launcher2.log").find("--domain " + std::to_string(kBusyDomain) + ": "), std::string::npos)
+      << slurp(dir_ + "/launcher2.log");
+  ::kill(first.pid(), SIGINT);
+  ASSERT_TRUE(first.waitExit(seconds(60))) << slurp(dir_ + "/launcher1.log");
+  EXPECT_TRUE(first.exitedWith(0)) << slurp(dir_ + "/launcher1.log");
 }
 
 }  // namespace

@@ -550,7 +550,7 @@ def write_doc(doc_path, fig_dir, table_md, series, table_png, fig3_pngs, model, 
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="poise report", description=__doc__.split("\n")[0])
     ap.add_argument("--bin", default=os.path.join(ROOT, "build/bin"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"), help="writes OUT/paper.md and OUT/paper/*")
     args = ap.parse_args()
