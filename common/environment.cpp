@@ -18,6 +18,8 @@ void EnvConfig::bind(ConfigBinder& b, const std::string& p) {
   b.bind(p + "beta", &beta);
   b.bind(p + "motion", &motion);
   b.bind(p + "kappa", &kappa);
+  b.bind(p + "zmp_margin_penalty", &zmp_margin_penalty);
+  b.bind(p + "zmp_margin_zone", &zmp_margin_zone);
   b.bind(p + "lambda", &lambda);
   b.bind(p + "unsafe_penalty", &unsafe_penalty);
   b.bind(p + "reach_threshold", &reach_threshold);
@@ -36,6 +38,10 @@ Status EnvConfig::validate() const {
   if (!(control_period > 0.0)) return invalidArgument("env.control_period: must be > 0");
   if (!(reach_threshold > 0.0)) return invalidArgument("env.reach_threshold: must be > 0");
   if (!(alpha >= 0 && beta >= 0 && kappa >= 0 && lambda >= 0)) return invalidArgument("env.alpha/beta/kappa/lambda: must be >= 0");
+  if (!(zmp_margin_penalty >= 0 && std::isfinite(zmp_margin_penalty))) return invalidArgument("env.zmp_margin_penalty: must be >= 0 (0 = off)");
+  if (!(zmp_margin_zone > 0 && zmp_margin_zone < 1)) return invalidArgument("env.zmp_margin_zone: must be in (0, 1) m");
+  if (zmp_margin_penalty > 0 && state == "paper")
+    return invalidArgument("env.zmp_margin_penalty: needs a layout holding the ZMP margin (extended or guarded), got 'paper'");
   if (motion != "start" && motion != "step")
     return invalidArgument("env.motion: expected 'start' (q - q_start) or 'step' (q - q_prev), got '" + motion + "'");
   if (unsafe_penalty != "replace" && unsafe_penalty != "add")
@@ -73,11 +79,16 @@ ReachEnv::ValueRange ReachEnv::valueRange(const RobotModel& model, const EnvConf
   }
   const double shaped_min = rewardOf(c, true, distance_max, motion_max);
   ValueRange v;
-  v.step_min = std::min(shaped_min, rewardOf(c, false, distance_max, motion_max));
+  v.step_min = std::min(shaped_min, rewardOf(c, false, distance_max, motion_max)) - std::max(0.0, c.zmp_margin_penalty);
   v.step_max = c.lambda;
   v.q_min = v.step_min / (1.0 - gamma);
   v.q_max = v.step_max;
   return v;
+}
+
+double ReachEnv::marginPenaltyOf(const EnvConfig& c, double margin) {
+  if (c.zmp_margin_penalty <= 0) return 0.0;
+  return c.zmp_margin_penalty * std::clamp((c.zmp_margin_zone - margin) / c.zmp_margin_zone, 0.0, 1.0);
 }
 
 int ReachEnv::stateSizeFor(const std::string& layout, int n) {
@@ -213,7 +224,7 @@ StepResult ReachEnv::step(const Eigen::Ref<const Eigen::VectorXd>& action) {
   }
   r.distance = (endEffectorPosition(*model_, data_, hand_) - p_W_goal_).norm();
   const double motion = motion_per_step_ ? (q_ - q_prev_).norm() : (q_ - q_start_).norm();
-  r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, motion);
+  r.reward = rewardOf(config_, r.stable && r.collision_free, r.distance, motion) - marginPenaltyOf(config_, margin_);
   if (r.stable && r.collision_free && r.distance < config_.reach_threshold) {
     r.reward += config_.lambda;
     r.done = true;
@@ -377,7 +388,8 @@ void ReachEnv::relabelGoal(const EnvConfig& c, int n, float* s, float* s2, float
       writeGuidanceTerms(n, x);
     }
   const double dist = std::sqrt(dist2);
-  double r = rewardOf(c, safe, dist, std::sqrt(motion2));
+  // The balance term does not depend on the goal: the margin after the step is in next_state.
+  double r = rewardOf(c, safe, dist, std::sqrt(motion2)) - marginPenaltyOf(c, s2[n + 12]);
   const bool reached = safe && dist < c.reach_threshold;
   if (reached) r += c.lambda;
   *reward = static_cast<float>(r);

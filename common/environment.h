@@ -84,6 +84,13 @@ struct EnvConfig {
   // "replace" (paper Eq. 4: an unsafe step earns -kappa only) or "add" (-kappa on top of the
   // distance and motion terms, so the distance gradient survives unsafe steps).
   std::string unsafe_penalty = "replace";
+  // A graded balance term (0 = off, the paper): -zmp_margin_penalty * clamp((zone - margin) /
+  // zone, 0, 1) on every step, margin being the dynamic ZMP's signed distance to the support
+  // polygon's edge. kappa alone is a cliff in action space that the critic smooths over, and a
+  // policy sitting just before it falls over on the first step from rest; this gives the critic
+  // a slope towards the edge (docs/research/28_critic_stability.md).
+  double zmp_margin_penalty = 0.0;
+  double zmp_margin_zone = 0.02;  // m
   double reach_threshold = 0.01;  // m
   double stability_margin = 0.0;  // m the ZMP must stay inside the support polygon
   double collision_clearance = 0.0;  // m between capsules
@@ -169,6 +176,8 @@ class ReachEnv {
   static ValueRange valueRange(const RobotModel& model, const EnvConfig& config, int hand, double gamma);
   // Eq. (4) without the reach bonus: distance in m, motion = ||q - q_start|| or ||q - q_prev|| (env.motion).
   static double rewardOf(const EnvConfig& config, bool safe, double distance, double motion);
+  // The graded balance term above (>= 0, subtracted from the reward); 0 when the option is off.
+  static double marginPenaltyOf(const EnvConfig& config, double margin);
 
   // Hindsight relabeling of one stored transition (layouts with goal terms): writes `goal` into the
   // goal entries of state and next_state and recomputes reward and terminal as step() would have.

@@ -417,7 +417,9 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
                     "poise-" + c.name + " exited at start (" + c.howItEnded() + "): " + lastLogLine(c.log_path, "poise-" + c.name) + "; see " + c.log_path);
     if (!fs::exists(c.stats_path))
       return Status(StatusCode::kDeadlineExceeded,
-                    "poise-" + c.name + ": no stats within " + std::to_string(seconds) + " s; see " + c.log_path);
+                    "poise-" + c.name + ": no stats within " + std::to_string(seconds) + " s; " +
+                        (fs::exists(fs::path(c.stats_path).parent_path()) ? "see " + c.log_path
+                                                                           : "the run folder " + fs::path(c.stats_path).parent_path().string() + " is gone"));
     return Status::Ok();
   };
   // Replay first (so the actors' first batches find a reader), then learner, then actors. The

@@ -33,9 +33,13 @@ TEST(Environment, StateLayoutSizes) {
 // had the new goal been the goal: same states (every goal-dependent term) and the same reward.
 TEST(Environment, RelabelingEqualsActingTowardsTheNewGoal) {
   const RobotModelPtr m = test::defaultRobot();
-  for (const std::string layout : {"extended", "guarded", "extended/step"}) {
+  for (const std::string layout : {"extended", "guarded", "extended/step", "guarded/margin"}) {
     EnvConfig cfg = config(3, layout.substr(0, layout.find('/')));
     if (layout.find("/step") != std::string::npos) cfg.motion = "step";  // the per-step motion term
+    if (layout.find("/margin") != std::string::npos) {
+      cfg.zmp_margin_penalty = 5.0;  // the graded balance term, read back from next_state's margin
+      cfg.zmp_margin_zone = 0.2;     // wide, so every step here pays some of it
+    }
     ReachEnv towards_old(m, cfg);
     ASSERT_TRUE(towards_old.reset().ok());
     ReachEnv towards_new = towards_old;
@@ -308,10 +312,11 @@ TEST(Environment, RewardFollowsEquationFour) {
 // both unsafe-penalty forms, both hands), and the return range is the step range over 1 - gamma.
 TEST(Environment, ValueRangeHoldsEveryReward) {
   for (const std::string motion : {"start", "step"}) {
-    for (const std::string penalty : {"replace", "add"}) {
+    for (const std::string penalty : {"replace", "add", "add+margin"}) {
       EnvConfig cfg = config(8);
       cfg.motion = motion;
-      cfg.unsafe_penalty = penalty;
+      cfg.unsafe_penalty = penalty.substr(0, 3) == "add" ? "add" : penalty;
+      if (penalty == "add+margin") cfg.zmp_margin_penalty = 5.0;
       for (const std::string hand : {"right", "left"}) {
         cfg.hand = hand;
         ReachEnv env(test::defaultRobot(), cfg);
@@ -337,10 +342,35 @@ TEST(Environment, ValueRangeHoldsEveryReward) {
         // "replace" pays exactly -kappa for an unsafe step, the bound itself when the shaped
         // terms cannot be worse; "add" stacks kappa on shaped terms that random motion never
         // makes the worst possible.
-        if (penalty == "add") EXPECT_GT(worst, v.step_min) << motion << " " << hand;
+        if (penalty != "replace") EXPECT_GT(worst, v.step_min) << motion << " " << hand;
       }
     }
   }
+}
+
+// The graded balance term: 0 beyond the zone, linear inside it, the full penalty at and past the
+// edge; a step's reward carries it; the option is checked by name.
+TEST(Environment, MarginPenaltyIsGradedTowardsTheEdge) {
+  EnvConfig c = config(4, "guarded");
+  EXPECT_EQ(ReachEnv::marginPenaltyOf(c, -0.01), 0.0) << "off by default";
+  c.zmp_margin_penalty = 4.0;
+  c.zmp_margin_zone = 0.02;
+  EXPECT_EQ(ReachEnv::marginPenaltyOf(c, 0.05), 0.0);
+  EXPECT_NEAR(ReachEnv::marginPenaltyOf(c, 0.015), 1.0, 1e-12);
+  EXPECT_NEAR(ReachEnv::marginPenaltyOf(c, 0.0), 4.0, 1e-12);
+  EXPECT_NEAR(ReachEnv::marginPenaltyOf(c, -0.03), 4.0, 1e-12);
+  c.zmp_margin_zone = 0.5;  // every resting pose is inside it
+  ReachEnv env(test::defaultRobot(), c);
+  ASSERT_TRUE(env.reset().ok());
+  const StepResult r = env.step(Eigen::VectorXd::Zero(13));
+  const double shaped = ReachEnv::rewardOf(c, r.stable && r.collision_free, r.distance, (env.q() - env.qStart()).norm());
+  EXPECT_NEAR(r.reward, shaped - ReachEnv::marginPenaltyOf(c, r.margin), 1e-9);
+  EXPECT_LT(r.reward, shaped);
+  c.zmp_margin_penalty = -1;
+  EXPECT_NE(c.validate().message().find("env.zmp_margin_penalty"), std::string::npos);
+  c.zmp_margin_penalty = 1;
+  c.state = "paper";
+  EXPECT_NE(c.validate().message().find("env.zmp_margin_penalty"), std::string::npos);
 }
 
 TEST(Environment, ReachingTheGoalEndsTheEpisodeWithTheBonus) {

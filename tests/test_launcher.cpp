@@ -606,11 +606,15 @@ TEST_F(LauncherTest, ReadOnlyOutIsRefusedAtStart) {
 // step count for minutes).
 TEST_F(LauncherTest, DeletedRunFolderIsAFaultTheLauncherNames) {
   Launcher l(args("100000000", "5", domain(14)), dir_ + "/launcher.log");
-  ASSERT_TRUE(waitForStats(run_ + "/learner.json", seconds(60), [](const nlohmann::json& j) { return j.contains("updates"); }))
+  // Running: the actors start only once the launcher has seen the learner's first stats.
+  ASSERT_TRUE(waitForStats(run_ + "/actor1.json", seconds(90), [](const nlohmann::json& j) { return j.contains("steps"); }))
       << slurp(dir_ + "/launcher.log");
+  // Moved out of reach in one step (a recursive delete races the children's new files); the
+  // folder is gone from where the run writes, as after an `rm -rf`.
   std::error_code ec;
-  fs::remove_all(run_, ec);
+  fs::rename(run_, dir_ + "/deleted", ec);
   ASSERT_FALSE(ec) << ec.message();
+  fs::remove_all(dir_ + "/deleted", ec);
   ASSERT_TRUE(l.waitExit(seconds(30 + 90))) << slurp(dir_ + "/launcher.log");
   const std::string log = slurp(dir_ + "/launcher.log");
   EXPECT_TRUE(l.exitedWith(3)) << log;

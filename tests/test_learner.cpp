@@ -486,6 +486,7 @@ TEST(Training, SeededShortRunReducesTheError) {
   cfg.eval_trials = 50;
   cfg.checkpoint_every = 1000000;
   cfg.out_dir = ::testing::TempDir() + "/tiny_run";
+  std::filesystem::remove_all(cfg.out_dir);  // a new run: an earlier one there is refused (train.overwrite)
 
   // The untrained policy (same seeds) on the same evaluation trials.
   auto model = loadRobotModel(cfg.robot);
