@@ -349,7 +349,9 @@ TEST(Cli, EveryCommandAnswersHelp) {
     EXPECT_EQ(r.code, 0) << cmd << ": " << r.out;
     EXPECT_NE(r.out.find("usage"), std::string::npos) << cmd << ": " << r.out;
     EXPECT_NE(r.out.find(std::string("usage: poise ") + cmd == "usage: poise report" ? "usage: poise report" : std::string("poise ") + cmd), std::string::npos) << cmd << ": " << r.out;
-    if (std::string(cmd) != "eval") EXPECT_EQ(r.out.find("  eval "), std::string::npos) << cmd << " printed the global usage: " << r.out;
+    if (std::string(cmd) != "eval") {
+      EXPECT_EQ(r.out.find("  eval "), std::string::npos) << cmd << " printed the global usage: " << r.out;
+    }
   }
   const ProcResult unknown = run("nosuch --help");
   EXPECT_EQ(unknown.code, 2) << unknown.out;

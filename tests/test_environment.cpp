@@ -342,7 +342,9 @@ TEST(Environment, ValueRangeHoldsEveryReward) {
         // "replace" pays exactly -kappa for an unsafe step, the bound itself when the shaped
         // terms cannot be worse; "add" stacks kappa on shaped terms that random motion never
         // makes the worst possible.
-        if (penalty != "replace") EXPECT_GT(worst, v.step_min) << motion << " " << hand;
+        if (penalty != "replace") {
+          EXPECT_GT(worst, v.step_min) << motion << " " << hand;
+        }
       }
     }
   }
