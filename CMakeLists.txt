@@ -24,7 +24,6 @@ find_package(benchmark REQUIRED)
 find_package(Torch REQUIRED)
 
 set(POISE_MODELS_DIR ${CMAKE_SOURCE_DIR}/models)
-set(POISE_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared)
 
 include_directories(${CMAKE_SOURCE_DIR})
 

@@ -1,9 +1,9 @@
-# Poise robot config for the real Poppy Humanoid (poppy-project/poppy-humanoid, URDF not copied
-# here: see ../shared/robots/NOTICE.md). Frames in that URDF: pelvis +x = robot's left, +y = back,
+# Poise robot config for the real Poppy Humanoid (poppy-project/poppy-humanoid; its URDF, unchanged,
+# and licence in robots/poppy_humanoid/). Frames in that URDF: pelvis +x = robot's left, +y = back,
 # +z = up; foot frames have +y up and +z forward; arm links point along +y.
 # Arms-down rest pose: r_shoulder_y = -pi/2, l_shoulder_y = +pi/2, shoulder_x = +pi/2 (both sides).
 name: poppy_humanoid
-urdf: ../../shared/robots/poppy_humanoid.urdf   # relative to this file; override with an absolute path
+urdf: robots/poppy_humanoid/poppy_humanoid.urdf   # relative to this file; override with an absolute path
 base_foot: right
 actuated_joints: [abs_y, abs_x, abs_z, bust_y, bust_x,
                   r_shoulder_y, r_shoulder_x, r_arm_z, r_elbow_y,

@@ -368,7 +368,7 @@ TEST(Cli, EveryCommandAnswersHelp) {
 }
 
 TEST(Cli, PoppyRobot) {
-  POISE_SKIP_WITHOUT_POPPY();
+  POISE_REQUIRE_POPPY();
   const ProcResult r = run("robot --robot " + test::poppyConfigPath() + " --json");
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);

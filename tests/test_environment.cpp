@@ -429,7 +429,7 @@ TEST(Environment, BadConfigIsRejectedWithTheField) {
 }
 
 TEST(Environment, PoppyEpisodesRun) {
-  POISE_SKIP_WITHOUT_POPPY();
+  POISE_REQUIRE_POPPY();
   ReachEnv env(test::poppyRobot(), config(10));
   for (int e = 0; e < 5; ++e) {
     ASSERT_TRUE(env.reset().ok());

@@ -45,7 +45,7 @@ void expectJacobiansMatchFiniteDifferences(const RobotModel& m, uint64_t seed) {
 TEST(Kinematics, JacobiansMatchFiniteDifferencesDefaultRobot) { expectJacobiansMatchFiniteDifferences(*test::defaultRobot(), 11); }
 
 TEST(Kinematics, JacobiansMatchFiniteDifferencesPoppy) {
-  POISE_SKIP_WITHOUT_POPPY();
+  POISE_REQUIRE_POPPY();
   expectJacobiansMatchFiniteDifferences(*test::poppyRobot(), 12);
 }
 
@@ -112,7 +112,7 @@ Eigen::Isometry3d chainToRoot(const std::map<std::string, UrdfJoint>& joints, co
 }
 
 TEST(Kinematics, PoppyForwardKinematicsEqualsAnIndependentUrdfChain) {
-  POISE_SKIP_WITHOUT_POPPY();
+  POISE_REQUIRE_POPPY();
   const RobotModel& m = *test::poppyRobot();
   const auto joints = readJoints(test::poppyUrdfPath());
   ASSERT_EQ(joints.size(), 25u);
@@ -135,7 +135,7 @@ TEST(Kinematics, PoppyForwardKinematicsEqualsAnIndependentUrdfChain) {
 }
 
 TEST(Kinematics, PoppyKnownFactsAtZero) {
-  POISE_SKIP_WITHOUT_POPPY();
+  POISE_REQUIRE_POPPY();
   const RobotModel& m = *test::poppyRobot();
   KinematicsData data(m);
   forwardKinematics(m, data, Eigen::VectorXd::Zero(m.dof()));

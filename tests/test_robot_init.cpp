@@ -67,7 +67,7 @@ TEST(RobotInit, DefaultRobotFromItsUrdfAlone) {
 }
 
 TEST(RobotInit, PoppyWithItsOwnAxes) {
-  if (!test::havePoppy()) GTEST_SKIP() << "no Poppy URDF at " << test::poppyUrdfPath();
+  if (!test::havePoppy()) FAIL() << "no Poppy URDF at " << test::poppyUrdfPath();
   auto draft = loadDraft(test::poppyUrdfPath(), "poppy");
   ASSERT_TRUE(draft);
   expectSameRobotParts(*draft, *test::poppyRobot(), /*same_soles=*/false);  // its URDF has no collision primitives

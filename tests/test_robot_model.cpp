@@ -43,7 +43,7 @@ TEST(RobotModel, DefaultRobotIsThePapersHumanoid) {
 }
 
 TEST(RobotModel, PoppyLoadsWithItsInertialMass) {
-  POISE_SKIP_WITHOUT_POPPY();
+  POISE_REQUIRE_POPPY();
   auto m = test::poppyRobot();
   ASSERT_TRUE(m);
   EXPECT_EQ(m->dof(), 25);

@@ -147,7 +147,7 @@ TEST(ShippedPolicy, RecordedEpisodeIsTheEpisode) {
 
 TEST(ShippedPolicy, RefusedOnAnotherRobotNamingItsOwn) {
   auto poppy = test::poppyRobot();
-  if (!poppy) GTEST_SKIP() << "no Poppy URDF at " << test::poppyUrdfPath();
+  if (!poppy) FAIL() << "no Poppy URDF at " << test::poppyUrdfPath();
   for (const char* name : {"poise_fast_policy.bin", "poise_fast_residual_policy.bin", "poise_paper_td3_policy.bin"}) {
     const std::string path = std::string(POISE_MODELS_DIR) + "/" + name;
     auto policy = loadPolicy(path);

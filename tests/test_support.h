@@ -1,5 +1,5 @@
-// Helpers shared by the tests: the shipped robots, and the Poppy model from ../shared (tests that
-// need it skip with a message when it is absent).
+// Helpers shared by the tests: the shipped robots, the Poppy model among them (models/robots/;
+// a test that needs it fails when it is missing).
 #pragma once
 
 #include <gtest/gtest.h>
@@ -14,7 +14,7 @@ namespace poise::test {
 
 inline std::string defaultRobotPath() { return std::string(POISE_MODELS_DIR) + "/poise_humanoid.yaml"; }
 inline std::string poppyConfigPath() { return std::string(POISE_MODELS_DIR) + "/poppy_humanoid.yaml"; }
-inline std::string poppyUrdfPath() { return std::string(POISE_SHARED_DIR) + "/robots/poppy_humanoid.urdf"; }
+inline std::string poppyUrdfPath() { return std::string(POISE_MODELS_DIR) + "/robots/poppy_humanoid/poppy_humanoid.urdf"; }
 inline bool havePoppy() { return std::filesystem::exists(poppyUrdfPath()); }
 
 inline RobotModelPtr loadOrDie(const std::string& path) {
@@ -36,8 +36,8 @@ inline RobotModelPtr poppyRobot() {
   return m;
 }
 
-#define POISE_SKIP_WITHOUT_POPPY() \
-  if (!::poise::test::havePoppy()) GTEST_SKIP() << "no " << ::poise::test::poppyUrdfPath() << "; Poppy tests skipped"
+#define POISE_REQUIRE_POPPY() \
+  if (!::poise::test::havePoppy()) FAIL() << "no " << ::poise::test::poppyUrdfPath() << " (shipped in models/robots/)"
 
 // Uniformly random actuated configuration inside the limits, as a full configuration.
 inline Eigen::VectorXd randomConfiguration(const RobotModel& m, Rng& rng) {
