@@ -83,4 +83,11 @@ Result<std::string> openSealed(const std::string& bytes, const char tag[8], cons
   return bytes.substr(0, n);
 }
 
+Status checkWritableFolder(const std::string& dir) {
+  const std::string probe = dir + "/.poise-write-probe-" + std::to_string(::getpid());
+  const Status st = writeFileAtomically(probe, "probe\n");
+  ::unlink(probe.c_str());
+  return st;
+}
+
 }  // namespace poise

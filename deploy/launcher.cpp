@@ -210,17 +210,6 @@ bool isRunFile(const std::string& name) {
   return false;
 }
 
-// Fails naming the folder unless a file can be created in it (a read-only or full --out fails
-// here, in one line, not minutes later as a missing summary).
-Status checkWritable(const fs::path& run) {
-  const fs::path probe = run / (".poise-write-probe-" + std::to_string(::getpid()));
-  const Status st = writeFileAtomically(probe.string(), "probe\n");
-  std::error_code ec;
-  fs::remove(probe, ec);
-  if (!st.ok()) return invalidArgument("--out: " + run.string() + " is not writable: " + st.message());
-  return Status::Ok();
-}
-
 }  // namespace
 
 std::string earlierRunFile(const std::string& dir) {
@@ -252,7 +241,7 @@ Result<std::string> runTraining(const LaunchConfig& cfg) {
   fs::create_directories(cfg.run_dir, ec);
   if (ec) return invalidArgument("--out: " + cfg.run_dir + ": cannot create: " + ec.message());
   const fs::path run = fs::absolute(cfg.run_dir);
-  POISE_RETURN_IF_ERROR(checkWritable(run));
+  if (Status st = checkWritableFolder(run.string()); !st.ok()) return invalidArgument("--out: " + run.string() + " is not writable: " + st.message());
   if (cfg.resume && cfg.overwrite) return invalidArgument("--overwrite: starts the run over; it cannot be given with --resume");
   if (!cfg.resume) {
     const std::string earlier = earlierRunFile(run.string());

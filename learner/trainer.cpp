@@ -36,9 +36,7 @@ Status prepareOutDir(const TrainConfig& cfg) {
   std::error_code ec;
   fs::create_directories(cfg.out_dir, ec);
   if (ec) return invalidArgument("train.out_dir: cannot create '" + cfg.out_dir + "': " + ec.message());
-  const std::string probe = cfg.out_dir + "/.poise-write-probe";
-  if (Status st = writeFileAtomically(probe, "probe\n"); !st.ok()) return invalidArgument("train.out_dir: '" + cfg.out_dir + "' is not writable: " + st.message());
-  fs::remove(probe, ec);
+  if (Status st = checkWritableFolder(cfg.out_dir); !st.ok()) return invalidArgument("train.out_dir: '" + cfg.out_dir + "' is not writable: " + st.message());
   if (!cfg.resume.empty()) return Status::Ok();
   std::vector<fs::path> earlier;
   for (const auto& e : fs::directory_iterator(cfg.out_dir, ec))
